@@ -1,0 +1,25 @@
+"""fipymodel: grinding of a granular medium in a funnel-shaped crusher, on FiPy.
+
+Incompressible flow with a microinertia-dependent viscosity, coupled to a
+transport equation for the microinertia J with a pressure-driven sink
+(Fomicheva et al., Continuum Mech. Thermodyn. 33, 2021).
+
+    >>> import fipymodel as fm
+    >>> ds = fm.solve(fm.scene("channel", n=20))
+    >>> bool(ds.attrs["converged"])
+    True
+"""
+
+__version__ = "0.1.0"
+
+from .convergence import SolverDivergedError, SolverNotConvergedError, Tolerances
+from .geometry import Funnel, GeometryError
+from .mesh import build_grid
+from .model import Model
+from .parameters import PARAMETERS, ParameterError
+from .scene import SCENES, Scene, scene
+from .solve import solve, solve_steady
+
+__all__ = ["Funnel", "GeometryError", "Model", "PARAMETERS", "ParameterError", "SCENES",
+           "Scene", "SolverDivergedError", "SolverNotConvergedError", "Tolerances",
+           "build_grid", "scene", "solve", "solve_steady", "__version__"]

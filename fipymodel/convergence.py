@@ -1,0 +1,128 @@
+"""Stop criteria, divergence detection and named convergence reasons.
+
+Every solve ends with a reason (in the spirit of PETSc's
+``SNESConvergedReason``): ``converged`` or one of the ``diverged-*`` /
+``max-iterations`` reasons.  A diverged reason raises
+:class:`SolverDivergedError`, which carries the reason, the iteration, the
+last residuals and a hint; a solve never hands back a silently wrong field.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+__all__ = ["Tolerances", "Monitor", "SolverDivergedError", "SolverNotConvergedError"]
+
+log = logging.getLogger("fipymodel")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Relative residual tolerances and iteration limits of a steady solve.
+
+    Residuals are scale-free (see ``FlowDiscretization.residuals``): 1e-8 on
+    continuity means the net outflow of each cell is 1e-8 of its face fluxes.
+    """
+
+    momentum: float = 1e-8
+    continuity: float = 1e-8
+    microinertia: float = 1e-8
+    max_iterations: int = 200
+    #: a residual this many times larger than its smallest value so far is divergence
+    growth_limit: float = 1e6
+
+    def __post_init__(self):
+        for name in ("momentum", "continuity", "microinertia"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < 1):
+                raise ValueError(f"tolerance {name}={value!r} must lie in (0, 1)")
+        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+            raise ValueError(f"max_iterations={self.max_iterations!r} must be a positive integer")
+
+
+class SolverDivergedError(RuntimeError):
+    """The solve diverged: what, when, the last residuals, and a hint."""
+
+    def __init__(self, reason: str, iteration: int, residuals: dict, hint: str, detail: str = ""):
+        self.reason = reason
+        self.iteration = iteration
+        self.residuals = dict(residuals)
+        self.hint = hint
+        res = ", ".join(f"{k}={v:.3e}" for k, v in self.residuals.items())
+        text = f"{reason} at iteration {iteration}"
+        if detail:
+            text += f": {detail}"
+        text += f" (last residuals: {res}). Hint: {hint}"
+        super().__init__(text)
+
+
+class SolverNotConvergedError(SolverDivergedError):
+    """The iteration limit was reached before the tolerances."""
+
+
+@dataclass
+class Monitor:
+    """Watch residuals; decide converged / diverged; log at a cadence.
+
+    ``check(iteration, residuals)`` returns True when every residual is below
+    its tolerance, raises :class:`SolverDivergedError` on NaN/inf or on growth
+    by ``growth_limit`` over the best value seen, and otherwise returns False.
+    """
+
+    tolerances: dict
+    growth_limit: float = 1e6
+    max_iterations: int = 200
+    label: str = "solve"
+    hint: str = "lower the relaxation factors or use a smaller time step"
+    log_every: float = 2.0
+    progress: object = None
+    history: list = field(default_factory=list)
+    reason: str = "running"
+
+    def __post_init__(self):
+        self._best = {}
+        self._t0 = time.perf_counter()
+        self._last_log = self._t0
+
+    def check(self, iteration: int, residuals: dict) -> bool:
+        self.history.append(dict(residuals))
+        for name, value in residuals.items():
+            if not math.isfinite(value):
+                self.reason = "diverged-nan"
+                raise SolverDivergedError(self.reason, iteration, residuals, self.hint,
+                                          f"the {name} residual is {value}")
+            best = self._best.get(name, value)
+            if value > self.growth_limit * max(best, 1e-300) and best > 0:
+                self.reason = "diverged-growth"
+                raise SolverDivergedError(
+                    self.reason, iteration, residuals, self.hint,
+                    f"the {name} residual grew from {best:.3e} to {value:.3e}")
+            self._best[name] = min(best, value)
+        converged = all(residuals[k] <= tol for k, tol in self.tolerances.items() if k in residuals)
+        now = time.perf_counter()
+        if converged or now - self._last_log >= self.log_every or iteration == 0:
+            self._last_log = now
+            res = " ".join(f"{k}={v:.2e}" for k, v in residuals.items())
+            log.info("%s it %d: %s (%.1f s)", self.label, iteration, res, now - self._t0)
+        if self.progress is not None:
+            self.progress(iteration, residuals)
+        if converged:
+            self.reason = "converged"
+        return converged
+
+    def not_converged(self, iteration: int, residuals: dict, strict: bool = True):
+        self.reason = "max-iterations"
+        if strict:
+            raise SolverNotConvergedError(
+                self.reason, iteration, residuals,
+                "raise max_iterations, loosen the tolerances, or check the scene "
+                "(a steady laminar solution may not exist at this viscosity)",
+                f"{self.max_iterations} iterations without reaching the tolerances "
+                f"{self.tolerances}")
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self._t0

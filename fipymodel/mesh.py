@@ -1,0 +1,141 @@
+"""The masked rectangular grid: a FiPy mesh holding only the medium's cells.
+
+A uniform grid of spacing ``h = 1 / n`` covers the rectangle
+``[-L, L] x [0, H]``; a cell is kept when its centre lies strictly inside the
+medium (a predicate).  Only the kept cells become a FiPy ``Mesh2D`` (no
+penalised full grid).  Its exterior faces are split into named sets:
+``inlet`` (y = H), ``outlet`` (y = 0) and ``walls`` (everything else,
+stair-step faces included).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import fipy
+from fipy.meshes.mesh2D import Mesh2D
+
+from .geometry import Funnel, GeometryError
+
+__all__ = ["MaskedGrid", "build_grid", "MIN_OUTLET_CELLS"]
+
+#: The outlet must be resolved by at least this many cells.
+MIN_OUTLET_CELLS = 4
+
+
+@dataclass
+class MaskedGrid:
+    """A FiPy mesh of the kept cells plus the full-grid bookkeeping.
+
+    Attributes
+    ----------
+    mesh : the FiPy mesh of the medium's cells only.
+    n : cells per unit length; ``h = 1 / n``.
+    nx, ny : size of the full rectangular grid.
+    x, y : cell-centre coordinates of the full grid (1-D).
+    mask : (ny, nx) bool, True for the medium's cells.
+    cell_index : (ncells,) flat full-grid index ``j * nx + i`` of each kept cell.
+    inlet, outlet, walls : FiPy face masks (exterior faces).
+    """
+
+    mesh: Mesh2D
+    n: int
+    h: float
+    nx: int
+    ny: int
+    x: np.ndarray
+    y: np.ndarray
+    mask: np.ndarray
+    cell_index: np.ndarray
+    inlet: object
+    outlet: object
+    walls: object
+
+    @property
+    def number_of_cells(self) -> int:
+        return int(self.mesh.numberOfCells)
+
+    def to_full(self, values, fill=np.nan) -> np.ndarray:
+        """Scatter per-cell values onto the (ny, nx) full grid."""
+        full = np.full(self.ny * self.nx, fill, dtype=float)
+        full[self.cell_index] = np.asarray(values, dtype=float)
+        return full.reshape(self.ny, self.nx)
+
+    def face_count(self, faces) -> int:
+        return int(np.count_nonzero(np.asarray(faces)))
+
+
+def _full_grid_size(length: float, n: int, name: str) -> int:
+    cells = length * n
+    count = int(round(cells))
+    if abs(cells - count) > 1e-9 * max(1.0, cells):
+        raise GeometryError(
+            f"{name}={length} is not a whole number of cells at n={n} (h=1/{n}); "
+            f"choose n so that {name}*n is an integer")
+    return count
+
+
+def build_grid(geometry: Funnel, n: int,
+               inside: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+               ) -> MaskedGrid:
+    """Build the masked grid of ``geometry`` at ``n`` cells per unit length.
+
+    Parameters
+    ----------
+    geometry : the crusher shape; its rectangle ``[-L, L] x [0, H]`` is gridded.
+    n : cells per unit length (paper: n = 200, h = 0.005).
+    inside : optional predicate ``inside(x, y) -> bool array`` replacing
+        ``geometry.contains`` (any other mask of the rectangle).
+    """
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool):
+        raise GeometryError(f"grid parameter n={n!r} must be an integer")
+    if n < 4:
+        raise GeometryError(f"grid parameter n={n} must be at least 4")
+    h = 1.0 / n
+    nx = _full_grid_size(2 * geometry.L, n, "2L")
+    ny = _full_grid_size(geometry.H, n, "H")
+    if inside is None:
+        inside = geometry.contains
+        outlet_cells = 2 * geometry.L0 * n
+        if outlet_cells < MIN_OUTLET_CELLS - 1e-9:
+            raise GeometryError(
+                f"grid n={n} resolves the outlet (width 2*L0={2 * geometry.L0}) with "
+                f"{outlet_cells:.3g} cells; at least {MIN_OUTLET_CELLS} are needed, "
+                f"so n >= {int(np.ceil(MIN_OUTLET_CELLS / (2 * geometry.L0)))}")
+
+    full = fipy.Grid2D(nx=nx, ny=ny, dx=h, dy=h)
+    xc = -geometry.L + (np.arange(nx) + 0.5) * h
+    yc = (np.arange(ny) + 0.5) * h
+    X, Y = np.meshgrid(xc, yc)
+    mask = np.asarray(inside(X, Y), dtype=bool)
+    if mask.shape != (ny, nx):
+        raise GeometryError("the mask predicate must return one value per cell centre")
+    if not mask.any():
+        raise GeometryError("the mask keeps no cell")
+    keep = np.flatnonzero(mask.ravel())
+
+    # Renumber faces and vertices of the kept cells (Grid2D ids run x-fastest).
+    cell_faces = np.asarray(full.cellFaceIDs)[:, keep]
+    used_faces, new_cell_faces = np.unique(cell_faces, return_inverse=True)
+    new_cell_faces = new_cell_faces.reshape(cell_faces.shape)
+    face_vertices = np.asarray(full.faceVertexIDs)[:, used_faces]
+    used_vertices, new_face_vertices = np.unique(face_vertices, return_inverse=True)
+    new_face_vertices = new_face_vertices.reshape(face_vertices.shape)
+    vertex_coords = np.asarray(full.vertexCoords)[:, used_vertices].copy()
+    vertex_coords[0] -= geometry.L
+
+    mesh = Mesh2D(vertex_coords, new_face_vertices, new_cell_faces)
+
+    fy = np.asarray(mesh.faceCenters[1])
+    exterior = np.asarray(mesh.exteriorFaces)
+    tol = 1e-9 * h
+    inlet_mask = exterior & (np.abs(fy - geometry.H) < tol)
+    outlet_mask = exterior & (np.abs(fy) < tol)
+    walls_mask = exterior & ~inlet_mask & ~outlet_mask
+    as_faces = lambda m: fipy.FaceVariable(mesh=mesh, value=m, rank=0) > 0.5
+
+    return MaskedGrid(mesh=mesh, n=int(n), h=h, nx=nx, ny=ny, x=xc, y=yc, mask=mask,
+                      cell_index=keep, inlet=as_faces(inlet_mask),
+                      outlet=as_faces(outlet_mask), walls=as_faces(walls_mask))

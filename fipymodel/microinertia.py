@@ -1,0 +1,152 @@
+"""Microinertia balance (MODEL.md section 2, paper eq. 2.10).
+
+    dJ/dt + v . grad J = chi(J, p)
+
+as FiPy terms ``[TransientTerm] + UpwindConvectionTerm(F) + ImplicitSourceTerm(s)
+== source``, with the face velocity from the Rhie-Chow fluxes F, J = J0 on the
+inlet, free outflow on the outlet (``faceGrad`` constrained to 0) and no flux
+through walls (F = 0 there).
+
+Production laws (the part that decreases J is implicit, ``s >= 0``):
+
+``compression-only`` (default): chi = -alpha max(p, 0) (J - 1); keeps 1 <= J <= J0.
+``literal`` (paper eq. 1.10):   chi = -alpha p (J - 1); under tension (p < 0) J
+grows, explicitly lagged.
+
+A user law is a callable ``law(J, p) -> chi`` on numpy arrays; it is
+linearised about the current J, with its decreasing part implicit.
+
+``scheme="tvd"`` adds a van Leer limited deferred correction to the upwind
+flux (second order where J is smooth, bounded at jumps).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import fipy
+
+from .fvops import term_matrix
+from .linsolve import DirectSolver
+
+__all__ = ["MicroinertiaEquation", "PRODUCTION_LAWS", "CONVECTION_SCHEMES"]
+
+PRODUCTION_LAWS = {
+    "compression-only": "chi = -alpha max(p, 0) (J - 1)",
+    "literal": "chi = -alpha p (J - 1) (paper eq. 1.10)",
+}
+CONVECTION_SCHEMES = ("upwind", "tvd")
+
+
+def _van_leer(r):
+    return (r + np.abs(r)) / (1.0 + np.abs(r))
+
+
+class MicroinertiaEquation:
+    """The J equation on a flow discretisation's mesh and fluxes."""
+
+    def __init__(self, disc, *, J0: float, alpha: float, law="compression-only",
+                 scheme: str = "upwind"):
+        if not callable(law) and law not in PRODUCTION_LAWS:
+            raise ValueError(f"production law {law!r} is unknown; choose one of "
+                             f"{', '.join(PRODUCTION_LAWS)} or pass a callable chi(J, p)")
+        if scheme not in CONVECTION_SCHEMES:
+            raise ValueError(f"convection scheme {scheme!r} must be one of {CONVECTION_SCHEMES}")
+        self.disc = disc
+        self.J0 = float(J0)
+        self.alpha = float(alpha)
+        self.law = law
+        self.scheme = scheme
+        mesh = disc.mesh
+        self.var = fipy.CellVariable(mesh=mesh, name="J", value=self.J0, hasOld=True)
+        inlet = fipy.FaceVariable(mesh=mesh, value=np.asarray(disc.grid.inlet)) > 0.5
+        outlet = fipy.FaceVariable(mesh=mesh, value=np.asarray(disc.grid.outlet)) > 0.5
+        self.var.constrain(self.J0, where=inlet)
+        self.var.faceGrad.constrain(0.0, where=outlet)
+        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="J face velocity")
+        self.sink = fipy.CellVariable(mesh=mesh, name="implicit sink")
+        self.source = fipy.CellVariable(mesh=mesh, name="source")
+        self.solver = DirectSolver(permc_spec="COLAMD", diag_pivot_thresh=1.0)
+
+    @property
+    def name(self) -> str:
+        return self.law if isinstance(self.law, str) else getattr(self.law, "__name__", "user")
+
+    def describe(self, transient: bool) -> list[str]:
+        lines = []
+        if transient:
+            lines.append("TransientTerm: dJ/dt")
+        lines.append(f"UpwindConvectionTerm: v . grad J (Rhie-Chow fluxes)"
+                     + (" + van Leer deferred correction" if self.scheme == "tvd" else ""))
+        formula = PRODUCTION_LAWS.get(self.name, "user law chi(J, p)") if isinstance(self.law, str) \
+            else "user law chi(J, p), linearised"
+        lines.append(f"ImplicitSourceTerm + source: {formula}")
+        return lines
+
+    # -- production ---------------------------------------------------------
+    def _linearised_production(self, J: np.ndarray, p: np.ndarray):
+        """(s, c) with chi ~ -s J + c, s >= 0 (implicit) about the current J."""
+        a = self.alpha
+        if self.law == "compression-only":
+            pp = np.maximum(p, 0.0)
+            return a * pp, a * pp
+        if self.law == "literal":
+            pp, pm = np.maximum(p, 0.0), np.maximum(-p, 0.0)
+            return a * pp, a * pp + a * pm * (J - 1.0)
+        chi = np.asarray(self.law(J, p), dtype=float)
+        eps = 1e-7 * np.maximum(np.abs(J), 1.0)
+        slope = (np.asarray(self.law(J + eps, p), dtype=float) - chi) / eps
+        s = np.maximum(-slope, 0.0)
+        return s, chi + s * J
+
+    # -- assembly -------------------------------------------------------------
+    def _system(self, state, dt=None, J_old=None):
+        ops = self.disc.ops
+        J = state.J if state.J is not None else np.full(ops.nc, self.J0)
+        self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
+        s, c = self._linearised_production(J, state.p)
+        self.sink.setValue(s)
+        self.source.setValue(c + self._tvd_correction(J, state.flux))
+        term = fipy.UpwindConvectionTerm(coeff=self.face_velocity) \
+            + fipy.ImplicitSourceTerm(coeff=self.sink) - self.source
+        if dt is not None:
+            self.var.setValue(J_old if J_old is not None else J)
+            self.var.updateOld()
+            term = fipy.TransientTerm(coeff=1.0) + term
+        return term_matrix(term, self.var, dt=dt)
+
+    def _tvd_correction(self, J: np.ndarray, flux: np.ndarray) -> np.ndarray:
+        """Per-volume source -(1/V) sum_f F_f (J_f^TVD - J_f^upwind) on interior faces."""
+        if self.scheme == "upwind":
+            return np.zeros_like(J)
+        ops = self.disc.ops
+        fi = ops._fi
+        i0, i1 = ops.id0[fi], ops.id1[fi]
+        F = flux[fi]
+        up = np.where(F >= 0, i0, i1)
+        down = np.where(F >= 0, i1, i0)
+        # gradient of J with J0 on the inlet and the cell value elsewhere on the boundary
+        Jf = ops.interpolate_cell_field(J)
+        Jf = np.where(np.asarray(self.disc.grid.inlet), self.J0, Jf)
+        grad = np.array([(ops.S @ (Jf * ops.areas * ops.normals[k])) / ops.volumes for k in (0, 1)])
+        d = np.asarray(self.disc.mesh.cellCenters)[:, down] - np.asarray(self.disc.mesh.cellCenters)[:, up]
+        jump = J[down] - J[up]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(np.abs(jump) > 1e-300, 2.0 * (grad[:, up] * d).sum(0) / jump - 1.0, 0.0)
+        face_tvd = 0.5 * _van_leer(r) * jump
+        net = np.zeros_like(J)
+        np.add.at(net, i0, F * face_tvd)
+        np.add.at(net, i1, -F * face_tvd)
+        return -net / ops.volumes
+
+    def solve(self, state, dt=None, J_old=None) -> np.ndarray:
+        """New J for the given fluxes and pressure (one linear solve)."""
+        A, b = self._system(state, dt, J_old)
+        return self.solver.solve(b, A)
+
+    def residual(self, state, dt=None, J_old=None) -> float:
+        """Scale-free residual of the J equation at ``state`` (as for the flow)."""
+        A, b = self._system(state, dt, J_old)
+        J = state.J
+        r = A @ J - b
+        scale = abs(A) @ np.abs(J) + np.abs(b)
+        return float(np.linalg.norm(r) / max(np.linalg.norm(scale), 1e-300))

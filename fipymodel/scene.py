@@ -1,0 +1,142 @@
+"""A scene: geometry, equations, laws, parameters and numerics in one place.
+
+Build one with keyword arguments (every default documented below and in
+``fipymodel.parameters.PARAMETERS``) or from a built-in scene::
+
+    import fipymodel as fm
+    scene = fm.scene("paper", n=50, lam=0.2)
+    result = fm.solve(scene)          # an xarray.Dataset
+
+Every value is validated on construction: an unknown name, a wrong type or a
+value out of range raises :class:`~fipymodel.parameters.ParameterError` that
+names the parameter, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Callable
+
+from .geometry import Funnel
+from .parameters import PARAMETERS, ParameterError, validate
+
+__all__ = ["Scene", "SCENES", "scene"]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a run needs.  Defaults are the paper's steady scene at n = 50.
+
+    Physics: ``g = 0.907``, ``alpha = 1.575``, ``J0 = 20``, ``eta0 = 0.01``,
+    ``eta_star = 0.1`` (not in the paper: MODEL.md section 5), ``lam = 0.125``,
+    ``p0 = 0``.  Geometry: ``H = 1``, ``L = 0.5``, ``L0 = 0.2``, ``H1 = 0.7``
+    (45 degree walls).  Equations: inertia on, exponential viscosity,
+    compression-only grinding, upwind J convection.  Numerics: the coupled
+    Newton solver to relative residuals of 1e-8.
+
+    ``J_field`` (a function ``J(x, y)``) fixes J when ``grinding='none'``;
+    ``mask`` (a predicate ``inside(x, y)``) replaces the funnel shape.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    # physics
+    g: float = 0.907
+    alpha: float = 1.575
+    J0: float = 20.0
+    eta0: float = 0.01
+    eta_star: float = 0.1
+    lam: float = 0.125
+    p0: float = 0.0
+    # geometry and grid
+    H: float = 1.0
+    L: float = 0.5
+    L0: float = 0.2
+    H1: float = 0.7
+    n: int = 50
+    # equations and laws
+    inertia: bool = True
+    viscosity: str | Callable = "exponential"
+    grinding: str | Callable = "compression-only"
+    scheme: str = "upwind"
+    # numerics
+    solver: str = "coupled"
+    tolerance: float = 1e-8
+    max_iterations: int = 200
+    relax_velocity: float = 0.9
+    relax_pressure: float = 0.2
+    # transient
+    transient: bool = False
+    dt: float = 0.001
+    t_end: float = 105.0
+    adaptive_dt: bool = True
+    dt_max: float = 10.0
+    initial: str = "empty"
+    snapshots: tuple = ()
+    # advanced
+    J_field: Callable | None = field(default=None, compare=False)
+    mask: Callable | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        for name in PARAMETERS:
+            value = validate(name, getattr(self, name))
+            object.__setattr__(self, name, value)
+        if self.viscosity == "exponential" and self.eta_star < self.eta0:
+            raise ParameterError(
+                f"eta_star={self.eta_star} is below eta0={self.eta0}: eta0 is the minimum "
+                "viscosity (coarse grains) and eta_star the maximum (ground) in paper eq. 2.8; "
+                "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
+        snaps = tuple(float(t) for t in self.snapshots)
+        if any(not (0 < t <= self.t_end) for t in snaps):
+            raise ParameterError(f"snapshots={snaps} must lie in (0, t_end={self.t_end}]")
+        object.__setattr__(self, "snapshots", tuple(sorted(snaps)))
+        self.geometry  # validates the shape
+
+    @property
+    def geometry(self) -> Funnel:
+        return Funnel(H=self.H, L=self.L, L0=self.L0, H1=self.H1)
+
+    def replace(self, **changes) -> "Scene":
+        """A copy with some values changed (validated)."""
+        unknown = [k for k in changes if k not in {f.name for f in dataclasses.fields(self)}]
+        if unknown:
+            raise ParameterError(f"unknown parameter {unknown[0]!r}; known: "
+                                 f"{', '.join(sorted(PARAMETERS))}")
+        return dataclasses.replace(self, **changes)
+
+    def parameters(self) -> dict:
+        """Every parameter by name (callables by their name), for attributes."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name in ("J_field", "mask"):
+                value = "none" if value is None else getattr(value, "__name__", "user")
+            elif callable(value):
+                value = getattr(value, "__name__", "user")
+            out[f.name] = value
+        return out
+
+
+SCENES: dict[str, Scene] = {
+    s.name: s for s in [
+        Scene(name="paper",
+              description="steady funnel, exponential viscosity, grinding, inertia "
+                          "(paper eq. 3.1; eta0=0.01, eta_star=0.1)"),
+        Scene(name="paper-startup", transient=True,
+              snapshots=(0.00105, 0.0525, 0.105, 105.0),
+              description="transient start-up from the empty crusher, paper's snapshot times"),
+        Scene(name="channel", L0=0.5, H1=1.0, viscosity="constant", grinding="none",
+              inertia=False, eta0=1.0,
+              description="straight channel, constant viscosity: plane Poiseuille flow"),
+        Scene(name="funnel-newtonian", viscosity="constant", grinding="none", inertia=False,
+              eta0=1.0, description="funnel, constant viscosity eta0 = 1, Stokes, no grinding"),
+    ]
+}
+
+
+def scene(name: str = "paper", **changes) -> Scene:
+    """A built-in scene, optionally with some values changed."""
+    if name not in SCENES:
+        raise ParameterError(f"unknown scene {name!r}; built-in scenes: {', '.join(SCENES)}")
+    return SCENES[name].replace(**changes)

@@ -1,0 +1,61 @@
+"""Viscosity laws eta(J) (MODEL.md section 2, paper eq. 2.8).
+
+``exponential``:   eta = eta0 + (eta_star - eta0) exp(-lam (J - 1))
+``constant``:      eta = eta0       (the paper's "constant viscosity" comparisons)
+``constant-star``: eta = eta_star   (literal lam = 0 in eq. 2.8)
+
+eta0 is the minimum viscosity (coarse grains, large J), eta_star the maximum
+(fully ground, J = J* = 1).  A user law is any callable ``law(J) -> eta``
+working on numpy arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["ViscosityLaw", "viscosity_law", "VISCOSITY_LAWS"]
+
+VISCOSITY_LAWS = {
+    "exponential": "eta0 + (eta_star - eta0) exp(-lam (J - 1)) (paper eq. 2.8)",
+    "constant": "eta0 everywhere (the paper's constant-viscosity comparison)",
+    "constant-star": "eta_star everywhere (literal lam = 0 in eq. 2.8)",
+}
+
+
+class ViscosityLaw:
+    """A named or user-supplied eta(J) with its parameters bound."""
+
+    def __init__(self, name: str, function: Callable[[np.ndarray], np.ndarray],
+                 constant: bool, formula: str):
+        self.name = name
+        self.function = function
+        self.constant = constant
+        self.formula = formula
+
+    def __call__(self, J) -> np.ndarray:
+        return np.asarray(self.function(J), dtype=float)
+
+    def __repr__(self):
+        return f"ViscosityLaw({self.name!r}: {self.formula})"
+
+
+def viscosity_law(law, *, eta0: float, eta_star: float, lam: float) -> ViscosityLaw:
+    """Bind a law (a name from ``VISCOSITY_LAWS`` or a callable) to its parameters."""
+    if callable(law):
+        return ViscosityLaw(getattr(law, "__name__", "user"), law, False, "user law of J")
+    if law == "exponential":
+        if lam == 0 or eta_star == eta0:
+            return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta_star), True,
+                                f"{eta_star} (exponential law with lam*(eta_star-eta0) = 0)")
+        return ViscosityLaw(
+            law, lambda J: eta0 + (eta_star - eta0) * np.exp(-lam * (np.asarray(J) - 1.0)),
+            False, VISCOSITY_LAWS[law])
+    if law == "constant":
+        return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta0), True, f"eta0 = {eta0}")
+    if law == "constant-star":
+        return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta_star), True,
+                            f"eta_star = {eta_star}")
+    raise ValueError(f"viscosity law {law!r} is unknown; choose one of "
+                     f"{', '.join(VISCOSITY_LAWS)} or pass a callable eta(J)")

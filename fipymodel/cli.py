@@ -1,0 +1,129 @@
+"""Command line: ``fipymodel run | scenes | describe``.
+
+    fipymodel run [SCENE] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
+    fipymodel scenes
+    fipymodel describe [SCENE] [--set NAME=VALUE ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from .convergence import SolverDivergedError
+from .geometry import GeometryError
+from .parameters import PARAMETERS, ParameterError, parse_value
+from .scene import SCENES, scene as make_scene
+
+__all__ = ["main"]
+
+
+def _scene_from_args(args):
+    changes = {}
+    for item in args.set or []:
+        if "=" not in item:
+            raise ParameterError(f"--set {item!r} must look like NAME=VALUE")
+        name, text = item.split("=", 1)
+        name = name.strip()
+        changes[name] = parse_value(name, text.strip())
+    if args.n is not None:
+        changes["n"] = args.n
+    return make_scene(args.scene, **changes)
+
+
+def _summary(ds) -> str:
+    a = ds.attrs
+    lines = [f"scene {a['name']}  n={a['n']}  cells={a['number_of_cells']}  solver={a['solver_path']}",
+             f"  reason      {a['reason']} (converged={bool(a['converged'])}) after {a['iterations']} iterations",
+             "  residuals   " + "  ".join(f"{k[9:]}={a[k]:.2e}" for k in a if k.startswith("residual_")),
+             f"  wall time   {a['wall_time_s']:.2f} s",
+             f"  outflow     {a['outflow_rate']:.6g} (inflow {a['inflow_rate']:.6g}, "
+             f"balance error {a['mass_balance_error']:.1e})",
+             f"  max |vy|    {a['max_abs_vy']:.6g}   max p {a['max_p']:.6g}   min p {a['min_p']:.4g}"]
+    if "min_J" in a:
+        lines.append(f"  J range     [{a['min_J']:.4g}, {a['max_J']:.4g}]   cells with p<0: "
+                     f"{100 * a['fraction_p_negative']:.2f} %   J outside [1, J0]: "
+                     f"{100 * a['fraction_J_outside']:.2f} %")
+    return "\n".join(lines)
+
+
+def _cmd_run(args) -> int:
+    from .solve import solve
+    sc = _scene_from_args(args)
+    ds = solve(sc, progress=not args.quiet)
+    if args.out:
+        ds.to_netcdf(args.out)
+    print(_summary(ds))
+    if args.out:
+        print(f"  written     {args.out}")
+    return 0
+
+
+def _cmd_scenes(args) -> int:
+    width = max(len(n) for n in SCENES)
+    for name, sc in SCENES.items():
+        print(f"{name:<{width}}  {sc.description}")
+    return 0
+
+
+def _cmd_describe(args) -> int:
+    from .model import Model
+    sc = _scene_from_args(args)
+    d = Model(sc).describe()
+    print(f"scene {sc.name}: {sc.description}")
+    for eq, terms in d["equations"].items():
+        print(f"{eq}:")
+        for t in terms:
+            print(f"  + {t}")
+    print("boundary conditions:")
+    for b in d["boundary conditions"]:
+        print(f"  - {b}")
+    print("left out:")
+    for t in d["left out"]:
+        print(f"  - {t}")
+    return 0
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="fipymodel", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    names = ", ".join(sorted(PARAMETERS))
+
+    def scene_args(sp):
+        sp.add_argument("scene", nargs="?", default="paper",
+                        help=f"built-in scene ({', '.join(SCENES)}); default: paper")
+        sp.add_argument("--n", type=int, default=None, help="cells per unit length (h = 1/n)")
+        sp.add_argument("--set", action="append", metavar="NAME=VALUE",
+                        help=f"change one parameter (repeatable); names: {names}")
+
+    run = sub.add_parser("run", help="solve a scene and write its dataset")
+    scene_args(run)
+    run.add_argument("--out", metavar="FILE.nc", help="write the dataset to netCDF")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("-v", "--verbose", action="store_true", help="log residuals")
+    run.set_defaults(func=_cmd_run)
+    scenes = sub.add_parser("scenes", help="list the built-in scenes")
+    scenes.set_defaults(func=_cmd_scenes)
+    describe = sub.add_parser("describe", help="print the equations as assembled")
+    scene_args(describe)
+    describe.set_defaults(func=_cmd_describe)
+    return p
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
+                        format="%(message)s")
+    try:
+        return args.func(args)
+    except (ParameterError, GeometryError) as exc:
+        print(f"fipymodel: error: {exc}", file=sys.stderr)
+        return 2
+    except SolverDivergedError as exc:
+        print(f"fipymodel: solver stopped: {exc}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

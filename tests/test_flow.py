@@ -1,0 +1,106 @@
+"""Steady flow: Hagen-Poiseuille, conservation, symmetry, solver-path independence."""
+
+import numpy as np
+import pytest
+
+import fipymodel as fm
+from conftest import observed_order
+
+
+def solve_state(scene):
+    model = fm.Model(scene)
+    state, info = fm.solve_steady(model)
+    assert info["reason"] == "converged"
+    return model, state, info
+
+
+def poiseuille_error(n, p0=0.0, inertia=False, solver="coupled"):
+    sc = fm.scene("channel", n=n, p0=p0, inertia=inertia, solver=solver, eta0=0.5,
+                  max_iterations=20000)
+    model, state, _ = solve_state(sc)
+    x = np.asarray(model.grid.mesh.cellCenters[0])
+    q = p0 / sc.H                       # dp/dy, p = p0 on top, 0 at the bottom
+    exact = -(q + sc.g) * (sc.L ** 2 - x ** 2) / (2 * sc.eta0)
+    return np.linalg.norm(state.w - exact) / np.linalg.norm(exact), model, state
+
+
+def test_poiseuille_within_one_percent_on_20_cells():
+    err, _, state = poiseuille_error(20)
+    assert err < 0.01
+    assert np.max(np.abs(state.u)) < 1e-10 * np.max(np.abs(state.w))
+
+
+def test_poiseuille_second_order():
+    ns = [10, 20, 40]
+    errors = [poiseuille_error(n)[0] for n in ns]
+    assert observed_order(ns, errors) >= 1.8
+
+
+@pytest.mark.parametrize("inertia", [False, True])
+def test_poiseuille_with_inlet_pressure_follows_total_gradient(inertia):
+    err, model, state = poiseuille_error(20, p0=0.8, inertia=inertia)
+    assert err < 0.01
+    y = np.asarray(model.grid.mesh.cellCenters[1])
+    assert np.allclose(state.p, 0.8 * y, atol=1e-8)      # linear pressure
+
+
+def test_simple_path_gives_the_poiseuille_answer():
+    err_c, _, s_c = poiseuille_error(10)
+    err_s, _, s_s = poiseuille_error(10, solver="simplec")
+    assert abs(err_c - err_s) < 1e-6
+    assert np.allclose(s_c.w, s_s.w, rtol=0, atol=1e-6 * np.abs(s_c.w).max())
+
+
+@pytest.fixture(scope="module")
+def funnel():
+    return solve_state(fm.scene("funnel-newtonian", n=40, eta0=0.1, inertia=True))
+
+
+def test_funnel_mass_conservation(funnel):
+    model, state, _ = funnel
+    inflow, outflow = model.disc.boundary_flow_rates(state.flux)
+    assert inflow > 0
+    assert abs(inflow - outflow) / inflow < 1e-6
+
+
+def test_funnel_symmetry(funnel):
+    model, state, _ = funnel
+    grid = model.grid
+    for values, sign in ((state.u, -1), (state.w, 1), (state.p, 1)):
+        f = grid.to_full(values)
+        mirrored = sign * f[:, ::-1]
+        scale = np.nanmax(np.abs(f))
+        assert np.nanmax(np.abs(f - mirrored)) <= 1e-8 * scale
+
+
+def test_funnel_pressure_exceeds_hydrostatic_channel_value(funnel):
+    """The narrowing makes the medium push on the walls: p > 0 inside, 0 at the outlet."""
+    model, state, _ = funnel
+    assert state.p.max() > 0.05
+    outlet_cells = model.disc.ops.id0[np.asarray(model.grid.outlet)]
+    assert np.abs(state.p[outlet_cells]).max() < state.p.max()
+
+
+def test_simplec_and_coupled_converge_to_the_same_fields():
+    """Relaxation-independent Rhie-Chow: the answer does not depend on the path.
+
+    At a relative tolerance of 1e-10 the iterates agree to about 1e-8; we
+    allow 1e-6 (the issue's bound for changed relaxation factors).
+    """
+    sc = fm.scene("funnel-newtonian", n=20, eta0=0.2, inertia=True, tolerance=1e-10)
+    _, s_c, _ = solve_state(sc)
+    answers = []
+    for solver, ru, rp in (("simplec", 0.8, 1.0), ("simple", 0.7, 0.3)):
+        _, s, info = solve_state(sc.replace(solver=solver, relax_velocity=ru, relax_pressure=rp,
+                                            max_iterations=20000))
+        answers.append(s)
+    for s in answers:
+        for a, b in ((s_c.u, s.u), (s_c.w, s.w), (s_c.p, s.p)):
+            assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
+
+
+def test_no_driving_force_gives_rest():
+    sc = fm.scene("funnel-newtonian", n=20, g=0.0, p0=0.0)
+    model, state, info = solve_state(sc)
+    assert np.all(np.isfinite(state.w)) and np.abs(state.w).max() < 1e-14
+    assert np.abs(state.p).max() < 1e-14

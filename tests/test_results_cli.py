@@ -1,0 +1,84 @@
+"""Datasets are self-describing and round-trip through netCDF; the CLI rejects bad input."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import fipymodel as fm
+from fipymodel.cli import main
+
+
+@pytest.fixture(scope="module")
+def channel_ds():
+    return fm.solve(fm.scene("channel", n=10))
+
+
+def test_dataset_layout(channel_ds):
+    ds = channel_ds
+    assert ds["vy"].dims == ("y", "x") and ds.sizes == {"y": 10, "x": 10}
+    for name in ("vx", "vy", "p", "eta", "mask"):
+        assert "long_name" in ds[name].attrs and ds[name].attrs["units"] == "1"
+    for name in fm.PARAMETERS:
+        assert name in ds.attrs, name
+    assert ds.attrs["converged"] == 1 and ds.attrs["reason"] == "converged"
+    assert ds.attrs["fipy_version"] and ds.attrs["fipymodel_version"] == fm.__version__
+    assert ds.attrs["residual_continuity"] < 1e-8
+
+
+def test_nan_outside_the_medium():
+    ds = fm.solve(fm.scene("funnel-newtonian", n=10))
+    outside = ds["mask"].values == 0
+    assert outside.sum() == 100 - 88
+    assert np.all(np.isnan(ds["p"].values[outside]))
+    assert np.all(np.isfinite(ds["p"].values[~outside]))
+
+
+def test_netcdf_round_trip(channel_ds, tmp_path):
+    path = tmp_path / "r.nc"
+    channel_ds.to_netcdf(path)
+    back = xr.load_dataset(path)
+    xr.testing.assert_identical(back, channel_ds)
+
+
+def test_cli_run_writes_dataset(tmp_path, capsys):
+    out = tmp_path / "c.nc"
+    assert main(["run", "channel", "--n", "10", "--set", "eta0=2", "--set", "inertia=true",
+                 "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "converged" in text and "outflow" in text and "max |vy|" in text
+    ds = xr.load_dataset(out)
+    assert ds.attrs["eta0"] == 2.0 and ds.attrs["inertia"] == 1
+    # Poiseuille: max |vy| = g L^2 / (2 eta0) within 2 % at n = 10
+    assert ds.attrs["max_abs_vy"] == pytest.approx(0.907 * 0.25 / 4, rel=0.02)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "nosuchscene"], "unknown scene 'nosuchscene'"),
+    (["run", "channel", "--set", "viscosityy=1"], "unknown parameter 'viscosityy'"),
+    (["run", "channel", "--set", "eta0=-1"], "eta0=-1.0 is out of range; allowed: (0.0"),
+    (["run", "channel", "--set", "eta0=nan"], "eta0=nan must be finite"),
+    (["run", "channel", "--set", "inertia=maybe"], "inertia='maybe' must be true or false"),
+    (["run", "paper", "--n", "8"], "at least 4 are needed"),
+    (["run", "paper", "--set", "eta_star=0.001"], "eta_star=0.001 is below eta0"),
+    (["run", "paper", "--set", "L0=0.7"], "L0=0.7 must lie in (0, L=0.5]"),
+    (["run", "paper", "--set", "solver=magic"], "solver='magic' is not allowed"),
+])
+def test_cli_bad_input(argv, words, capsys):
+    assert main(argv) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_scenes_listing(capsys):
+    assert main(["scenes"]) == 0
+    out = capsys.readouterr().out
+    for name in fm.SCENES:
+        assert name in out
+
+
+def test_console_script_entry_point():
+    r = subprocess.run([sys.executable, "-m", "fipymodel.cli", "scenes"], capture_output=True,
+                       text=True, check=True)
+    assert "paper" in r.stdout

@@ -69,7 +69,8 @@ class Monitor:
 
     ``check(iteration, residuals)`` returns True when every residual is below
     its tolerance, raises :class:`SolverDivergedError` on NaN/inf or on growth
-    by ``growth_limit`` over the best value seen, and otherwise returns False.
+    by ``growth_limit`` over the best value seen (or over the tolerance, when
+    the best value is already below it), and otherwise returns False.
     """
 
     tolerances: dict
@@ -95,7 +96,8 @@ class Monitor:
                 raise SolverDivergedError(self.reason, iteration, residuals, self.hint,
                                           f"the {name} residual is {value}")
             best = self._best.get(name, value)
-            if value > self.growth_limit * max(best, 1e-300) and best > 0:
+            floor = max(best, self.tolerances.get(name, 0.0), 1e-300)
+            if value > self.growth_limit * floor:
                 self.reason = "diverged-growth"
                 raise SolverDivergedError(
                     self.reason, iteration, residuals, self.hint,

@@ -57,13 +57,13 @@ def newton_flow_step(model, state: FlowState, *, dt=None, old=None,
     rx = mom.A @ state.u - mom.bx + Gx(state.p)
     ry = mom.A @ state.w - mom.by + Gy(state.p)
     Axu, Axw, Ayu, Ayw = mom.A, None, None, mom.A
-    if model.variable_viscosity:
+    if model.transpose_term:
         ((Txu, Txw), (Tyu, Tyw)), (cx, cy) = disc.transpose_operator(eta_face)
         rx = rx - (Txu @ state.u + Txw @ state.w + cx)
         ry = ry - (Tyu @ state.u + Tyw @ state.w + cy)
         Axu, Axw, Ayu, Ayw = mom.A - Txu, -Txw, -Tyu, mom.A - Tyw
     rc = ops.S @ state.flux
-    residuals = disc.relative_residuals(state, mom, eta_face, model.variable_viscosity)
+    residuals = disc.relative_residuals(state, mom, eta_face, model.transpose_term)
     timers["assembly"] = timers.get("assembly", 0.0) + time.perf_counter() - t0
     if solver is None:
         return residuals, None, D
@@ -79,24 +79,25 @@ def newton_flow_step(model, state: FlowState, *, dt=None, old=None,
         Pyu, Pyw, Pyp = Sw @ Fu, Sw @ Fw, Sw @ Fp
     add = lambda a, b: a if b is None else (b if a is None else a + b)
     h = disc.grid.h
-    rows_c = [SFu / h, SFw / h, SFp / h]
-    rhs_c = -rc / h
+    blocks = [[add(Axu, Pxu), add(Axw, Pxw), add(Gx.M, Pxp)],
+              [add(Ayu, Pyu), add(Ayw, Pyw), add(Gy.M, Pyp)],
+              [SFu / h, SFw / h, SFp / h]]
+    rhs_parts = [-rx, -ry, -rc / h]
     if disc.closed:
-        pin = disc.pin_cell
-        keep = np.ones(disc.nc)
-        keep[pin] = 0.0
-        K = sp.diags(keep)
-        e = sp.csr_matrix(([1.0], ([pin], [pin])), shape=(disc.nc, disc.nc))
-        rows_c = [K @ rows_c[0], K @ rows_c[1], K @ rows_c[2] + e]
-        rhs_c = keep * rhs_c - (1 - keep) * state.p
-    jac = sp.bmat([[add(Axu, Pxu), add(Axw, Pxw), add(Gx.M, Pxp)],
-                   [add(Ayu, Pyu), add(Ayw, Pyw), add(Gy.M, Pyp)],
-                   rows_c], format="csc")
-    rhs = np.concatenate([-rx, -ry, rhs_c])
+        # closed domain: zero-mean pressure via a Lagrange multiplier that
+        # spreads any boundary-flux inconsistency uniformly over the cells
+        col, row = disc.mean_pressure_border()
+        blocks[0].append(None)
+        blocks[1].append(None)
+        blocks[2].append(col / h)
+        blocks.append([None, None, row, None])
+        rhs_parts.append(-np.atleast_1d(row @ state.p).ravel())
+    jac = sp.bmat(blocks, format="csc")
+    rhs = np.concatenate(rhs_parts)
     timers["jacobian"] = timers.get("jacobian", 0.0) + time.perf_counter() - t0
     delta = solver.solve(rhs, jac)
     nc = disc.nc
-    return residuals, (delta[:nc], delta[nc:2 * nc], delta[2 * nc:]), D
+    return residuals, (delta[:nc], delta[nc:2 * nc], delta[2 * nc:3 * nc]), D
 
 
 def solve_steady_coupled(model, state: FlowState | None = None, *,
@@ -129,8 +130,8 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
                 timers=timers)
         except LinearSolveError as exc:
             raise SolverDivergedError("diverged-linear-solve", iteration, residuals,
-                                      "the Jacobian is singular: check for a closed "
-                                      "domain without a pinned pressure or NaN inputs",
+                                      "the Jacobian is singular: check the parameters "
+                                      "for NaN/inf or a degenerate geometry",
                                       str(exc)) from exc
         residuals = {"momentum": r_mom, "continuity": r_cont}
         if model.micro is not None:

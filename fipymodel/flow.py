@@ -70,7 +70,7 @@ class FlowDiscretization:
     p_open : pressure on each face (used on open faces only).
     wall_velocity : (2, nfaces) prescribed velocity on wall faces (no slip: 0).
     inertia : include ``div(F v)`` (upwind) in the momentum equations.
-    pin_pressure : closed domain (no open face): pressure fixed to 0 in one cell.
+    A closed domain (no open face) fixes the pressure by its zero mean.
     body_force : optional (2, ncells) extra force per unit volume (manufactured
         solutions).
     """
@@ -90,7 +90,6 @@ class FlowDiscretization:
         self.inertia = bool(inertia)
         self.nc = ops.nc
         self.closed = not ops.open.any()
-        self.pin_cell = int(np.argmax(np.asarray(mesh.cellCenters[1]))) if self.closed else None
         nf = ops.nf
         self.wall_velocity = (np.zeros((2, nf)) if wall_velocity is None
                               else np.asarray(wall_velocity, dtype=float))
@@ -221,6 +220,14 @@ class FlowDiscretization:
     def face_flux(self, state: FlowState, D_face: np.ndarray) -> np.ndarray:
         Fu, Fw, Fp, f0 = self.flux_operator(D_face)
         return Fu @ state.u + Fw @ state.w + Fp @ state.p + f0
+
+    def mean_pressure_border(self):
+        """Border of a closed domain's system: column ``V`` (a uniform
+        multiplier in continuity) and row ``V^T / sum V`` (zero-mean pressure)."""
+        V = self.ops.volumes
+        col = sp.csr_matrix(V.reshape(-1, 1))
+        row = sp.csr_matrix((V / V.sum()).reshape(1, -1))
+        return col, row
 
     # -- residuals ------------------------------------------------------------
     def residuals(self, state: FlowState, mom: MomentumSystem, eta_face=None,

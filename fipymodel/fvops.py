@@ -117,11 +117,37 @@ class FaceOperators:
         M = self.average + self._mask(self.open) @ self.first
         return Affine(M.tocsr(), np.where(self.wall, wall_value, 0.0))
 
-    def pressure_face_value(self, open_value: np.ndarray) -> Affine:
-        """Pressure on faces: average inside, cell value on walls (zero
-        gradient), the prescribed value on open faces (FiPy's faceValue)."""
+    def pressure_face_value(self, open_value: np.ndarray, extrapolate: bool = True) -> Affine:
+        """Pressure on faces: average inside, the prescribed value on open
+        faces, and on walls the linear extrapolation ``1.5 p_P - 0.5 p_Q`` along
+        the wall normal (Q: the cell behind P), or ``p_P`` where P has no cell
+        behind it or ``extrapolate`` is False (FiPy's zero-gradient faceValue,
+        first order where dp/dn != 0 on the wall)."""
         M = self.average + self._mask(self.wall) @ self.first
+        if extrapolate:
+            f, Q = self.wall_faces_and_cells_behind()
+            ok = Q >= 0
+            P = self.id0[f[ok]]
+            E = sp.csr_matrix((np.concatenate([0.5 * np.ones(ok.sum()), -0.5 * np.ones(ok.sum())]),
+                               (np.concatenate([f[ok], f[ok]]), np.concatenate([P, Q[ok]]))),
+                              shape=(self.nf, self.nc))
+            M = M + E
         return Affine(M.tocsr(), np.where(self.open, open_value, 0.0))
+
+    def wall_faces_and_cells_behind(self):
+        """Wall faces f and, for each, the cell Q across the face of its cell P
+        opposite to f (-1 where that face is on the boundary)."""
+        mesh = self.mesh
+        f = np.flatnonzero(self.wall)
+        P = self.id0[f]
+        fc = np.asarray(mesh.faceCenters)
+        cc = np.asarray(mesh.cellCenters)
+        cand = np.asarray(mesh.cellFaceIDs)[:, P]
+        target = 2 * cc[:, P] - fc[:, f]
+        dist = np.linalg.norm(fc[:, cand] - target[:, None, :], axis=0)
+        opposite = cand[np.argmin(dist, axis=0), np.arange(f.size)]
+        other = np.where(self.id0[opposite] == P, self.id1[opposite], self.id0[opposite])
+        return f, np.where(self.interior[opposite], other, -1)
 
     # -- normal gradients ------------------------------------------------
     def _dirichlet_normal_gradient(self, on, value) -> Affine:

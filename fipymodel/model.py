@@ -22,7 +22,11 @@ __all__ = ["Model", "build_model"]
 class Model:
     """The grid, flow discretisation, laws and (optional) J equation of a scene."""
 
-    def __init__(self, scene: Scene, *, body_force=None, wall_velocity=None, open_faces=None):
+    def __init__(self, scene: Scene, *, body_force=None, wall_velocity=None, open_faces=None,
+                 transpose_term: bool | None = None):
+        """``body_force`` and ``wall_velocity`` (arrays, or callables of the grid)
+        and ``open_faces`` serve verification (manufactured solutions);
+        ``transpose_term=False`` drops div(eta (grad v)^T) to show that it matters."""
         self.scene = scene
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
         mesh = grid.mesh
@@ -30,6 +34,10 @@ class Model:
         p_open = np.where(fy > 0.5 * scene.H, scene.p0, 0.0)
         if callable(wall_velocity):
             wall_velocity = wall_velocity(grid)
+        if callable(body_force):
+            body_force = body_force(grid)
+        if callable(open_faces):
+            open_faces = open_faces(grid)
         self.disc = FlowDiscretization(grid, g=scene.g, p_open=p_open, inertia=scene.inertia,
                                        wall_velocity=wall_velocity, open_faces=open_faces,
                                        body_force=body_force)
@@ -46,6 +54,7 @@ class Model:
             self.fixed_J = None
         self.J_varies = grinding or self.fixed_J is not None
         self.variable_viscosity = (not self.law.constant) and self.J_varies
+        self.transpose_term = self.variable_viscosity if transpose_term is None else bool(transpose_term)
         if not self.J_varies:
             eta = float(np.asarray(self.law(np.array([scene.J0])))[0])
             self._constant_eta = np.full(self.disc.ops.nf, eta)
@@ -100,7 +109,7 @@ class Model:
         mom.append(f"DiffusionTerm: div(eta grad v), eta = {self.law.formula}"
                    if self.J_varies else
                    f"DiffusionTerm: div(eta grad v), eta = {self._constant_eta[0]:g} (constant)")
-        if self.variable_viscosity:
+        if self.transpose_term:
             mom.append("transpose viscous term: div(eta (grad v)^T) = grad eta . grad v^T "
                        "(variable eta; paper eqs. 2.12-2.13)")
         mom.append("pressure gradient: -grad p (Gauss)")
@@ -111,7 +120,7 @@ class Model:
             left_out.append("TransientTerm: steady scene")
         if not s.inertia:
             left_out.append("convection (v . grad) v: Stokes scene (inertia = false)")
-        if not self.variable_viscosity:
+        if not self.transpose_term:
             left_out.append("transpose viscous term grad eta . grad v^T: eta is constant, "
                             "so div(eta (grad v)^T) = eta grad(div v) = 0")
         if self.micro is None:
@@ -125,7 +134,7 @@ class Model:
             eqs["microinertia"] = self.micro.describe(transient)
         bcs = []
         if self.disc.closed:
-            bcs.append("closed domain: pressure pinned to 0 in one cell")
+            bcs.append("closed domain: pressure fixed by its zero mean (Lagrange multiplier)")
         else:
             bcs.append(f"inlet: p = p0 = {s.p0}, zero-gradient velocity"
                        + (f", J = J0 = {s.J0}" if self.micro is not None else ""))

@@ -94,7 +94,7 @@ def solve_steady_simple(model, state: FlowState | None = None, *,
             cached["mom"] = mom
         D = disc.face_D(mom.a_p)
         state.flux = disc.face_flux(state, D)
-        r_mom, r_cont = disc.relative_residuals(state, mom, eta_face, model.variable_viscosity)
+        r_mom, r_cont = disc.relative_residuals(state, mom, eta_face, model.transpose_term)
         timers["assembly"] += time.perf_counter() - t0
         residuals = {"momentum": r_mom, "continuity": r_cont}
         if model.micro is not None:
@@ -109,7 +109,7 @@ def solve_steady_simple(model, state: FlowState | None = None, *,
         extra = (1.0 - alpha_u) / alpha_u * a_p
         bx = mom.bx - disc.vgrad_p[0](state.p) + extra * state.u
         by = mom.by - disc.vgrad_p[1](state.p) + extra * state.w
-        if model.variable_viscosity:
+        if model.transpose_term:
             ((Txu, Txw), (Tyu, Tyw)), (cx, cy) = disc.transpose_operator(eta_face)
             bx += Txu @ state.u + Txw @ state.w + cx
             by += Tyu @ state.u + Tyw @ state.w + cy
@@ -132,15 +132,14 @@ def solve_steady_simple(model, state: FlowState | None = None, *,
                 dc_face_var.setValue(dc_face)
                 L, _ = term_matrix(pressure_correction_term(dc_face_var), pc)
                 if disc.closed:
-                    L = L.tolil()
-                    L[disc.pin_cell, :] = 0.0
-                    L[disc.pin_cell, disc.pin_cell] = 1.0
+                    col, row = disc.mean_pressure_border()
+                    L = sp.bmat([[L, col], [row, None]])
                 timers["assembly"] += time.perf_counter() - t0
                 correction_solver.factorize(L)
             rhs = ops.S @ flux_star
             if disc.closed:
-                rhs[disc.pin_cell] = 0.0
-            p_corr = correction_solver.solve(rhs)
+                rhs = np.append(rhs, 0.0)
+            p_corr = correction_solver.solve(rhs)[:disc.nc]
         except LinearSolveError as exc:
             raise SolverDivergedError("diverged-linear-solve", iteration, residuals,
                                       "lower the relaxation factors", str(exc)) from exc

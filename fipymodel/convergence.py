@@ -31,8 +31,9 @@ class Tolerances:
     continuity: float = 1e-8
     microinertia: float = 1e-8
     max_iterations: int = 200
-    #: a residual this many times larger than its smallest value so far is divergence
-    growth_limit: float = 1e6
+    #: a residual this many times larger than its smallest value so far
+    #: (at least 1e-6) is divergence
+    growth_limit: float = 1e4
 
     def __post_init__(self):
         for name in ("momentum", "continuity", "microinertia"):
@@ -69,12 +70,15 @@ class Monitor:
 
     ``check(iteration, residuals)`` returns True when every residual is below
     its tolerance, raises :class:`SolverDivergedError` on NaN/inf or on growth
-    by ``growth_limit`` over the best value seen (or over the tolerance, when
-    the best value is already below it), and otherwise returns False.
+    by ``growth_limit`` over the best value seen (best values below
+    ``growth_floor`` count as the floor: the scale-free residuals lie in
+    [0, 1], so a rise from 1e-12 to 1e-5 is a perturbation, not divergence),
+    and otherwise returns False.
     """
 
     tolerances: dict
-    growth_limit: float = 1e6
+    growth_limit: float = 1e4
+    growth_floor: float = 1e-6
     max_iterations: int = 200
     label: str = "solve"
     hint: str = "lower the relaxation factors or use a smaller time step"
@@ -95,14 +99,14 @@ class Monitor:
                 self.reason = "diverged-nan"
                 raise SolverDivergedError(self.reason, iteration, residuals, self.hint,
                                           f"the {name} residual is {value}")
-            best = self._best.get(name, value)
-            floor = max(best, self.tolerances.get(name, 0.0), 1e-300)
-            if value > self.growth_limit * floor:
+            best = self._best.get(name)
+            if best is not None and value > self.growth_limit * max(best, self.growth_floor):
                 self.reason = "diverged-growth"
                 raise SolverDivergedError(
                     self.reason, iteration, residuals, self.hint,
                     f"the {name} residual grew from {best:.3e} to {value:.3e}")
-            self._best[name] = min(best, value)
+            if value > 0:                     # an exactly zero start says nothing
+                self._best[name] = value if best is None else min(best, value)
         converged = all(residuals[k] <= tol for k, tol in self.tolerances.items() if k in residuals)
         now = time.perf_counter()
         if converged or now - self._last_log >= self.log_every or iteration == 0:

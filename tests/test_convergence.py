@@ -32,9 +32,16 @@ def test_growth_by_orders_of_magnitude_is_divergence():
     m = make_monitor(growth_limit=1e3)
     m.check(0, {"momentum": 1e-2})
     m.check(1, {"momentum": 1e-4})
+    m.check(2, {"momentum": 1e-2})                    # 100x: a setback, not divergence
     with pytest.raises(SolverDivergedError, match="grew") as err:
-        m.check(2, {"momentum": 1e0})
+        m.check(3, {"momentum": 0.5})
     assert err.value.reason == "diverged-growth"
+
+
+def test_rise_from_below_the_floor_is_not_divergence():
+    m = make_monitor()
+    m.check(0, {"momentum": 0.0})
+    assert not m.check(1, {"momentum": 1e-3})
 
 
 def test_iteration_limit_raises_with_reason():

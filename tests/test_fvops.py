@@ -37,10 +37,23 @@ def test_gauss_gradient_matches_fipy(setup):
     pb = rng.normal(size=ops.nf)
     p = fipy.CellVariable(mesh=mesh, value=rng.normal(size=ops.nc))
     p.constrain(fipy.FaceVariable(mesh=mesh, value=pb), where=fipy.FaceVariable(mesh=mesh, value=open_) > 0.5)
-    face = ops.pressure_face_value(pb)
+    face = ops.pressure_face_value(pb, extrapolate=False)
     assert np.allclose(face(p.value), p.faceValue.value, atol=1e-13)
     for k in (0, 1):
         assert np.allclose(ops.cell_gradient(face, k)(p.value), p.grad.value[k], atol=1e-11)
+
+
+def test_wall_pressure_extrapolation_is_exact_for_linear_fields(setup):
+    grid, mesh, ops, open_ = setup
+    x, y = (np.asarray(c) for c in mesh.cellCenters)
+    fx, fy = (np.asarray(c) for c in mesh.faceCenters)
+    p, pb = 0.4 * x - 1.3 * y + 2.0, 0.4 * fx - 1.3 * fy + 2.0
+    face = ops.pressure_face_value(pb)
+    f, Q = ops.wall_faces_and_cells_behind()
+    assert np.all(Q >= 0)                     # every wall cell has a cell behind it here
+    assert np.allclose(face(p), pb, atol=1e-12)
+    for k, exact in ((0, 0.4), (1, -1.3)):
+        assert np.allclose(ops.cell_gradient(face, k)(p), exact, atol=1e-11)
 
 
 def test_velocity_laplacian_matches_fipy_diffusion_term(setup):

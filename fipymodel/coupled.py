@@ -24,9 +24,9 @@ import scipy.sparse as sp
 
 from .convergence import Monitor, SolverDivergedError, Tolerances
 from .flow import FlowState
-from .linsolve import DirectSolver, LinearSolveError
+from .linsolve import DirectSolver, LinearSolveError, block_gauss_seidel_gmres
 
-__all__ = ["newton_flow_step", "solve_steady_coupled"]
+__all__ = ["NewtonSystem", "apply_correction", "newton_flow_step", "solve_steady_coupled"]
 
 
 def _upwind_face_values(ops, phi: np.ndarray, flux: np.ndarray) -> np.ndarray:
@@ -37,12 +37,48 @@ def _upwind_face_values(ops, phi: np.ndarray, flux: np.ndarray) -> np.ndarray:
     return np.where(ops.wall, 0.0, up)
 
 
-def newton_flow_step(model, state: FlowState, *, dt=None, old=None,
-                     solver: DirectSolver | None = None, timers: dict | None = None):
-    """Residuals at ``state`` and the Newton correction of (u, w, p).
+class NewtonSystem:
+    """Residuals of one iterate and, on demand, its Newton correction."""
 
-    Returns ``(residuals, correction, D_face)``; the correction is None when
-    only residuals were asked for (``solver is None``).
+    def __init__(self, residuals, D, build, coupled_J=False):
+        self.residuals = residuals
+        self.D = D
+        self._build = build
+        self.coupled_J = coupled_J
+
+    def correction(self, solver: DirectSolver, timers: dict):
+        """Solve the Newton system: (du, dw, dp[, dJ]).
+
+        With J in the system, the flow block K is factorised alone and the
+        whole system is solved by GMRES with the block Gauss-Seidel
+        preconditioner ``[[K, 0], [C, A_J]]`` (one K solve and one cheap J
+        solve per GMRES iteration): full-Newton convergence for the price of
+        the flow factorisation.  If GMRES fails, the J part is dropped and the
+        caller falls back to a Picard J update.
+        """
+        t0 = time.perf_counter()
+        K, rhs, nc, coupling = self._build()
+        timers["jacobian"] = timers.get("jacobian", 0.0) + time.perf_counter() - t0
+        delta = solver.solve(rhs, K)
+        flow = tuple(delta[k * nc:(k + 1) * nc] for k in range(3))
+        if coupling is None:
+            return flow
+        B, C, AJ, rJ = coupling
+        dJ = block_gauss_seidel_gmres(solver, K, B, C, AJ, rhs, rJ, first_flow=delta)
+        if dJ is None:
+            return flow
+        dx, dj = dJ
+        return tuple(dx[k * nc:(k + 1) * nc] for k in range(3)) + (dj,)
+
+
+def newton_flow_step(model, state: FlowState, *, dt=None, old=None, timers: dict | None = None,
+                     couple_J: bool = False, compact: bool = False):
+    """Assemble the flow equations at ``state``: a :class:`NewtonSystem`.
+
+    With ``couple_J`` (and a J equation) the system also holds the J rows and
+    the d(momentum)/dJ columns (through eta(J)), so one Newton step updates
+    (u, w, p, J) together; the correction then has four parts.
+    Updates ``state.flux`` to the Rhie-Chow fluxes of ``state``.
     """
     disc = model.disc
     ops = disc.ops
@@ -65,53 +101,108 @@ def newton_flow_step(model, state: FlowState, *, dt=None, old=None,
     rc = ops.S @ state.flux
     residuals = disc.relative_residuals(state, mom, eta_face, model.transpose_term)
     timers["assembly"] = timers.get("assembly", 0.0) + time.perf_counter() - t0
-    if solver is None:
-        return residuals, None, D
+    u, w, flux = state.u.copy(), state.w.copy(), state.flux.copy()
+    p = state.p.copy()
+    coupled_J = couple_J and model.micro is not None
+    if coupled_J:
+        t0 = time.perf_counter()
+        AJ, bJ, J_up, dRJ_dp = model.micro.newton_blocks(
+            state, dt=dt, J_old=None if old is None else old.J)
+        rJ = AJ @ state.J - bJ
+        scale = abs(AJ) @ np.abs(state.J) + np.abs(bJ)
+        residuals = residuals + (float(np.linalg.norm(rJ) / max(np.linalg.norm(scale), 1e-300)),)
+        # d R / d J through eta(J): -S diag(A_f * stress_f) d eta_f / d J
+        deta = sp.diags(model.law.derivative(state.J))
+        interp = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
+        stress = [disc.v_normal_grad[0](u), disc.v_normal_grad[1](w)]
+        if model.transpose_term:
+            fg = disc.face_gradients()
+            for i in (0, 1):
+                stress[i] = stress[i] + ops.normals[0] * fg[0][i](u) + ops.normals[1] * fg[1][i](w)
+        dRx_dJ = -(ops.S @ sp.diags(ops.areas * stress[0]) @ interp @ deta)
+        dRy_dJ = -(ops.S @ sp.diags(ops.areas * stress[1]) @ interp @ deta)
+        timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
 
-    t0 = time.perf_counter()
-    SFu, SFw, SFp = ops.S @ Fu, ops.S @ Fw, ops.S @ Fp
-    Pxu = Pxw = Pxp = Pyu = Pyw = Pyp = None
-    if disc.inertia:
-        uf = _upwind_face_values(ops, state.u, state.flux)
-        wf = _upwind_face_values(ops, state.w, state.flux)
-        Su, Sw = ops.S @ sp.diags(uf), ops.S @ sp.diags(wf)
-        Pxu, Pxw, Pxp = Su @ Fu, Su @ Fw, Su @ Fp
-        Pyu, Pyw, Pyp = Sw @ Fu, Sw @ Fw, Sw @ Fp
-    add = lambda a, b: a if b is None else (b if a is None else a + b)
-    h = disc.grid.h
-    blocks = [[add(Axu, Pxu), add(Axw, Pxw), add(Gx.M, Pxp)],
-              [add(Ayu, Pyu), add(Ayw, Pyw), add(Gy.M, Pyp)],
-              [SFu / h, SFw / h, SFp / h]]
-    rhs_parts = [-rx, -ry, -rc / h]
-    if disc.closed:
-        # closed domain: zero-mean pressure via a Lagrange multiplier that
-        # spreads any boundary-flux inconsistency uniformly over the cells
-        col, row = disc.mean_pressure_border()
-        blocks[0].append(None)
-        blocks[1].append(None)
-        blocks[2].append(col / h)
-        blocks.append([None, None, row, None])
-        rhs_parts.append(-np.atleast_1d(row @ state.p).ravel())
-    jac = sp.bmat(blocks, format="csc")
-    rhs = np.concatenate(rhs_parts)
-    timers["jacobian"] = timers.get("jacobian", 0.0) + time.perf_counter() - t0
-    delta = solver.solve(rhs, jac)
-    nc = disc.nc
-    return residuals, (delta[:nc], delta[nc:2 * nc], delta[2 * nc:3 * nc]), D
+    def build():
+        Fp_jac = Fp
+        if compact:
+            # Jacobian of the Rhie-Chow flux without the averaged cell-gradient
+            # part: a 5-point pressure stencil, far less LU fill; the residual
+            # keeps the full flux, so the converged answer is unchanged.
+            Fp_jac = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
+        SFu, SFw, SFp = ops.S @ Fu, ops.S @ Fw, ops.S @ Fp_jac
+        Pxu = Pxw = Pxp = Pyu = Pyw = Pyp = None
+        if disc.inertia:
+            Su = ops.S @ sp.diags(_upwind_face_values(ops, u, flux))
+            Sw = ops.S @ sp.diags(_upwind_face_values(ops, w, flux))
+            Pxu, Pxw, Pxp = Su @ Fu, Su @ Fw, Su @ Fp_jac
+            Pyu, Pyw, Pyp = Sw @ Fu, Sw @ Fw, Sw @ Fp_jac
+        add = lambda a, b: a if b is None else (b if a is None else a + b)
+        h = disc.grid.h
+        blocks = [[add(Axu, Pxu), add(Axw, Pxw), add(Gx.M, Pxp)],
+                  [add(Ayu, Pyu), add(Ayw, Pyw), add(Gy.M, Pyp)],
+                  [SFu / h, SFw / h, SFp / h]]
+        rhs_parts = [-rx, -ry, -rc / h]
+        coupling = None
+        if coupled_J:
+            SJ = ops.S @ sp.diags(J_up)
+            B = sp.bmat([[dRx_dJ], [dRy_dJ], [sp.csr_matrix((disc.nc, disc.nc))]], format="csr")
+            C = sp.bmat([[SJ @ Fu / h, SJ @ Fw / h, (SJ @ Fp_jac + sp.diags(dRJ_dp)) / h]],
+                        format="csr")
+            coupling = (B, C, (AJ / h).tocsr(), -rJ / h)
+        if disc.closed:
+            assert not coupled_J, 'a closed domain has no J inflow'
+            # closed domain: zero-mean pressure via a Lagrange multiplier that
+            # spreads any boundary-flux inconsistency uniformly over the cells
+            col, row = disc.mean_pressure_border()
+            blocks[0].append(None)
+            blocks[1].append(None)
+            blocks[2].append(col / h)
+            blocks.append([None, None, row, None])
+            rhs_parts.append(-np.atleast_1d(row @ p).ravel())
+        return sp.bmat(blocks, format="csr"), np.concatenate(rhs_parts), disc.nc, coupling
+
+    return NewtonSystem(residuals, D, build, coupled_J)
+
+
+def apply_correction(model, state: FlowState, system: NewtonSystem, correction,
+                     *, dt=None, J_old=None, timers: dict | None = None):
+    """Add a Newton correction to ``state``; without J in the Newton system,
+    follow it by one J solve with the new fluxes and pressure (Picard)."""
+    state.u += correction[0]
+    state.w += correction[1]
+    state.p += correction[2]
+    state.flux = model.disc.face_flux(state, system.D)
+    if len(correction) == 4:
+        state.J = state.J + correction[3]
+    elif model.micro is not None:
+        t0 = time.perf_counter()
+        state.J = model.micro.solve(state, dt=dt, J_old=J_old)
+        if timers is not None:
+            timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
 
 
 def solve_steady_coupled(model, state: FlowState | None = None, *,
                          tolerances: Tolerances = Tolerances(),
                          solver: DirectSolver | None = None, strict: bool = True,
-                         progress=None):
-    """Steady flow (and J) by Newton steps on (u, w, p) and J updates.
+                         progress=None, linear_backend: str = "auto", reuse: bool = False,
+                         couple_J: bool = True, compact: bool = False):
+    """Steady flow and J by Newton steps on (u, w, p, J).
+
+    The J rows enter through block-preconditioned GMRES (only the flow block
+    is factorised: a direct 4-field factorisation took SuperLU 840 s instead
+    of 8 s at n = 100).  ``couple_J=False`` updates J by one solve after each
+    flow step instead (Picard: same answer, more iterations).  ``compact=True`` drops
+    the averaged-gradient part of the Rhie-Chow flux from the Jacobian (half
+    the LU fill, more iterations).  ``linear_backend`` and ``reuse`` choose the
+    linear solver (linsolve.py).  None of these change the converged answer.
 
     Returns ``(state, info)``; ``info`` has the reason, iterations, final
     residuals, the time split and the linear-solver statistics.
     """
     disc = model.disc
     state = state if state is not None else model.initial_state()
-    solver = solver or DirectSolver()
+    solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
     tol = {"momentum": tolerances.momentum, "continuity": tolerances.continuity}
     if model.micro is not None:
         tol["microinertia"] = tolerances.microinertia
@@ -124,32 +215,24 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
     t_start = time.perf_counter()
     residuals = {}
     for iteration in range(tolerances.max_iterations + 1):
+        system = newton_flow_step(model, state, timers=timers, couple_J=couple_J,
+                                  compact=compact)
+        residuals = dict(zip(("momentum", "continuity", "microinertia"), system.residuals))
+        if model.micro is not None and "microinertia" not in residuals:
+            residuals["microinertia"] = model.micro.residual(state)
+        if monitor.check(iteration, residuals):
+            break
+        if iteration == tolerances.max_iterations:
+            monitor.not_converged(iteration, residuals, strict)
+            break
         try:
-            (r_mom, r_cont), delta, D = newton_flow_step(
-                model, state, solver=solver if iteration < tolerances.max_iterations else None,
-                timers=timers)
+            correction = system.correction(solver, timers)
         except LinearSolveError as exc:
             raise SolverDivergedError("diverged-linear-solve", iteration, residuals,
                                       "the Jacobian is singular: check the parameters "
                                       "for NaN/inf or a degenerate geometry",
                                       str(exc)) from exc
-        residuals = {"momentum": r_mom, "continuity": r_cont}
-        if model.micro is not None:
-            residuals["microinertia"] = model.micro.residual(state)
-        if monitor.check(iteration, residuals):
-            break
-        if delta is None:
-            monitor.not_converged(iteration, residuals, strict)
-            break
-        du, dw, dp = delta
-        state.u += du
-        state.w += dw
-        state.p += dp
-        state.flux = disc.face_flux(state, D)
-        if model.micro is not None:
-            t0 = time.perf_counter()
-            state.J = model.micro.solve(state)
-            timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
+        apply_correction(model, state, system, correction, timers=timers)
     wall = time.perf_counter() - t_start
     lin = solver.stats()
     info = {"solver": "coupled", "reason": monitor.reason, "converged": monitor.reason == "converged",

@@ -23,6 +23,7 @@ flux (second order where J is smooth, bounded at jumps).
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 import fipy
 
 from .fvops import term_matrix
@@ -112,7 +113,21 @@ class MicroinertiaEquation:
             self.var.setValue(J_old if J_old is not None else J)
             self.var.updateOld()
             term = fipy.TransientTerm(coeff=1.0) + term
-        return term_matrix(term, self.var, dt=dt)
+        A, b = term_matrix(term, self.var, dt=dt)
+        return self._hold_undetermined(A, b, J)
+
+    @staticmethod
+    def _hold_undetermined(A, b, J):
+        """Cells that nothing flows through and nothing grinds (zero diagonal:
+        e.g. a medium at rest) have no equation for J: keep their J."""
+        diag = A.diagonal()
+        idle = diag <= 1e-14 * max(np.abs(diag).max(), 1e-300)
+        if not idle.any():
+            return A, b
+        keep = sp.diags((~idle).astype(float))
+        A = (keep @ A + sp.diags(idle.astype(float))).tocsr()
+        b = np.where(idle, J, b)
+        return A, b
 
     def _tvd_correction(self, J: np.ndarray, flux: np.ndarray) -> np.ndarray:
         """Per-volume source -(1/V) sum_f F_f (J_f^TVD - J_f^upwind) on interior faces."""
@@ -137,6 +152,33 @@ class MicroinertiaEquation:
         np.add.at(net, i0, F * face_tvd)
         np.add.at(net, i1, -F * face_tvd)
         return -net / ops.volumes
+
+    def newton_blocks(self, state, dt=None, J_old=None):
+        """Pieces of the J rows of a coupled Newton step.
+
+        Returns ``(A, b, J_up, dR_dp)``: FiPy's matrix and right-hand side
+        (``R_J = A J - b``), the upwind face value of J that multiplies each
+        face flux (J0 on inflowing inlet faces) and d R_J / d p per cell.
+        """
+        A, b = self._system(state, dt, J_old)
+        ops = self.disc.ops
+        J, p, F = state.J, state.p, state.flux
+        id1 = np.where(ops.id1 >= 0, ops.id1, ops.id0)
+        J_up = np.where(F >= 0, J[ops.id0], J[id1])
+        inlet = np.asarray(self.disc.grid.inlet, dtype=bool)
+        J_up = np.where(inlet & (F < 0), self.J0, J_up)
+        J_up = np.where(ops.wall, 0.0, J_up)
+        V = ops.volumes
+        if self.law == "compression-only":
+            dR_dp = self.alpha * (p > 0) * (J - 1.0) * V
+        elif self.law == "literal":
+            dR_dp = self.alpha * (J - 1.0) * V
+        else:
+            eps = 1e-7 * np.maximum(np.abs(p), 1.0)
+            chi_plus = np.asarray(self.law(J, p + eps), dtype=float)
+            chi_minus = np.asarray(self.law(J, p - eps), dtype=float)
+            dR_dp = -(chi_plus - chi_minus) / (2 * eps) * V
+        return A, b, J_up, dR_dp
 
     def solve(self, state, dt=None, J_old=None) -> np.ndarray:
         """New J for the given fluxes and pressure (one linear solve)."""

@@ -28,6 +28,8 @@ class Model:
         and ``open_faces`` serve verification (manufactured solutions);
         ``transpose_term=False`` drops div(eta (grad v)^T) to show that it matters."""
         self.scene = scene
+        self._extras = dict(body_force=body_force, wall_velocity=wall_velocity,
+                            open_faces=open_faces, transpose_term=transpose_term)
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
         mesh = grid.mesh
         fy = np.asarray(mesh.faceCenters[1])
@@ -60,6 +62,14 @@ class Model:
             self._constant_eta = np.full(self.disc.ops.nf, eta)
         if self.micro is not None:
             self.micro.var.setValue(scene.J0)
+
+    def at_resolution(self, n: int) -> "Model | None":
+        """The same model on another grid (None if an extra is a fixed array)."""
+        extras = self._extras
+        if any(v is not None and not callable(v) and not isinstance(v, bool)
+               for v in extras.values()):
+            return None
+        return Model(self.scene.replace(n=n), **extras)
 
     # -- fields ----------------------------------------------------------------
     def J_of(self, state: FlowState) -> np.ndarray:

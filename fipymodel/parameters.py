@@ -96,6 +96,9 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
     _P("scheme", ("upwind", "tvd"), doc="convection scheme of the J equation"),
     # numerics
     _P("solver", ("coupled", "simplec", "simple"), doc="steady solver"),
+    _P("linear_solver", ("auto", "superlu", "pardiso"),
+       doc="sparse direct solver of the coupled solver (auto: pardiso if installed)"),
+    _P("grid_sequencing", bool, doc="start the coupled solver from coarser-grid solutions"),
     _P("tolerance", float, 0.0, 0.1, low_open=True, doc="relative residual tolerance"),
     _P("max_iterations", int, 1, 10**7, doc="iteration limit of the steady solver"),
     _P("relax_velocity", float, 0.0, 0.999, low_open=True, doc="SIMPLE velocity relaxation"),

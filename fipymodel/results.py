@@ -78,9 +78,15 @@ def state_dataset(model, state: FlowState, info: dict) -> xr.Dataset:
                     "solver_path": info["solver"]}
     for key, value in info.get("residuals", {}).items():
         solver_attrs[f"residual_{key}"] = float(value)
-    for key in ("time_assembly_s", "time_linear_s", "time_microinertia_s", "time_other_s"):
+    for key in ("time_assembly_s", "time_linear_s", "time_microinertia_s", "time_other_s",
+                "time_coarse_levels_s", "linear_factorizations", "linear_krylov_iterations"):
         if key in info:
             solver_attrs[key] = float(info[key])
+    if "linear_backend" in info:
+        solver_attrs["linear_backend"] = info["linear_backend"]
+    if "coarse_levels" in info:
+        solver_attrs["coarse_levels"] = np.asarray(info["coarse_levels"], dtype=np.int32)
+        solver_attrs["coarse_iterations"] = np.asarray(info["coarse_iterations"], dtype=np.int32)
     attrs.update(solver_attrs)
     attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})
     attrs.update({"h": grid.h, "number_of_cells": grid.number_of_cells,

@@ -62,6 +62,8 @@ class Scene:
     scheme: str = "upwind"
     # numerics
     solver: str = "coupled"
+    linear_solver: str = "auto"
+    grid_sequencing: bool = True
     tolerance: float = 1e-8
     max_iterations: int = 200
     relax_velocity: float = 0.9

@@ -9,6 +9,7 @@ from .convergence import Tolerances
 from .model import Model
 from .results import state_dataset
 from .scene import Scene
+from .sequencing import coarse_levels, interpolate_state
 from .simple import solve_steady_simple
 
 __all__ = ["solve", "solve_steady"]
@@ -22,15 +23,54 @@ def _tolerances(scene: Scene) -> Tolerances:
                       max_iterations=scene.max_iterations)
 
 
-def solve_steady(model: Model, state=None, progress=None):
-    """Steady state of ``model`` by the scene's solver: (state, info)."""
+def solve_steady(model: Model, state=None, progress=None, sequencing: bool | None = None):
+    """Steady state of ``model`` by the scene's solver: (state, info).
+
+    With ``sequencing`` (default: the scene's ``grid_sequencing``) and no
+    first guess, the coupled solver starts from the solution on the grids
+    n/2, n/4, ... (coarsest >= 25 cells per unit), interpolated.
+    """
     scene = model.scene
     tol = _tolerances(scene)
+    sequencing = scene.grid_sequencing if sequencing is None else sequencing
     if scene.solver == "coupled":
-        return solve_steady_coupled(model, state, tolerances=tol, progress=progress)
+        coarse_info = []
+        if state is None and sequencing:
+            state, coarse_info = _coarse_start(model, tol)
+        state, info = solve_steady_coupled(model, state, tolerances=tol, progress=progress,
+                                           linear_backend=scene.linear_solver)
+        if coarse_info:
+            info["coarse_levels"] = [c["n"] for c in coarse_info]
+            info["coarse_iterations"] = [c["iterations"] for c in coarse_info]
+            extra = sum(c["wall_time_s"] for c in coarse_info)
+            info["time_coarse_levels_s"] = extra
+            info["wall_time_s"] += extra
+        return state, info
     return solve_steady_simple(model, state, tolerances=tol, variant=scene.solver,
                                relax_velocity=scene.relax_velocity,
                                relax_pressure=scene.relax_pressure, progress=progress)
+
+
+def _coarse_start(model: Model, tol: Tolerances):
+    """Solve on the coarse levels, coarsest first; the interpolated first guess."""
+    levels = coarse_levels(model.scene)
+    state, previous, infos = None, None, []
+    for n in levels:
+        coarse = model.at_resolution(n)
+        if coarse is None:
+            return None, []
+        if previous is not None:
+            state = interpolate_state(previous[0], previous[1], coarse)
+        state, info = solve_steady_coupled(coarse, state, tolerances=tol,
+                                           linear_backend=model.scene.linear_solver)
+        info["n"] = n
+        infos.append(info)
+        log.info("coarse level n=%d: %d iterations, %.2f s", n, info["iterations"],
+                 info["wall_time_s"])
+        previous = (coarse, state)
+    if previous is None:
+        return None, []
+    return interpolate_state(previous[0], previous[1], model), infos
 
 
 def solve(scene: Scene, *, progress: bool = False):

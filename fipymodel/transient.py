@@ -18,7 +18,7 @@ import numpy as np
 import xarray as xr
 
 from .convergence import Monitor, SolverDivergedError
-from .coupled import newton_flow_step
+from .coupled import apply_correction, newton_flow_step
 from .flow import FlowState
 from .linsolve import DirectSolver, LinearSolveError
 from .results import state_dataset
@@ -34,7 +34,7 @@ MIN_DT = 1e-9
 def implicit_euler_step(model, old: FlowState, dt: float, *, tolerance: float,
                         max_iterations: int = 30, solver: DirectSolver | None = None):
     """One implicit-Euler step from ``old``: returns ``(state, iterations, residuals)``."""
-    solver = solver or DirectSolver()
+    solver = solver or DirectSolver(backend="auto")
     state = old.copy()
     tol = {"momentum": tolerance, "continuity": tolerance}
     if model.micro is not None:
@@ -45,21 +45,13 @@ def implicit_euler_step(model, old: FlowState, dt: float, *, tolerance: float,
                       hint="reduce dt (or keep adaptive_dt on)")
     residuals = {}
     for it in range(max_iterations + 1):
-        (r_m, r_c), delta, D = newton_flow_step(
-            model, state, dt=dt, old=old, solver=solver if it < max_iterations else None)
-        residuals = {"momentum": r_m, "continuity": r_c}
-        if model.micro is not None:
-            residuals["microinertia"] = model.micro.residual(state, dt=dt, J_old=old.J)
+        system = newton_flow_step(model, state, dt=dt, old=old, couple_J=True)
+        residuals = dict(zip(("momentum", "continuity", "microinertia"), system.residuals))
         if monitor.check(it, residuals):
             return state, it, residuals
-        if delta is None:
+        if it == max_iterations:
             monitor.not_converged(it, residuals)
-        state.u += delta[0]
-        state.w += delta[1]
-        state.p += delta[2]
-        state.flux = model.disc.face_flux(state, D)
-        if model.micro is not None:
-            state.J = model.micro.solve(state, dt=dt, J_old=old.J)
+        apply_correction(model, state, system, system.correction(solver, {}), dt=dt, J_old=old.J)
     raise AssertionError("unreachable")
 
 
@@ -84,7 +76,7 @@ def march(model, progress=None) -> xr.Dataset:
     if times[-1] < scene.t_end:
         times.append(scene.t_end)
     t, dt = 0.0, scene.dt
-    solver = DirectSolver()
+    solver = DirectSolver(backend=scene.linear_solver)
     t0 = time.perf_counter()
     steps, iterations, largest_dt = 0, 0, 0.0
     snaps, last_residuals = [], {}

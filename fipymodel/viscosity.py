@@ -28,14 +28,25 @@ class ViscosityLaw:
     """A named or user-supplied eta(J) with its parameters bound."""
 
     def __init__(self, name: str, function: Callable[[np.ndarray], np.ndarray],
-                 constant: bool, formula: str):
+                 constant: bool, formula: str, derivative: Callable | None = None):
         self.name = name
         self.function = function
         self.constant = constant
         self.formula = formula
+        self._derivative = derivative
 
     def __call__(self, J) -> np.ndarray:
         return np.asarray(self.function(J), dtype=float)
+
+    def derivative(self, J) -> np.ndarray:
+        """d eta / d J (analytic for the built-in laws, else central differences)."""
+        J = np.asarray(J, dtype=float)
+        if self.constant:
+            return np.zeros_like(J)
+        if self._derivative is not None:
+            return np.asarray(self._derivative(J), dtype=float)
+        eps = 1e-6 * np.maximum(np.abs(J), 1.0)
+        return (self(J + eps) - self(J - eps)) / (2 * eps)
 
     def __repr__(self):
         return f"ViscosityLaw({self.name!r}: {self.formula})"
@@ -51,7 +62,8 @@ def viscosity_law(law, *, eta0: float, eta_star: float, lam: float) -> Viscosity
                                 f"{eta_star} (exponential law with lam*(eta_star-eta0) = 0)")
         return ViscosityLaw(
             law, lambda J: eta0 + (eta_star - eta0) * np.exp(-lam * (np.asarray(J) - 1.0)),
-            False, VISCOSITY_LAWS[law])
+            False, VISCOSITY_LAWS[law],
+            derivative=lambda J: -lam * (eta_star - eta0) * np.exp(-lam * (J - 1.0)))
     if law == "constant":
         return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta0), True, f"eta0 = {eta0}")
     if law == "constant-star":

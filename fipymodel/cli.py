@@ -2,6 +2,7 @@
 
     fipymodel run [SCENE] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
     fipymodel scenes
+    fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
 """
 
@@ -67,6 +68,14 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
+def _cmd_parameters(args) -> int:
+    from .scene import Scene
+    defaults = Scene()
+    for name, p in PARAMETERS.items():
+        print(f"{name:<16} default {getattr(defaults, name)!s:<16} {p.describe_range():<38} {p.doc}")
+    return 0
+
+
 def _cmd_describe(args) -> int:
     from .model import Model
     sc = _scene_from_args(args)
@@ -105,6 +114,8 @@ def _parser():
     run.set_defaults(func=_cmd_run)
     scenes = sub.add_parser("scenes", help="list the built-in scenes")
     scenes.set_defaults(func=_cmd_scenes)
+    params = sub.add_parser("parameters", help="list every parameter with its default and range")
+    params.set_defaults(func=_cmd_parameters)
     describe = sub.add_parser("describe", help="print the equations as assembled")
     scene_args(describe)
     describe.set_defaults(func=_cmd_describe)

@@ -59,16 +59,21 @@ class NewtonSystem:
         t0 = time.perf_counter()
         K, rhs, nc, coupling = self._build()
         timers["jacobian"] = timers.get("jacobian", 0.0) + time.perf_counter() - t0
-        delta = solver.solve(rhs, K)
-        flow = tuple(delta[k * nc:(k + 1) * nc] for k in range(3))
+        split = lambda x: tuple(x[k * nc:(k + 1) * nc] for k in range(3))
         if coupling is None:
-            return flow
+            return split(solver.solve(rhs, K))
         B, C, AJ, rJ = coupling
-        dJ = block_gauss_seidel_gmres(solver, K, B, C, AJ, rhs, rJ, first_flow=delta)
-        if dJ is None:
-            return flow
-        dx, dj = dJ
-        return tuple(dx[k * nc:(k + 1) * nc] for k in range(3)) + (dj,)
+        if solver.reuse and solver._lu is not None:
+            # the last factorisation of K preconditions the new system
+            result = block_gauss_seidel_gmres(solver, K, B, C, AJ, rhs, rJ)
+            if result is not None:
+                return split(result[0]) + (result[1],)
+        solver.factorize(K)
+        first = solver.solve(rhs)
+        result = block_gauss_seidel_gmres(solver, K, B, C, AJ, rhs, rJ, first_flow=first)
+        if result is None:
+            return split(first)
+        return split(result[0]) + (result[1],)
 
 
 def newton_flow_step(model, state: FlowState, *, dt=None, old=None, timers: dict | None = None,
@@ -185,7 +190,7 @@ def apply_correction(model, state: FlowState, system: NewtonSystem, correction,
 def solve_steady_coupled(model, state: FlowState | None = None, *,
                          tolerances: Tolerances = Tolerances(),
                          solver: DirectSolver | None = None, strict: bool = True,
-                         progress=None, linear_backend: str = "auto", reuse: bool = False,
+                         progress=None, linear_backend: str = "auto", reuse: bool = True,
                          couple_J: bool = True, compact: bool = False):
     """Steady flow and J by Newton steps on (u, w, p, J).
 

@@ -153,7 +153,8 @@ def solve_steady_simple(model, state: FlowState | None = None, *,
             timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
     wall = time.perf_counter() - t_start
     lin = {k: momentum_solver.stats()[k] + correction_solver.stats()[k]
-           for k in momentum_solver.stats()}
+           for k in momentum_solver.stats() if k != "backend"}
+    lin["backend"] = momentum_solver.used_backend
     info = {"solver": variant, "reason": monitor.reason, "converged": monitor.reason == "converged",
             "iterations": iteration, "residuals": residuals, "wall_time_s": wall,
             "time_assembly_s": timers["assembly"],

@@ -122,7 +122,8 @@ def test_7_lambda_effect_under_eq_2_8():
     as specified, a larger lam makes eta decay faster with J, so the medium is
     *less* viscous for J > 1, flows faster, spends less time under pressure and
     keeps a *higher* J.  We measure that (the statement fails with these
-    defaults; see docs/paper-statements.md) and pin the direction here."""
+    defaults; see the README, "Where we differ from the paper") and pin the
+    direction here."""
     outlet_J = []
     for lam in (0.05, 0.125, 0.2):
         model, s = solve(lam=lam)

@@ -178,11 +178,16 @@ def apply_correction(model, state: FlowState, system: NewtonSystem, correction,
     state.w += correction[1]
     state.p += correction[2]
     state.flux = model.disc.face_flux(state, system.D)
+    # the discrete J lies in [J_low, J_high] (an M-matrix transport with a
+    # sink toward 1 and inflow J0): projecting the iterate keeps eta(J)
+    # finite when a far-off step (or a J solve with not yet conservative
+    # fluxes) overshoots; the converged answer is inside the bounds anyway
+    low, high = model.J_bounds
     if len(correction) == 4:
-        state.J = state.J + correction[3]
+        state.J = np.clip(state.J + correction[3], low, high)
     elif model.micro is not None:
         t0 = time.perf_counter()
-        state.J = model.micro.solve(state, dt=dt, J_old=J_old)
+        state.J = np.clip(model.micro.solve(state, dt=dt, J_old=J_old), low, high)
         if timers is not None:
             timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
 
@@ -219,12 +224,24 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
     timers = {}
     t_start = time.perf_counter()
     residuals = {}
+    def assemble(trial):
+        try:
+            system = newton_flow_step(model, trial, timers=timers, couple_J=couple_J,
+                                      compact=compact)
+        except FloatingPointError as exc:
+            raise SolverDivergedError("diverged-nan", iteration, residuals,
+                                      "the iterate left the range where the laws are finite: "
+                                      "try a transient start or milder parameters",
+                                      str(exc)) from exc
+        res = dict(zip(("momentum", "continuity", "microinertia"), system.residuals))
+        if model.micro is not None and "microinertia" not in res:
+            res["microinertia"] = model.micro.residual(trial)
+        return system, res
+
+    iteration = 0
+    system, residuals = assemble(state)
+    damped_steps = 0
     for iteration in range(tolerances.max_iterations + 1):
-        system = newton_flow_step(model, state, timers=timers, couple_J=couple_J,
-                                  compact=compact)
-        residuals = dict(zip(("momentum", "continuity", "microinertia"), system.residuals))
-        if model.micro is not None and "microinertia" not in residuals:
-            residuals["microinertia"] = model.micro.residual(state)
         if monitor.check(iteration, residuals):
             break
         if iteration == tolerances.max_iterations:
@@ -237,10 +254,24 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
                                       "the Jacobian is singular: check the parameters "
                                       "for NaN/inf or a degenerate geometry",
                                       str(exc)) from exc
-        apply_correction(model, state, system, correction, timers=timers)
+        # backtracking on the worst scale-free residual: a full step that makes
+        # it worse is halved (up to 3 times).  The max(p, 0) switch and upwind
+        # switches can otherwise trap Newton in a cycle (seen for alpha = 1e3).
+        merit = max(residuals.values())
+        step = 1.0
+        for attempt in range(4):
+            trial = state.copy()
+            apply_correction(model, trial, system, tuple(step * c for c in correction),
+                             timers=timers)
+            trial_system, trial_residuals = assemble(trial)
+            if max(trial_residuals.values()) <= merit or attempt == 3 or iteration == 0:
+                break
+            step *= 0.5
+        damped_steps += step < 1.0
+        state, system, residuals = trial, trial_system, trial_residuals
     wall = time.perf_counter() - t_start
     lin = solver.stats()
-    info = {"solver": "coupled", "reason": monitor.reason, "converged": monitor.reason == "converged",
+    info = {"solver": "coupled", "damped_steps": int(damped_steps), "reason": monitor.reason, "converged": monitor.reason == "converged",
             "iterations": iteration, "residuals": residuals, "wall_time_s": wall,
             "time_assembly_s": timers.get("assembly", 0.0) + timers.get("jacobian", 0.0),
             "time_linear_s": lin["factor_time_s"] + lin["solve_time_s"],

@@ -62,6 +62,11 @@ class Model:
             self._constant_eta = np.full(self.disc.ops.nf, eta)
         if self.micro is not None:
             self.micro.var.setValue(scene.J0)
+        # bounds of the discrete J: >= min(1, initial J) for every law, <= J0
+        # for compression-only grinding (the literal law grows J under tension)
+        low = 0.0 if (scene.transient and scene.initial == "empty") else 1.0
+        high = scene.J0 if scene.grinding == "compression-only" else np.inf
+        self.J_bounds = (low, high)
 
     def at_resolution(self, n: int) -> "Model | None":
         """The same model on another grid (None if an extra is a fixed array)."""

@@ -88,7 +88,7 @@ def march(model, progress=None) -> xr.Dataset:
             try:
                 new, its, last_residuals = implicit_euler_step(
                     model, state, step, tolerance=scene.tolerance, solver=solver)
-            except (SolverDivergedError, LinearSolveError, FloatingPointError) as exc:
+            except (SolverDivergedError, LinearSolveError, FloatingPointError) as exc:  # noqa: PERF203
                 if not scene.adaptive_dt or step * SHRINK < MIN_DT:
                     raise SolverDivergedError(
                         "diverged-time-step", steps, getattr(exc, "residuals", {}),

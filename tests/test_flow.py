@@ -5,6 +5,7 @@ import pytest
 
 import fipymodel as fm
 from conftest import observed_order
+from fipymodel.exact import poiseuille_vy
 
 
 def solve_state(scene):
@@ -19,8 +20,7 @@ def poiseuille_error(n, p0=0.0, inertia=False, solver="coupled"):
                   max_iterations=20000)
     model, state, _ = solve_state(sc)
     x = np.asarray(model.grid.mesh.cellCenters[0])
-    q = p0 / sc.H                       # dp/dy, p = p0 on top, 0 at the bottom
-    exact = -(q + sc.g) * (sc.L ** 2 - x ** 2) / (2 * sc.eta0)
+    exact = poiseuille_vy(x, p0=p0, g=sc.g, eta=sc.eta0)
     return np.linalg.norm(state.w - exact) / np.linalg.norm(exact), model, state
 
 

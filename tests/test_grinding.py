@@ -6,6 +6,7 @@ from scipy.integrate import quad
 
 import fipymodel as fm
 from conftest import observed_order
+from fipymodel.exact import characteristic_J
 
 
 def solve_state(scene, **model_kw):
@@ -28,8 +29,7 @@ def characteristic_error(n, scheme):
                   eta0=1.0, scheme=scheme, max_iterations=500)
     model, state, _ = solve_state(sc)
     x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
-    speed = (sc.p0 + sc.g) * (sc.L ** 2 - x ** 2) / (2 * sc.eta0)
-    exact = 1 + (sc.J0 - 1) * np.exp(-sc.alpha * sc.p0 * (sc.H ** 2 - y ** 2) / (2 * speed))
+    exact = characteristic_J(x, y, p0=sc.p0, g=sc.g, eta=sc.eta0, alpha=sc.alpha, J0=sc.J0)
     return np.abs(state.J - exact).sum() / np.abs(exact).sum()
 
 

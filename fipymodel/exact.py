@@ -1,0 +1,32 @@
+"""Exact solutions for verification (MODEL.md section 8).
+
+Straight channel of half-width L, constant viscosity eta, pressure p0 on the
+inlet (y = H) and 0 on the outlet: p = p0 y / H, q = dp/dy = p0 / H and
+
+    vy(x) = -(q + g) (L^2 - x^2) / (2 eta),   vx = 0.
+
+With compression-only grinding and one-way coupling (eta independent of J),
+J is constant along each vertical streamline except for the sink:
+
+    J(x, y) = 1 + (J0 - 1) exp(-alpha int_y^H p(s) / |vy(x)| ds)
+            = 1 + (J0 - 1) exp(-alpha p0 (H^2 - y^2) / (2 H |vy(x)|)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["poiseuille_vy", "characteristic_J"]
+
+
+def poiseuille_vy(x, *, p0: float, g: float, eta: float, L: float = 0.5, H: float = 1.0):
+    """Plane Hagen-Poiseuille velocity (negative: downward)."""
+    q = p0 / H
+    return -(q + g) * (L ** 2 - np.asarray(x) ** 2) / (2 * eta)
+
+
+def characteristic_J(x, y, *, p0: float, g: float, eta: float, alpha: float, J0: float,
+                     L: float = 0.5, H: float = 1.0):
+    """J along the streamlines of the Poiseuille channel (one-way coupling)."""
+    speed = np.abs(poiseuille_vy(x, p0=p0, g=g, eta=eta, L=L, H=H))
+    return 1 + (J0 - 1) * np.exp(-alpha * p0 * (H ** 2 - np.asarray(y) ** 2) / (2 * H * speed))

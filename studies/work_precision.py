@@ -74,7 +74,9 @@ def richardson(ns, values):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out-dir", default=str(OUT))
     args = ap.parse_args(argv)
+    out = pathlib.Path(args.out_dir)
     ns = [25, 50] if args.quick else [25, 50, 100, 200]
     rows = []
     for solver in ("coupled", "simplec"):
@@ -109,8 +111,8 @@ def main(argv=None):
          "wall_time": (("case", "n"), wall, {"long_name": "wall time", "units": "s"})},
         coords={"case": labels, "n": ("n", ns, {"long_name": "cells per unit length"})},
         attrs={"fipymodel_version": fm.__version__, "quick": int(args.quick)})
-    OUT.mkdir(parents=True, exist_ok=True)
-    ds.to_netcdf(OUT / "work_precision.nc")
+    out.mkdir(parents=True, exist_ok=True)
+    ds.to_netcdf(out / "work_precision.nc")
     print(f"{'case':<32}{'n':>5}{'error':>12}{'wall s':>9}")
     for i, label in enumerate(labels):
         for j, n in enumerate(ns):
@@ -128,8 +130,8 @@ def main(argv=None):
     ax.set_title("work-precision")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(OUT / "work_precision.png", dpi=120)
-    print(f"written {OUT / 'work_precision.nc'} and work_precision.png")
+    fig.savefig(out / "work_precision.png", dpi=120)
+    print(f"written {out / 'work_precision.nc'} and work_precision.png")
     return ds
 
 

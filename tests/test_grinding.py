@@ -118,3 +118,15 @@ def test_matrix_changes_with_the_viscosity():
     J2[: model.disc.nc // 2] = 1.0
     A2 = model.disc.momentum(state, model.eta_face(J2)).A
     assert abs(A1 - A2).max() > 1e-3
+
+
+def my_compression_only(J, p):
+    return -1.575 * np.maximum(p, 0.0) * (J - 1.0)
+
+
+def test_user_production_law_reproduces_the_built_in_one():
+    """A callable chi(J, p) is linearised with its decreasing part implicit."""
+    _, ref, _ = solve_state(fm.scene("paper", n=20))
+    _, mine, _ = solve_state(fm.scene("paper", n=20, grinding=my_compression_only))
+    assert np.abs(mine.J - ref.J).max() <= 1e-6 * ref.J.max()
+    assert np.abs(mine.w - ref.w).max() <= 1e-6 * np.abs(ref.w).max()

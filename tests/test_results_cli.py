@@ -82,3 +82,28 @@ def test_console_script_entry_point():
     r = subprocess.run([sys.executable, "-m", "fipymodel.cli", "scenes"], capture_output=True,
                        text=True, check=True)
     assert "paper" in r.stdout
+
+
+def test_describe_lists_terms_by_need(capsys):
+    assert main(["describe", "paper"]) == 0
+    paper = capsys.readouterr().out
+    assert "transpose viscous term" in paper.split("left out:")[0]
+    assert "microinertia:" in paper and "UpwindConvectionTerm" in paper
+    assert main(["describe", "funnel-newtonian"]) == 0
+    newtonian = capsys.readouterr().out
+    assembled, left_out = newtonian.split("left out:")
+    assert "transpose viscous term" not in assembled and "grad eta" in left_out
+    assert "microinertia:" not in assembled and "nothing is ground" in left_out
+    assert "convection (v . grad) v: Stokes scene" in left_out
+
+
+def test_assembled_momentum_terms_match_the_scene():
+    steady = fm.Model(fm.scene("paper", n=20))
+    state = steady.initial_state()
+    assert steady.disc.momentum(state, steady.eta_face(state.J)).terms == ["convection", "viscous"]
+    stokes = fm.Model(fm.scene("funnel-newtonian", n=20))
+    assert stokes.disc.momentum(stokes.initial_state(), stokes.eta_face(None)).terms == ["viscous"]
+    assert stokes.micro is None and not stokes.transpose_term
+    transient = fm.Model(fm.scene("paper-startup", n=20))
+    s = transient.initial_state("empty")
+    assert transient.disc.momentum(s, transient.eta_face(s.J), dt=0.01).terms[0] == "transient"

@@ -34,6 +34,11 @@ class Model:
         mesh = grid.mesh
         fy = np.asarray(mesh.faceCenters[1])
         p_open = np.where(fy > 0.5 * scene.H, scene.p0, 0.0)
+        if scene.domain == "cavity" and wall_velocity is None and open_faces is None:
+            # closed box; the lid (y = H) moves with speed 1 in +x
+            open_faces = np.zeros(mesh.numberOfFaces, dtype=bool)
+            lid = np.abs(fy - scene.H) < 1e-9 * grid.h
+            wall_velocity = np.array([lid.astype(float), np.zeros(mesh.numberOfFaces)])
         if callable(wall_velocity):
             wall_velocity = wall_velocity(grid)
         if callable(body_force):
@@ -150,6 +155,8 @@ class Model:
         bcs = []
         if self.disc.closed:
             bcs.append("closed domain: pressure fixed by its zero mean (Lagrange multiplier)")
+            if s.domain == "cavity":
+                bcs.append("lid y = H: vx = 1, vy = 0")
         else:
             bcs.append(f"inlet: p = p0 = {s.p0}, zero-gradient velocity"
                        + (f", J = J0 = {s.J0}" if self.micro is not None else ""))

@@ -88,6 +88,8 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
     _P("L", float, 0.0, 1e3, low_open=True, doc="half-width of the channel"),
     _P("H", float, 0.0, 1e3, low_open=True, doc="total height"),
     _P("n", int, 4, 4000, doc="cells per unit length (h = 1/n; paper: 200)"),
+    _P("domain", ("crusher", "cavity"),
+       doc="crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, lid moving +x"),
     # which equations and laws
     _P("inertia", bool, doc="include (v . grad) v (false: Stokes)"),
     _P("viscosity", ("exponential", "constant", "constant-star"), doc="viscosity law eta(J)"),

@@ -55,6 +55,7 @@ class Scene:
     L0: float = 0.2
     H1: float = 0.7
     n: int = 50
+    domain: str = "crusher"
     # equations and laws
     inertia: bool = True
     viscosity: str | Callable = "exponential"
@@ -84,6 +85,9 @@ class Scene:
         for name in PARAMETERS:
             value = validate(name, getattr(self, name))
             object.__setattr__(self, name, value)
+        if self.domain == "cavity" and self.grinding != "none":
+            raise ParameterError("a cavity has no inlet for fresh grains: use grinding='none' "
+                                 f"(got grinding={self.grinding!r})")
         if self.viscosity == "exponential" and self.eta_star < self.eta0:
             raise ParameterError(
                 f"eta_star={self.eta_star} is below eta0={self.eta0}: eta0 is the minimum "
@@ -133,6 +137,9 @@ SCENES: dict[str, Scene] = {
               description="straight channel, constant viscosity: plane Poiseuille flow"),
         Scene(name="funnel-newtonian", viscosity="constant", grinding="none", inertia=False,
               eta0=1.0, description="funnel, constant viscosity eta0 = 1, Stokes, no grinding"),
+        Scene(name="cavity", domain="cavity", L0=0.5, H1=1.0, g=0.0, viscosity="constant",
+              grinding="none", eta0=0.01, n=64,
+              description="lid-driven unit square, lid speed 1 in +x, Re = 1/eta0 = 100"),
     ]
 }
 

@@ -104,3 +104,24 @@ def test_no_driving_force_gives_rest():
     model, state, info = solve_state(sc)
     assert np.all(np.isfinite(state.w)) and np.abs(state.w).max() < 1e-14
     assert np.abs(state.p).max() < 1e-14
+
+
+def cavity_extremes(n):
+    ds = fm.solve(fm.scene("cavity", n=n))
+    assert ds.attrs["converged"] == 1
+    nx = ds.sizes["x"]
+    u = 0.5 * (ds["vx"].values[:, nx // 2 - 1] + ds["vx"].values[:, nx // 2])   # x = 0
+    v = 0.5 * (ds["vy"].values[nx // 2 - 1, :] + ds["vy"].values[nx // 2, :])   # y = 0.5
+    return u.min(), v.max(), v.min()
+
+
+def test_lid_driven_cavity_against_ghia_re100():
+    """Ghia, Ghia & Shin (1982), Re = 100: min u on the vertical centreline
+    -0.21090, extremes of v on the horizontal centreline 0.17527 and -0.24533.
+    Upwind convection is first order: we ask for 6 % / 3 % at n = 64 and for
+    the u error to shrink by at least 1.6x from n = 32 to 64."""
+    ghia = np.array([-0.21090, 0.17527, -0.24533])
+    e32 = np.abs(np.array(cavity_extremes(32)) - ghia) / np.abs(ghia)
+    e64 = np.abs(np.array(cavity_extremes(64)) - ghia) / np.abs(ghia)
+    assert e64[0] < 0.06 and e64[1] < 0.03 and e64[2] < 0.03
+    assert e64[0] < e32[0] / 1.6

@@ -107,3 +107,13 @@ def test_assembled_momentum_terms_match_the_scene():
     transient = fm.Model(fm.scene("paper-startup", n=20))
     s = transient.initial_state("empty")
     assert transient.disc.momentum(s, transient.eta_face(s.J), dt=0.01).terms[0] == "transient"
+
+
+@pytest.mark.parametrize("name", list(fm.SCENES))
+def test_every_built_in_scene_runs_from_the_cli(name, tmp_path, capsys):
+    extra = ["--set", "t_end=0.2", "--set", "snapshots=0.1,0.2"] if fm.SCENES[name].transient else []
+    out = tmp_path / f"{name}.nc"
+    assert main(["run", name, "--n", "20", "--quiet", "--out", str(out), *extra]) == 0
+    ds = xr.load_dataset(out)
+    assert ds.attrs["converged"] == 1 and ds.attrs["name"] == name
+    assert np.all(np.isfinite(ds["vy"].values[np.broadcast_to(ds["mask"].values == 1, ds["vy"].shape)]))

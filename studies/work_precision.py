@@ -9,6 +9,8 @@ Problems, each on grid levels n and on the solver paths that make sense:
   Hagen-Poiseuille (coupled; SIMPLEC up to n = 100);
 * ``characteristic``: one-way-coupled channel, relative L1 error of J against
   the characteristic solution, upwind vs TVD;
+* ``manufactured``: the variable-viscosity manufactured solution on the
+  funnel mask (fipymodel.manufactured), Stokes and with inertia;
 * ``paper``: the paper scene against Richardson extrapolation of its three
   finest grids: the observed order p of the outflow rate and max pressure and
   the estimated error of each grid.
@@ -28,6 +30,7 @@ import xarray as xr
 
 import fipymodel as fm
 from fipymodel.exact import characteristic_J, poiseuille_vy
+from fipymodel.manufactured import manufactured_errors
 
 OUT = pathlib.Path(__file__).parent / "output"
 
@@ -65,10 +68,11 @@ def paper_quantities(n):
 def richardson(ns, values):
     """Observed order and extrapolated value from three grids refined by 2."""
     f1, f2, f3 = values[-3:]                  # coarse, medium, fine
-    ratio = (f1 - f2) / (f2 - f3)
-    order = np.log(abs(ratio)) / np.log(2.0) if ratio > 0 else np.nan
-    extrapolated = f3 + (f3 - f2) / (2 ** order - 1) if np.isfinite(order) else f3
-    return order, extrapolated
+    ratio = (f1 - f2) / (f2 - f3) if f2 != f3 else np.nan
+    order = np.log(ratio) / np.log(2.0) if ratio > 0 else np.nan
+    if not (np.isfinite(order) and order > 0.1):
+        return order, np.nan             # not grid-convergent (e.g. a corner singularity)
+    return order, f3 + (f3 - f2) / (2 ** order - 1)
 
 
 def main(argv=None):
@@ -89,13 +93,21 @@ def main(argv=None):
         for n in ns:
             err, wall = characteristic(n, scheme)
             rows.append(("characteristic", scheme, n, err, wall))
+    for inertia in (False, True):
+        for n in ns:
+            if n > 100:
+                continue
+            e = manufactured_errors(n, inertia=inertia)
+            rows.append(("manufactured-velocity", "navier-stokes" if inertia else "stokes", n,
+                         e["velocity"], e["wall_time_s"]))
     paper = [paper_quantities(n) for n in ns]
     if len(ns) >= 3:
         for key in ("outflow", "max_p"):
             vals = [q[key] for q, _ in paper]
             order, ref = richardson(ns, vals)
             print(f"paper {key}: values {np.round(vals, 6)}; observed order {order:.2f}; "
-                  f"Richardson estimate {ref:.6g}")
+                  f"Richardson estimate {ref:.6g}"
+                  + ("" if np.isfinite(ref) else " (not grid-convergent: no error estimate)"))
             for n, (q, wall) in zip(ns, paper):
                 rows.append((f"paper-{key}", "coupled", n, abs(q[key] - ref) / abs(ref), wall))
     configs = sorted({(r[0], r[1]) for r in rows})

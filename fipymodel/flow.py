@@ -189,8 +189,18 @@ class FlowDiscretization:
     def transpose_operator(self, eta_face: np.ndarray):
         """Blocks of ``T_i(u, w) = sum_f eta_f A_f n_j (d u_j / d x_i)_f``.
 
-        Returns ``[[Txu, Txw], [Tyu, Tyw]]`` (matrices) and ``(cx, cy)``.
+        Returns ``[[Txu, Txw], [Tyu, Tyw]]`` (matrices) and ``(cx, cy)``; the
+        last result is kept for the same ``eta_face`` array (residual and
+        Jacobian of one iteration share it).
         """
+        cached = getattr(self, "_transpose_cache", None)
+        if cached is not None and cached[0] is eta_face:
+            return cached[1]
+        result = self._build_transpose(eta_face)
+        self._transpose_cache = (eta_face, result)
+        return result
+
+    def _build_transpose(self, eta_face: np.ndarray):
         ops = self.ops
         fg = self.face_gradients()
         blocks, consts = [], []
@@ -264,7 +274,6 @@ class FlowDiscretization:
     # -- diagnostics --------------------------------------------------------
     def boundary_flow_rates(self, flux: np.ndarray):
         """(inflow, outflow) volume rates through the open faces (>= 0)."""
-        ops = self.ops
         inlet = np.asarray(self.grid.inlet, dtype=bool)
         outlet = np.asarray(self.grid.outlet, dtype=bool)
         return float(-flux[inlet].sum()), float(flux[outlet].sum())

@@ -12,6 +12,8 @@ import argparse
 import logging
 import sys
 
+import numpy as np
+
 from .convergence import SolverDivergedError
 from .geometry import GeometryError
 from .parameters import PARAMETERS, ParameterError, parse_value
@@ -36,7 +38,10 @@ def _scene_from_args(args):
 def _summary(ds) -> str:
     a = ds.attrs
     lines = [f"scene {a['name']}  n={a['n']}  cells={a['number_of_cells']}  solver={a['solver_path']}",
-             f"  reason      {a['reason']} (converged={bool(a['converged'])}) after {a['iterations']} iterations",
+             f"  reason      {a['reason']} (converged={bool(a['converged'])}) after {a['iterations']} iterations"
+             + (f" (first guess from n = {', '.join(str(int(v)) for v in np.atleast_1d(a['coarse_levels']))}:"
+                f" {', '.join(str(int(v)) for v in np.atleast_1d(a['coarse_iterations']))} iterations)"
+                if "coarse_levels" in a else ""),
              "  residuals   " + "  ".join(f"{k[9:]}={a[k]:.2e}" for k in a if k.startswith("residual_")),
              f"  wall time   {a['wall_time_s']:.2f} s",
              f"  outflow     {a['outflow_rate']:.6g} (inflow {a['inflow_rate']:.6g}, "

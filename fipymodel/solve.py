@@ -98,11 +98,17 @@ class _progress_bar:
     def __init__(self, scene: Scene):
         from tqdm.auto import tqdm
         total = None if scene.transient else scene.max_iterations
-        self.bar = tqdm(total=total, desc=f"{scene.name} n={scene.n}", unit="it", leave=False)
+        unit = "step" if scene.transient else "it"
+        self.bar = tqdm(total=total, desc=f"{scene.name} n={scene.n}", unit=unit, leave=False)
 
     def __call__(self, iteration, residuals):
         self.bar.update(1)
-        self.bar.set_postfix(worst=f"{max(residuals.values()):.1e}")
+        residuals = dict(residuals)
+        t = residuals.pop("t", None)
+        post = {"worst": f"{max(residuals.values()):.1e}"} if residuals else {}
+        if t is not None:
+            post = {"t": f"{t:.4g}", **post}
+        self.bar.set_postfix(post)
 
     def close(self):
         self.bar.close()

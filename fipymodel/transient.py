@@ -114,7 +114,8 @@ def march(model, progress=None) -> xr.Dataset:
                 "iterations": iterations, "residuals": last_residuals, "wall_time_s": wall}
         snaps.append(state_dataset(model, state, info).expand_dims(time=[t]))
         log.info("snapshot t=%.6g after %d steps (%.1f s)", t, steps, wall)
-    ds = xr.concat(snaps, dim="time", combine_attrs="override")
+    ds = xr.concat(snaps, dim="time", combine_attrs="drop")
+    ds.attrs = dict(snaps[-1].attrs)          # diagnostics of the last snapshot
     ds["time"].attrs.update(long_name="time", units="1")
     ds.attrs.update({"steps": steps, "largest_dt": largest_dt,
                      "relative_change_last_snapshots": change_last,

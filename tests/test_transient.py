@@ -43,3 +43,9 @@ def test_fixed_dt_run_from_filled_crusher():
     J = ds["J"].isel(time=-1).values
     J = J[np.isfinite(J)]
     assert J.min() >= 1 - 1e-9 and J.max() <= 20 + 1e-9
+
+
+def test_attributes_describe_the_last_snapshot(startup):
+    last = startup.isel(time=-1)
+    assert startup.attrs["max_p"] == pytest.approx(float(np.nanmax(last["p"].values)))
+    assert startup.attrs["min_J"] == pytest.approx(float(np.nanmin(last["J"].values)))

@@ -210,7 +210,6 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
     Returns ``(state, info)``; ``info`` has the reason, iterations, final
     residuals, the time split and the linear-solver statistics.
     """
-    disc = model.disc
     state = state if state is not None else model.initial_state()
     solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
     tol = {"momentum": tolerances.momentum, "continuity": tolerances.continuity}

@@ -44,7 +44,7 @@ class LinearSolveError(RuntimeError):
 def available_backends() -> tuple[str, ...]:
     out = ["superlu"]
     try:
-        import pypardiso  # noqa: F401
+        import pypardiso  # noqa: F401  (availability check)
         out.append("pardiso")
     except ImportError:
         pass

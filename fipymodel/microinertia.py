@@ -76,7 +76,7 @@ class MicroinertiaEquation:
         lines = []
         if transient:
             lines.append("TransientTerm: dJ/dt")
-        lines.append(f"UpwindConvectionTerm: v . grad J (Rhie-Chow fluxes)"
+        lines.append("UpwindConvectionTerm: v . grad J (Rhie-Chow fluxes)"
                      + (" + van Leer deferred correction" if self.scheme == "tvd" else ""))
         formula = PRODUCTION_LAWS.get(self.name, "user law chi(J, p)") if isinstance(self.law, str) \
             else "user law chi(J, p), linearised"

@@ -56,7 +56,8 @@ def implicit_euler_step(model, old: FlowState, dt: float, *, tolerance: float,
 
 
 def _relative_change(a: FlowState, b: FlowState) -> float:
-    num = den = 0.0
+    """Largest max-norm change of v, p (and J) relative to each field's scale."""
+    num = 0.0
     for x, y in ((a.u, b.u), (a.w, b.w), (a.p, b.p)) + (((a.J, b.J),) if a.J is not None else ()):
         scale = max(np.abs(x).max(), np.abs(y).max(), 1e-300)
         num = max(num, np.abs(x - y).max() / scale)

@@ -1,6 +1,7 @@
 """Command line: ``fipymodel run | scenes | describe``.
 
-    fipymodel run [SCENE] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
+    fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
+                  [--save-scene FILE.toml]
     fipymodel scenes
     fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
@@ -32,6 +33,13 @@ def _scene_from_args(args):
         changes[name] = parse_value(name, text.strip())
     if args.n is not None:
         changes["n"] = args.n
+    if args.scene.endswith(".toml"):
+        from .scenefile import scene_from_toml
+        try:
+            base = scene_from_toml(args.scene)
+        except FileNotFoundError:
+            raise ParameterError(f"scene file {args.scene!r} does not exist") from None
+        return base.replace(**changes)
     return make_scene(args.scene, **changes)
 
 
@@ -57,6 +65,10 @@ def _summary(ds) -> str:
 def _cmd_run(args) -> int:
     from .solve import solve
     sc = _scene_from_args(args)
+    if args.save_scene:
+        from .scenefile import scene_to_toml
+        with open(args.save_scene, "w") as fh:
+            fh.write(scene_to_toml(sc))
     ds = solve(sc, progress=not args.quiet)
     if args.out:
         ds.to_netcdf(args.out)
@@ -106,7 +118,8 @@ def _parser():
 
     def scene_args(sp):
         sp.add_argument("scene", nargs="?", default="paper",
-                        help=f"built-in scene ({', '.join(SCENES)}); default: paper")
+                        help=f"built-in scene ({', '.join(SCENES)}) or a scene file "
+                             "FILE.toml; default: paper")
         sp.add_argument("--n", type=int, default=None, help="cells per unit length (h = 1/n)")
         sp.add_argument("--set", action="append", metavar="NAME=VALUE",
                         help=f"change one parameter (repeatable); names: {names}")
@@ -114,6 +127,8 @@ def _parser():
     run = sub.add_parser("run", help="solve a scene and write its dataset")
     scene_args(run)
     run.add_argument("--out", metavar="FILE.nc", help="write the dataset to netCDF")
+    run.add_argument("--save-scene", metavar="FILE.toml",
+                     help="write the scene as run (every parameter) to a scene file")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("-v", "--verbose", action="store_true", help="log residuals")
     run.set_defaults(func=_cmd_run)

@@ -1,0 +1,54 @@
+"""Scene files: round trips through TOML and through a result's attributes."""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import fipymodel as fm
+from fipymodel.cli import main
+
+
+def test_toml_round_trip_of_every_built_in_scene():
+    for name in fm.SCENES:
+        sc = fm.scene(name, n=30, lam=0.2)
+        assert fm.scene_from_toml(fm.scene_to_toml(sc)) == sc
+
+
+def test_result_reruns_from_its_own_attributes(tmp_path, capsys):
+    """run -> save the scene from the result -> run again: the same fields."""
+    first = tmp_path / "first.nc"
+    assert main(["run", "paper", "--n", "20", "--set", "lam=0.2", "--quiet", "--out", str(first)]) == 0
+    ds1 = xr.load_dataset(first)
+    scene = fm.scene_from_attrs(ds1.attrs)
+    assert scene == fm.scene("paper", n=20, lam=0.2)
+    path = tmp_path / "again.toml"
+    path.write_text(fm.scene_to_toml(scene))
+    second = tmp_path / "second.nc"
+    assert main(["run", str(path), "--quiet", "--out", str(second)]) == 0
+    ds2 = xr.load_dataset(second)
+    for name in ("vx", "vy", "p", "J"):
+        assert np.allclose(ds1[name].values, ds2[name].values, rtol=0, atol=1e-12, equal_nan=True)
+
+
+def test_base_scene_and_overrides():
+    sc = fm.scene_from_toml('base = "channel"\nn = 40\np0 = 0.5\n')
+    assert sc.L0 == 0.5 and sc.n == 40 and sc.p0 == 0.5 and sc.viscosity == "constant"
+
+
+@pytest.mark.parametrize("text, words", [
+    ('etaa = 1\n', "unknown key 'etaa'"),
+    ('eta0 = "high"\n', "eta0='high' must be a number"),
+    ('n = 2.5\n', "n=2.5 must be an integer"),
+    ('inertia = 1\n', "inertia=1 must be true or false"),
+    ('lam = -1\n', "lam=-1.0 is out of range"),
+    ('base = "moon"\n', "base='moon' is not a built-in scene"),
+    ('n = \n', "not valid TOML"),
+])
+def test_bad_scene_files(text, words):
+    with pytest.raises(fm.ParameterError, match=words.replace("(", r"\(").replace(")", r"\)")):
+        fm.scene_from_toml(text)
+
+
+def test_user_callables_cannot_be_written():
+    with pytest.raises(fm.ParameterError, match="user callable"):
+        fm.scene_to_toml(fm.scene("paper", viscosity=lambda J: J))

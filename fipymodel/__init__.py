@@ -20,8 +20,9 @@ from .parameters import PARAMETERS, ParameterError
 from .scene import SCENES, Scene, scene
 from .scenefile import scene_from_attrs, scene_from_toml, scene_to_toml
 from .solve import solve, solve_steady
+from .study import sweep
 
 __all__ = ["Funnel", "GeometryError", "Model", "PARAMETERS", "ParameterError", "SCENES",
            "Scene", "SolverDivergedError", "SolverNotConvergedError", "Tolerances",
            "build_grid", "scene", "scene_from_attrs", "scene_from_toml", "scene_to_toml",
-           "solve", "solve_steady", "__version__"]
+           "solve", "solve_steady", "sweep", "__version__"]

@@ -2,6 +2,7 @@
 
     fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
                   [--save-scene FILE.toml]
+    fipymodel study SPEC.toml [--out study.nc]
     fipymodel scenes
     fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
@@ -78,6 +79,33 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_study(args) -> int:
+    """SPEC.toml: a [scene] table (a scene file) and a [sweep] table of axes."""
+    from .scenefile import _from_mapping, tomllib
+    from .study import sweep
+    try:
+        with open(args.spec, "rb") as fh:
+            spec = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError(f"study file {args.spec!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"study file {args.spec!r} is not valid TOML: {exc}") from None
+    unknown = set(spec) - {"scene", "sweep"}
+    if unknown or "sweep" not in spec:
+        raise ParameterError(f"a study file has a [scene] table and a [sweep] table of "
+                             f"parameter = [values]; found {sorted(spec)}")
+    base = _from_mapping(spec.get("scene", {}))
+    axes = spec["sweep"]
+    for name, values in axes.items():
+        if not isinstance(values, list):
+            raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
+    ds = sweep(base, progress=not args.quiet, **axes)
+    ds.to_netcdf(args.out)
+    print(f"{ds.attrs['cases']} cases ({ds.attrs['failed_cases']} failed) over "
+          f"{ds.attrs['swept']} in {ds.attrs['study_wall_time_s']:.1f} s; written {args.out}")
+    return 0
+
+
 def _cmd_scenes(args) -> int:
     width = max(len(n) for n in SCENES)
     for name, sc in SCENES.items():
@@ -132,6 +160,11 @@ def _parser():
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("-v", "--verbose", action="store_true", help="log residuals")
     run.set_defaults(func=_cmd_run)
+    study = sub.add_parser("study", help="run a parametric sweep from a study file")
+    study.add_argument("spec", metavar="SPEC.toml", help="[scene] table + [sweep] axes")
+    study.add_argument("--out", default="study.nc", metavar="FILE.nc")
+    study.add_argument("--quiet", action="store_true")
+    study.set_defaults(func=_cmd_study)
     scenes = sub.add_parser("scenes", help="list the built-in scenes")
     scenes.set_defaults(func=_cmd_scenes)
     params = sub.add_parser("parameters", help="list every parameter with its default and range")

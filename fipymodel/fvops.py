@@ -38,13 +38,6 @@ class Affine:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self.M @ x + self.c
 
-    def scaled(self, s: np.ndarray) -> "Affine":
-        """Rows multiplied by ``s`` (a vector)."""
-        return Affine(sp.diags(s) @ self.M, s * self.c)
-
-    def __add__(self, other: "Affine") -> "Affine":
-        return Affine(self.M + other.M, self.c + other.c)
-
 
 def term_matrix(term, var, dt=None):
     """FiPy's discretisation of ``term == 0`` for ``var`` as (CSR copy, rhs).

@@ -109,6 +109,3 @@ class Funnel:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         return (np.abs(x) < self.half_width(y) - tol) & (y > 0) & (y < self.H)
-
-    def as_dict(self) -> dict:
-        return {"H": self.H, "L": self.L, "L0": self.L0, "H1": self.H1}

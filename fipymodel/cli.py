@@ -2,7 +2,7 @@
 
     fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
                   [--save-scene FILE.toml]
-    fipymodel study SPEC.toml [--out study.nc]
+    fipymodel study SPEC.toml [--out study.nc] [--workers N] [--scheduler ADDRESS] [--store DIR]
     fipymodel scenes
     fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
@@ -80,30 +80,37 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_study(args) -> int:
-    """SPEC.toml: a [scene] table (a scene file) and a [sweep] table of axes."""
-    from .scenefile import _from_mapping, tomllib
+    """SPEC.toml: a [scene] table (a scene file), [sweep] product axes, [zip] lists."""
     from .study import sweep
+    base, axes, zipped, zip_dim = _read_study_file(args.spec)
+    store = args.store or f"{args.out}.cases"
+    ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=args.workers,
+               scheduler=args.scheduler, store=store, progress=not args.quiet, **axes)
+    ds.to_netcdf(args.out)
+    print(f"{ds.attrs['cases']} cases ({ds.attrs['failed_cases']} failed, "
+          f"{ds.attrs['cases_reused']} reused from {store}) over {ds.attrs['swept']} in "
+          f"{ds.attrs['study_wall_time_s']:.1f} s; written {args.out}")
+    return 0
+
+
+def _read_study_file(path):
+    """(base scene, product axes, zipped lists, zip dimension name) of a study file."""
+    from .scenefile import _from_mapping, tomllib
     try:
-        with open(args.spec, "rb") as fh:
+        with open(path, "rb") as fh:
             spec = tomllib.load(fh)
     except FileNotFoundError:
-        raise ParameterError(f"study file {args.spec!r} does not exist") from None
+        raise ParameterError(f"study file {path!r} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"study file {args.spec!r} is not valid TOML: {exc}") from None
-    unknown = set(spec) - {"scene", "sweep"}
-    if unknown or "sweep" not in spec:
+        raise ParameterError(f"study file {path!r} is not valid TOML: {exc}") from None
+    unknown = set(spec) - {"scene", "sweep", "zip"}
+    if unknown or not ({"sweep", "zip"} & set(spec)):
         raise ParameterError(f"a study file has a [scene] table and a [sweep] table of "
-                             f"parameter = [values]; found {sorted(spec)}")
-    base = _from_mapping(spec.get("scene", {}))
-    axes = spec["sweep"]
-    for name, values in axes.items():
-        if not isinstance(values, list):
-            raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
-    ds = sweep(base, progress=not args.quiet, **axes)
-    ds.to_netcdf(args.out)
-    print(f"{ds.attrs['cases']} cases ({ds.attrs['failed_cases']} failed) over "
-          f"{ds.attrs['swept']} in {ds.attrs['study_wall_time_s']:.1f} s; written {args.out}")
-    return 0
+                             f"parameter = [values] (Cartesian product) and/or a [zip] table of "
+                             f"equal-length lists; found {sorted(spec)}")
+    zipped = dict(spec.get("zip", {}))
+    zip_dim = zipped.pop("dim", "zip")
+    return _from_mapping(spec.get("scene", {})), spec.get("sweep", {}), zipped, zip_dim
 
 
 def _cmd_scenes(args) -> int:
@@ -163,6 +170,13 @@ def _parser():
     study = sub.add_parser("study", help="run a parametric sweep from a study file")
     study.add_argument("spec", metavar="SPEC.toml", help="[scene] table + [sweep] axes")
     study.add_argument("--out", default="study.nc", metavar="FILE.nc")
+    study.add_argument("--workers", type=int, default=None,
+                       help="local worker processes (default: number of CPUs; 1 = serial)")
+    study.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the cases on this dask.distributed scheduler (tcp://host:port)")
+    study.add_argument("--store", metavar="DIR",
+                       help="directory keeping each finished case, so that a rerun skips it "
+                            "(default: OUT.cases)")
     study.add_argument("--quiet", action="store_true")
     study.set_defaults(func=_cmd_study)
     scenes = sub.add_parser("scenes", help="list the built-in scenes")

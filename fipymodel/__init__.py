@@ -17,6 +17,7 @@ from .geometry import Funnel, GeometryError
 from .mesh import build_grid
 from .model import Model
 from .parameters import PARAMETERS, ParameterError
+from .results import state_dataset
 from .scene import SCENES, Scene, scene
 from .scenefile import scene_from_attrs, scene_from_toml, scene_to_toml
 from .solve import solve, solve_steady
@@ -25,4 +26,4 @@ from .study import sweep
 __all__ = ["Funnel", "GeometryError", "Model", "PARAMETERS", "ParameterError", "SCENES",
            "Scene", "SolverDivergedError", "SolverNotConvergedError", "Tolerances",
            "build_grid", "scene", "scene_from_attrs", "scene_from_toml", "scene_to_toml",
-           "solve", "solve_steady", "sweep", "__version__"]
+           "solve", "solve_steady", "state_dataset", "sweep", "__version__"]

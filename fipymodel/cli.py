@@ -6,12 +6,14 @@
     fipymodel scenes
     fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
+    fipymodel plot FILE.nc [--field NAME] [--out FILE.png] [--streamlines]
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
 import numpy as np
@@ -84,7 +86,8 @@ def _cmd_study(args) -> int:
     from .study import sweep
     base, axes, zipped, zip_dim = _read_study_file(args.spec)
     store = args.store or f"{args.out}.cases"
-    ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=args.workers,
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=workers,
                scheduler=args.scheduler, store=store, progress=not args.quiet, **axes)
     ds.to_netcdf(args.out)
     print(f"{ds.attrs['cases']} cases ({ds.attrs['failed_cases']} failed, "
@@ -146,6 +149,16 @@ def _cmd_describe(args) -> int:
     return 0
 
 
+def _cmd_plot(args) -> int:
+    """FILE.nc -> a PNG map of one field (last snapshot, first case of a sweep)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from .plotting import plot_file
+    out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines)
+    print(f"written {out}")
+    return 0
+
+
 def _parser():
     p = argparse.ArgumentParser(prog="fipymodel", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -186,6 +199,14 @@ def _parser():
     describe = sub.add_parser("describe", help="print the equations as assembled")
     scene_args(describe)
     describe.set_defaults(func=_cmd_describe)
+    plot = sub.add_parser("plot", help="map one field of a result file to a PNG")
+    plot.add_argument("file", metavar="FILE.nc", help="a result written by run or study")
+    plot.add_argument("--field", default=None,
+                      help="a variable (vx, vy, p, J, eta) or speed, |vx|, |vy|; "
+                           "default: J if the result has it, else speed")
+    plot.add_argument("--out", metavar="FILE.png", help="default: FILE.png beside FILE.nc")
+    plot.add_argument("--streamlines", action="store_true", help="draw streamlines of (vx, vy)")
+    plot.set_defaults(func=_cmd_plot)
     return p
 
 

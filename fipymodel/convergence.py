@@ -99,14 +99,18 @@ class Monitor:
                 self.reason = "diverged-nan"
                 raise SolverDivergedError(self.reason, iteration, residuals, self.hint,
                                           f"the {name} residual is {value}")
-            best = self._best.get(name)
-            if best is not None and value > self.growth_limit * max(best, self.growth_floor):
-                self.reason = "diverged-growth"
-                raise SolverDivergedError(
-                    self.reason, iteration, residuals, self.hint,
-                    f"the {name} residual grew from {best:.3e} to {value:.3e}")
-            if value > 0:                     # an exactly zero start says nothing
-                self._best[name] = value if best is None else min(best, value)
+        # growth is judged on the worst residual: one equation converged to
+        # 1e-9 while another is still O(1) may legitimately rise again
+        worst_name = max(residuals, key=residuals.get) if residuals else None
+        worst = residuals[worst_name] if residuals else 0.0
+        best = self._best.get("worst")
+        if best is not None and worst > self.growth_limit * max(best, self.growth_floor):
+            self.reason = "diverged-growth"
+            raise SolverDivergedError(
+                self.reason, iteration, residuals, self.hint,
+                f"the worst residual ({worst_name}) grew from {best:.3e} to {worst:.3e}")
+        if worst > 0:                          # an exactly zero start says nothing
+            self._best["worst"] = worst if best is None else min(best, worst)
         converged = all(residuals[k] <= tol for k, tol in self.tolerances.items() if k in residuals)
         now = time.perf_counter()
         if converged or now - self._last_log >= self.log_every or iteration == 0:

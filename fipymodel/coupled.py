@@ -57,7 +57,10 @@ class NewtonSystem:
         caller falls back to a Picard J update.
         """
         t0 = time.perf_counter()
+        if self._build is None:
+            raise RuntimeError("a NewtonSystem's correction is computed once")
         K, rhs, nc, coupling = self._build()
+        self._build = None       # its matrices are not needed again: free them now
         timers["jacobian"] = timers.get("jacobian", 0.0) + time.perf_counter() - t0
         split = lambda x: tuple(x[k * nc:(k + 1) * nc] for k in range(3))
         if coupling is None:
@@ -203,14 +206,16 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
     is factorised: a direct 4-field factorisation took SuperLU 840 s instead
     of 8 s at n = 100).  ``couple_J=False`` updates J by one solve after each
     flow step instead (Picard: same answer, more iterations).  ``compact=True`` drops
-    the averaged-gradient part of the Rhie-Chow flux from the Jacobian (half
-    the LU fill, more iterations).  ``linear_backend`` and ``reuse`` choose the
+    the averaged-gradient part of the Rhie-Chow flux from the Jacobian (a
+    third less LU fill, more iterations: measured 11 instead of 3 at n = 400;
+    as a GMRES preconditioner of the full Jacobian it was slower still).  ``linear_backend`` and ``reuse`` choose the
     linear solver (linsolve.py).  None of these change the converged answer.
 
     Returns ``(state, info)``; ``info`` has the reason, iterations, final
     residuals, the time split and the linear-solver statistics.
     """
     state = state if state is not None else model.initial_state()
+    own_solver = solver is None
     solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
     tol = {"momentum": tolerances.momentum, "continuity": tolerances.continuity}
     if model.micro is not None:
@@ -270,6 +275,8 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
         state, system, residuals = trial, trial_system, trial_residuals
     wall = time.perf_counter() - t_start
     lin = solver.stats()
+    if own_solver:
+        solver.release()
     info = {"solver": "coupled", "damped_steps": int(damped_steps), "reason": monitor.reason, "converged": monitor.reason == "converged",
             "iterations": iteration, "residuals": residuals, "wall_time_s": wall,
             "time_assembly_s": timers.get("assembly", 0.0) + timers.get("jacobian", 0.0),

@@ -21,6 +21,7 @@ GMRES does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations.
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import time
 from dataclasses import dataclass, field
@@ -51,6 +52,22 @@ def available_backends() -> tuple[str, ...]:
     return tuple(out)
 
 
+@functools.lru_cache(maxsize=1)
+def fix_mmap_threshold() -> bool:
+    """Keep large arrays out of the heap so that freed memory returns to the OS.
+
+    glibc raises its mmap threshold after each large free (up to 32 MB), so
+    later large numpy arrays come from the heap, whose fragments stay
+    resident: measured on the paper scene at n = 400 as 0.4 GB of a 4.4 GB
+    peak.  Fixing the threshold at 128 KiB (``mallopt(M_MMAP_THRESHOLD)``)
+    removes that; called once, before the first large factorisation.
+    """
+    try:
+        return bool(ctypes.CDLL("libc.so.6").mallopt(-3, 128 * 1024))
+    except (OSError, AttributeError):     # not glibc
+        return False
+
+
 class _SuperLU:
     def __init__(self, A, permc_spec, diag_pivot_thresh):
         try:
@@ -74,6 +91,19 @@ class _Pardiso:
             self.solver.factorize(self.A)
         except Exception as exc:             # pypardiso raises PyPardisoError
             raise LinearSolveError(f"PARDISO factorisation failed: {exc}") from exc
+
+    def free(self):
+        """Release MKL's memory for this factorisation (pypardiso never does it
+        by itself: every discarded solver used to keep its factors alive)."""
+        if self.solver is not None:
+            self.solver.free_memory(everything=True)
+            self.solver = None
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
 
     def solve(self, b):
         # phase 33 (solve with the stored factors) without pypardiso's
@@ -116,6 +146,9 @@ class DirectSolver:
 
     def factorize(self, A: sp.spmatrix):
         t = time.perf_counter()
+        self.release()
+        if A.shape[0] > AUTO_PARDISO_SIZE:
+            fix_mmap_threshold()
         self.used_backend = self._backend_for(A)
         try:
             if self.used_backend == "pardiso":
@@ -126,6 +159,12 @@ class DirectSolver:
             self.factor_time += time.perf_counter() - t
         self.factorizations += 1
         return self._lu
+
+    def release(self):
+        """Drop the kept factorisation (before making the next: one in memory at a time)."""
+        if hasattr(self._lu, "free"):
+            self._lu.free()
+        self._lu = None
 
     def _direct(self, b):
         t = time.perf_counter()
@@ -195,8 +234,14 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
         x = flow_solver._lu.solve(r[:n_flow])
         return np.concatenate([x, lu_J.solve(r[n_flow:] - C @ x)])
 
-    M = sp.bmat([[K, B], [C, AJ]], format="csr")
-    P = spla.LinearOperator(M.shape, matvec=precondition)
+    def product(v):          # [[K, B], [C, AJ]] v without forming the block matrix
+        v = np.asarray(v, dtype=float).ravel()
+        x, j = v[:n_flow], v[n_flow:]
+        return np.concatenate([K @ x + B @ j, C @ x + AJ @ j])
+
+    size = n_flow + AJ.shape[0]
+    M = spla.LinearOperator((size, size), matvec=product)
+    P = spla.LinearOperator((size, size), matvec=precondition)
     b = np.concatenate([rhs_flow, rhs_J])
     x0 = None
     if first_flow is not None:

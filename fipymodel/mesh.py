@@ -96,14 +96,9 @@ def build_grid(geometry: Funnel, n: int,
     h = 1.0 / n
     nx = _full_grid_size(2 * geometry.L, n, "2L")
     ny = _full_grid_size(geometry.H, n, "H")
-    if inside is None:
+    funnel_mask = inside is None
+    if funnel_mask:
         inside = geometry.contains
-        outlet_cells = 2 * geometry.L0 * n
-        if outlet_cells < MIN_OUTLET_CELLS - 1e-9:
-            raise GeometryError(
-                f"grid n={n} resolves the outlet (width 2*L0={2 * geometry.L0}) with "
-                f"{outlet_cells:.3g} cells; at least {MIN_OUTLET_CELLS} are needed, "
-                f"so n >= {int(np.ceil(MIN_OUTLET_CELLS / (2 * geometry.L0)))}")
 
     full = fipy.Grid2D(nx=nx, ny=ny, dx=h, dy=h)
     xc = -geometry.L + (np.arange(nx) + 0.5) * h
@@ -114,6 +109,15 @@ def build_grid(geometry: Funnel, n: int,
         raise GeometryError("the mask predicate must return one value per cell centre")
     if not mask.any():
         raise GeometryError("the mask keeps no cell")
+    outlet_cells = min(int(mask[0].sum()), int(np.floor(2 * geometry.L0 * n + 1e-9)))
+    if funnel_mask and outlet_cells < MIN_OUTLET_CELLS:
+        # both the nominal width 2 L0 n and the cells the strict-inside rule
+        # keeps in the bottom row (fewer, or for walls flatter than 45 degrees
+        # more, than 2 L0 n) must reach the minimum
+        raise GeometryError(
+            f"grid n={n} resolves the outlet (width 2*L0={2 * geometry.L0}) with "
+            f"{outlet_cells} cells; at least {MIN_OUTLET_CELLS} are needed: increase n "
+            f"(about n >= {int(np.ceil(MIN_OUTLET_CELLS / (2 * geometry.L0)))}) or L0")
     keep = np.flatnonzero(mask.ravel())
 
     # Renumber faces and vertices of the kept cells (Grid2D ids run x-fastest).

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .flow import FlowDiscretization, FlowState
+from .geometry import GeometryError
 from .mesh import build_grid
 from .microinertia import MicroinertiaEquation
 from .scene import Scene
@@ -32,6 +33,15 @@ class Model:
                             open_faces=open_faces, transpose_term=transpose_term)
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
         mesh = grid.mesh
+        if scene.domain != "cavity" and open_faces is None:
+            missing = [name for name, faces in (("inlet (y = H)", grid.inlet),
+                                                ("outlet (y = 0)", grid.outlet))
+                       if not np.any(np.asarray(faces.value))]
+            if missing:
+                raise GeometryError(
+                    f"the medium does not reach the {' or the '.join(missing)}: nothing can flow "
+                    "through it; a mask must touch the top and bottom edges of the rectangle "
+                    "(or use domain='cavity' for a closed box)")
         fy = np.asarray(mesh.faceCenters[1])
         p_open = np.where(fy > 0.5 * scene.H, scene.p0, 0.0)
         if scene.domain == "cavity" and wall_velocity is None and open_faces is None:

@@ -80,7 +80,7 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
     _P("J0", float, 1.0, 1e8, doc="microinertia of the inflowing grains (J* = 1)"),
     _P("eta0", float, 0.0, 1e6, low_open=True, doc="minimum viscosity (coarse grains)"),
     _P("eta_star", float, 0.0, 1e9, low_open=True, doc="maximum viscosity (ground, J = 1)"),
-    _P("lam", float, 0.0, 1e2, doc="decay rate lambda of the viscosity law"),
+    _P("lam", float, 0.0, 1e2, doc="lambda of the viscosity law: decay rate (exponential) or J-width (exponential-width)"),
     _P("p0", float, 0.0, 1e3, doc="pressure on the inlet (outlet: 0)"),
     # geometry (MODEL.md section 3)
     _P("L0", float, 0.0, 1e3, low_open=True, doc="outlet half-width (L0 = L: straight channel)"),
@@ -92,7 +92,8 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
        doc="crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, lid moving +x"),
     # which equations and laws
     _P("inertia", bool, doc="include (v . grad) v (false: Stokes)"),
-    _P("viscosity", ("exponential", "constant", "constant-star"), doc="viscosity law eta(J)"),
+    _P("viscosity", ("exponential", "exponential-width", "constant", "constant-star"),
+       doc="viscosity law eta(J)"),
     _P("grinding", ("compression-only", "literal", "none"),
        doc="production law of J ('none': no J equation)"),
     _P("scheme", ("upwind", "tvd"), doc="convection scheme of the J equation"),
@@ -100,6 +101,10 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
     _P("solver", ("coupled", "simplec", "simple"), doc="steady solver"),
     _P("linear_solver", ("auto", "superlu", "pardiso"),
        doc="sparse direct solver of the coupled solver (auto: pardiso if installed)"),
+    _P("jacobian", ("auto", "full", "compact"),
+       doc="Newton Jacobian of the coupled solver: full Rhie-Chow flux, or its 5-point "
+           "pressure part only (less LU memory, more iterations, same answer); auto: compact "
+           "above 300,000 flow unknowns (n > ~330)"),
     _P("grid_sequencing", bool, doc="start the coupled solver from coarser-grid solutions"),
     _P("tolerance", float, 0.0, 0.1, low_open=True, doc="relative residual tolerance"),
     _P("max_iterations", int, 1, 10**7, doc="iteration limit of the steady solver"),

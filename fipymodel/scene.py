@@ -64,6 +64,7 @@ class Scene:
     # numerics
     solver: str = "coupled"
     linear_solver: str = "auto"
+    jacobian: str = "auto"
     grid_sequencing: bool = True
     tolerance: float = 1e-8
     max_iterations: int = 200
@@ -88,7 +89,10 @@ class Scene:
         if self.domain == "cavity" and self.grinding != "none":
             raise ParameterError("a cavity has no inlet for fresh grains: use grinding='none' "
                                  f"(got grinding={self.grinding!r})")
-        if self.viscosity == "exponential" and self.eta_star < self.eta0:
+        if self.viscosity == "exponential-width" and self.lam <= 0:
+            raise ParameterError(f"lam={self.lam} must be > 0 for viscosity='exponential-width' "
+                                 "(its lam -> 0 limit is viscosity='constant', eta = eta0)")
+        if str(self.viscosity).startswith("exponential") and self.eta_star < self.eta0:
             raise ParameterError(
                 f"eta_star={self.eta_star} is below eta0={self.eta0}: eta0 is the minimum "
                 "viscosity (coarse grains) and eta_star the maximum (ground) in paper eq. 2.8; "

@@ -38,7 +38,8 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
         if state is None and sequencing:
             state, coarse_info = _coarse_start(model, tol)
         state, info = solve_steady_coupled(model, state, tolerances=tol, progress=progress,
-                                           linear_backend=scene.linear_solver)
+                                           linear_backend=scene.linear_solver,
+                                           compact=compact_jacobian(model))
         if coarse_info:
             info["coarse_levels"] = [c["n"] for c in coarse_info]
             info["coarse_iterations"] = [c["iterations"] for c in coarse_info]
@@ -49,6 +50,20 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
     return solve_steady_simple(model, state, tolerances=tol, variant=scene.solver,
                                relax_velocity=scene.relax_velocity,
                                relax_pressure=scene.relax_pressure, progress=progress)
+
+
+#: flow unknowns (3 x cells) above which ``jacobian="auto"`` is compact: at
+#: n = 400 (436,000 unknowns) the full Jacobian's factors need 1.8 GB and the
+#: run peaks at 4.0 GB (84 s); the compact one needs 1.3 GB (see README)
+AUTO_COMPACT_SIZE = 300_000
+
+
+def compact_jacobian(model: Model) -> bool:
+    """Whether the scene's ``jacobian`` setting asks for the compact Jacobian."""
+    choice = model.scene.jacobian
+    if choice == "auto":
+        return 3 * model.grid.number_of_cells > AUTO_COMPACT_SIZE
+    return choice == "compact"
 
 
 def _coarse_start(model: Model, tol: Tolerances):
@@ -62,7 +77,8 @@ def _coarse_start(model: Model, tol: Tolerances):
         if previous is not None:
             state = interpolate_state(previous[0], previous[1], coarse)
         state, info = solve_steady_coupled(coarse, state, tolerances=tol,
-                                           linear_backend=model.scene.linear_solver)
+                                           linear_backend=model.scene.linear_solver,
+                                           compact=compact_jacobian(coarse))
         info["n"] = n
         infos.append(info)
         log.info("coarse level n=%d: %d iterations, %.2f s", n, info["iterations"],

@@ -206,16 +206,16 @@ def _completed_dask(cases, scheduler):
             client.close()
 
 
-def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", workers: int | None = None,
+def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", workers: int = 1,
           scheduler=None, store=None, progress: bool = True, **axes) -> xr.Dataset:
     """Solve ``scene`` for every combination of the ``axes`` values (see the module docstring).
 
-    ``workers`` defaults to the number of CPUs (1 = serial, in this process).
+    ``workers=1`` (the default) solves in this process; ``workers=N`` starts N
+    processes, which re-import the calling script: guard it with
+    ``if __name__ == "__main__":`` (``fipymodel study`` runs one per CPU).
     ``store`` (a directory) keeps finished cases so that a rerun skips them;
     without it a temporary directory is used and removed afterwards.
     """
-    if workers is None:
-        workers = os.cpu_count() or 1
     if not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"workers={workers!r} must be an integer >= 1")
     dims, coords, cases = plan_cases(scene, axes, zipped, zip_dim)

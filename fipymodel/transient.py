@@ -41,8 +41,12 @@ def implicit_euler_step(model, old: FlowState, dt: float, *, tolerance: float,
         tol["microinertia"] = tolerance
         if state.J is None:
             state.J = np.full(model.disc.nc, model.scene.J0)
+    # growth_floor=1: a step starts from the old state, whose residual can be
+    # 1e-17 (a filled crusher at rest), so any growth test would call the
+    # first Newton update a divergence; a bad step shows as NaN or as
+    # max_iterations, and the caller then shortens dt
     monitor = Monitor(tolerances=tol, label=f"step dt={dt:.3g}", log_every=1e9,
-                      hint="reduce dt (or keep adaptive_dt on)")
+                      growth_floor=1.0, hint="reduce dt (or keep adaptive_dt on)")
     residuals = {}
     for it in range(max_iterations + 1):
         system = newton_flow_step(model, state, dt=dt, old=old, couple_J=True)
@@ -113,10 +117,13 @@ def march(model, progress=None) -> xr.Dataset:
         wall = time.perf_counter() - t0
         info = {"solver": "implicit-euler", "reason": "converged", "converged": True,
                 "iterations": iterations, "residuals": last_residuals, "wall_time_s": wall}
-        snaps.append(state_dataset(model, state, info).expand_dims(time=[t]))
+        snaps.append((t, state_dataset(model, state, info)))
         log.info("snapshot t=%.6g after %d steps (%.1f s)", t, steps, wall)
-    ds = xr.concat(snaps, dim="time", combine_attrs="drop")
-    ds.attrs = dict(snaps[-1].attrs)          # diagnostics of the last snapshot
+    fields = [snap.drop_vars("mask").expand_dims(time=[tt]) for tt, snap in snaps]
+    ds = xr.concat(fields, dim="time", combine_attrs="override")  # variables keep long_name, units
+    last = snaps[-1][1]
+    ds["mask"] = last["mask"]
+    ds.attrs = dict(last.attrs)               # diagnostics of the last snapshot
     ds["time"].attrs.update(long_name="time", units="1")
     ds.attrs.update({"steps": steps, "largest_dt": largest_dt,
                      "relative_change_last_snapshots": change_last,

@@ -1,6 +1,10 @@
 """Viscosity laws eta(J) (MODEL.md section 2, paper eq. 2.8).
 
 ``exponential``:   eta = eta0 + (eta_star - eta0) exp(-lam (J - 1))
+``exponential-width``: eta = eta0 + (eta_star - eta0) exp(-(J - 1) / lam)
+                   (lam as the J-width of the transition: the reading under
+                   which the paper's "lam = 0" is constant eta0 and a larger
+                   lam raises eta and grinds more, as its Figs. 12-14 say)
 ``constant``:      eta = eta0       (the paper's "constant viscosity" comparisons)
 ``constant-star``: eta = eta_star   (literal lam = 0 in eq. 2.8)
 
@@ -19,6 +23,7 @@ __all__ = ["ViscosityLaw", "viscosity_law", "VISCOSITY_LAWS"]
 
 VISCOSITY_LAWS = {
     "exponential": "eta0 + (eta_star - eta0) exp(-lam (J - 1)) (paper eq. 2.8)",
+    "exponential-width": "eta0 + (eta_star - eta0) exp(-(J - 1) / lam) (lam as a J-width)",
     "constant": "eta0 everywhere (the paper's constant-viscosity comparison)",
     "constant-star": "eta_star everywhere (literal lam = 0 in eq. 2.8)",
 }
@@ -64,6 +69,16 @@ def viscosity_law(law, *, eta0: float, eta_star: float, lam: float) -> Viscosity
             law, lambda J: eta0 + (eta_star - eta0) * np.exp(-lam * (np.asarray(J) - 1.0)),
             False, VISCOSITY_LAWS[law],
             derivative=lambda J: -lam * (eta_star - eta0) * np.exp(-lam * (J - 1.0)))
+    if law == "exponential-width":
+        if lam <= 0:
+            raise ValueError(f"lam={lam} must be > 0 for the exponential-width law "
+                             "(its lam -> 0 limit is viscosity='constant')")
+        if eta_star == eta0:
+            return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta0), True, f"{eta0}")
+        return ViscosityLaw(
+            law, lambda J: eta0 + (eta_star - eta0) * np.exp(-(np.asarray(J) - 1.0) / lam),
+            False, VISCOSITY_LAWS[law],
+            derivative=lambda J: -(eta_star - eta0) / lam * np.exp(-(J - 1.0) / lam))
     if law == "constant":
         return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta0), True, f"eta0 = {eta0}")
     if law == "constant-star":

@@ -49,3 +49,14 @@ def test_attributes_describe_the_last_snapshot(startup):
     last = startup.isel(time=-1)
     assert startup.attrs["max_p"] == pytest.approx(float(np.nanmax(last["p"].values)))
     assert startup.attrs["min_J"] == pytest.approx(float(np.nanmin(last["J"].values)))
+
+
+def test_stiff_step_from_a_filled_crusher_is_not_called_a_divergence():
+    """A filled start at rest has residual ~1e-17: the first Newton update of a
+    step must not trip the growth test (it did, at alpha = 1e3 with fixed dt)."""
+    ds = fm.solve(fm.scene("paper-startup", n=10, alpha=1e3, initial="filled",
+                           adaptive_dt=False, dt=0.01, t_end=0.1, snapshots=()))
+    assert ds.attrs["steps"] == 10 and ds.attrs["largest_dt"] == 0.01
+    J = ds["J"].values[np.isfinite(ds["J"].values)]
+    assert J.min() >= 1 - 1e-9 and J.max() <= ds.attrs["J0"] + 1e-9
+    assert ds["vx"].attrs["long_name"] == "horizontal velocity" and ds["mask"].dims == ("y", "x")

@@ -105,6 +105,9 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
        doc="Newton Jacobian of the coupled solver: full Rhie-Chow flux, or its 5-point "
            "pressure part only (less LU memory, more iterations, same answer); auto: compact "
            "above 300,000 flow unknowns (n > ~330)"),
+    _P("continuation", bool,
+       doc="retry a coupled steady solve that diverged from a cold start from a "
+           "pseudo-transient start (implicit-Euler steps of growing dt)"),
     _P("grid_sequencing", bool, doc="start the coupled solver from coarser-grid solutions"),
     _P("tolerance", float, 0.0, 0.1, low_open=True, doc="relative residual tolerance"),
     _P("max_iterations", int, 1, 10**7, doc="iteration limit of the steady solver"),

@@ -79,9 +79,12 @@ def state_dataset(model, state: FlowState, info: dict) -> xr.Dataset:
     for key, value in info.get("residuals", {}).items():
         solver_attrs[f"residual_{key}"] = float(value)
     for key in ("time_assembly_s", "time_linear_s", "time_microinertia_s", "time_other_s",
-                "time_coarse_levels_s", "linear_factorizations", "linear_krylov_iterations"):
+                "time_coarse_levels_s", "linear_factorizations", "linear_krylov_iterations",
+                "time_continuation_s", "continuation_steps", "continuation_time"):
         if key in info:
             solver_attrs[key] = float(info[key])
+    if "cold_start_failure" in info:
+        solver_attrs["cold_start_failure"] = info["cold_start_failure"]
     if "linear_backend" in info:
         solver_attrs["linear_backend"] = info["linear_backend"]
     if "coarse_levels" in info:

@@ -65,6 +65,7 @@ class Scene:
     solver: str = "coupled"
     linear_solver: str = "auto"
     jacobian: str = "auto"
+    continuation: bool = True
     grid_sequencing: bool = True
     tolerance: float = 1e-8
     max_iterations: int = 200
@@ -132,7 +133,10 @@ SCENES: dict[str, Scene] = {
     s.name: s for s in [
         Scene(name="paper",
               description="steady funnel, exponential viscosity, grinding, inertia "
-                          "(paper eq. 3.1; eta0=0.01, eta_star=0.1)"),
+                          "(paper eqs. 2.8, 3.1; calibrated eta0=0.01, eta_star=0.1)"),
+        Scene(name="paper-width", viscosity="exponential-width", eta0=0.1, eta_star=0.3,
+              description="paper with lam read as a J-width, exp(-(J-1)/lam); calibrated "
+                          "eta0=0.1, eta_star=0.3: larger lam grinds more (statement 7)"),
         Scene(name="paper-startup", transient=True,
               snapshots=(0.00105, 0.0525, 0.105, 105.0),
               description="transient start-up from the empty crusher, paper's snapshot times"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 
 from .coupled import solve_steady_coupled
-from .convergence import Tolerances
+from .convergence import SolverDivergedError, SolverNotConvergedError, Tolerances
 from .model import Model
 from .results import state_dataset
 from .scene import Scene
@@ -35,11 +35,20 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
     sequencing = scene.grid_sequencing if sequencing is None else sequencing
     if scene.solver == "coupled":
         coarse_info = []
-        if state is None and sequencing:
-            state, coarse_info = _coarse_start(model, tol)
-        state, info = solve_steady_coupled(model, state, tolerances=tol, progress=progress,
-                                           linear_backend=scene.linear_solver,
-                                           compact=compact_jacobian(model))
+        cold = state is None
+        try:
+            if cold and sequencing:
+                state, coarse_info = _coarse_start(model, tol)
+            state, info = solve_steady_coupled(model, state, tolerances=tol, progress=progress,
+                                               linear_backend=scene.linear_solver,
+                                               compact=compact_jacobian(model))
+        except SolverDivergedError as exc:
+            if not (cold and scene.continuation) or isinstance(exc, SolverNotConvergedError):
+                raise
+            log.warning("Newton from a cold start stopped (%s); retrying from a "
+                        "pseudo-transient start", exc.reason)
+            state, info = _continuation_solve(model, tol, progress, first_failure=exc)
+            coarse_info = []
         if coarse_info:
             info["coarse_levels"] = [c["n"] for c in coarse_info]
             info["coarse_iterations"] = [c["iterations"] for c in coarse_info]
@@ -64,6 +73,19 @@ def compact_jacobian(model: Model) -> bool:
     if choice == "auto":
         return 3 * model.grid.number_of_cells > AUTO_COMPACT_SIZE
     return choice == "compact"
+
+
+def _continuation_solve(model: Model, tol: Tolerances, progress, first_failure):
+    """Newton from the end of a pseudo-transient march (continuation.py)."""
+    from .continuation import pseudo_transient_start
+    start, pt = pseudo_transient_start(model, linear_backend=model.scene.linear_solver)
+    state, info = solve_steady_coupled(model, start, tolerances=tol, progress=progress,
+                                       linear_backend=model.scene.linear_solver,
+                                       compact=compact_jacobian(model))
+    info.update(pt)
+    info["cold_start_failure"] = first_failure.reason
+    info["wall_time_s"] += pt["time_continuation_s"]
+    return state, info
 
 
 def _coarse_start(model: Model, tol: Tolerances):

@@ -45,14 +45,15 @@ def identity_law(J):
     return J
 
 
-def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True):
+def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True,
+                       solver: str = "coupled"):
     """The model of the manufactured problem on the paper's funnel mask, and
     the exact (vx, vy, p, J) as functions of (x, y)."""
     import fipymodel as fm
     exact, (fx, fy) = _fields(bool(inertia))
     fu, fw, fp, fJ = exact
     sc = fm.scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0, inertia=inertia,
-                  J_field=lambda x, y: fJ(x, y) + 0 * x)
+                  J_field=lambda x, y: fJ(x, y) + 0 * x, solver=solver, max_iterations=100000)
 
     def body(grid):
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
@@ -68,11 +69,13 @@ def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True)
     return model, exact
 
 
-def manufactured_errors(n: int, *, inertia: bool = False, transpose: bool = True) -> dict:
+def manufactured_errors(n: int, *, inertia: bool = False, transpose: bool = True,
+                        solver: str = "coupled") -> dict:
     """Relative L2 errors of velocity and (mean-free) pressure, and the wall time."""
     import fipymodel as fm
     t0 = time.perf_counter()
-    model, (fu, fw, fp, _) = manufactured_model(n, inertia=inertia, transpose=transpose)
+    model, (fu, fw, fp, _) = manufactured_model(n, inertia=inertia, transpose=transpose,
+                                                solver=solver)
     state, info = fm.solve_steady(model)
     wall = time.perf_counter() - t0
     x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)

@@ -263,13 +263,17 @@ def relative_change(a: xr.Dataset, b: xr.Dataset, names=("vx", "vy", "p", "J")) 
 def statement_8(transient: xr.Dataset, steady: xr.Dataset) -> Verdict:
     """At the first snapshot max |vx| below y = 0.3 is above 5x its maximum
     above y = 0.6; the last snapshot differs from the steady solution of the
-    same grid by less than 1e-4 (relative, max norm)."""
+    same grid by less than 1e-4 (relative, max norm), judged separately for
+    the flow (v, p) and for J (J relaxes last, in the no-slip wall layer)."""
     early = transient.isel(time=0)
     vx = np.abs(early["vx"])
     funnel, top = float(vx.where(early.y < 0.3).max()), float(vx.where(early.y > 0.6).max())
     late = transient.isel(time=-1)
-    change = relative_change(late, steady)
+    flow = relative_change(late, steady, names=("vx", "vy", "p"))
+    J = relative_change(late, steady, names=("J",))
     measured = {"first_snapshot_t": float(early["time"]), "vx_funnel_over_top": funnel / max(top, 1e-300),
-                "last_snapshot_t": float(late["time"]), "relative_change_to_steady": change}
-    checks = {"vx first in the funnel": funnel > 5 * top, "late state steady": change < 1e-4}
-    return Verdict(8, "see statement_8 docstring: 2 checks", measured, checks)
+                "last_snapshot_t": float(late["time"]), "flow_change_to_steady": flow,
+                "J_change_to_steady": J}
+    checks = {"vx first in the funnel": funnel > 5 * top, "late flow steady": flow < 1e-4,
+              "late J steady": J < 1e-4}
+    return Verdict(8, "see statement_8 docstring: 3 checks", measured, checks)

@@ -10,10 +10,12 @@ Problems, each on grid levels n and on the solver paths that make sense:
 * ``characteristic``: one-way-coupled channel, relative L1 error of J against
   the characteristic solution, upwind vs TVD;
 * ``manufactured``: the variable-viscosity manufactured solution on the
-  funnel mask (fipymodel.manufactured), Stokes and with inertia;
+  funnel mask (fipymodel.manufactured), Stokes and with inertia (coupled),
+  Stokes with SIMPLEC up to n = 50;
 * ``paper``: the paper scene against Richardson extrapolation of its three
   finest grids: the observed order p of the outflow rate and max pressure and
-  the estimated error of each grid.
+  the estimated error of each grid (coupled; SIMPLEC at n = 25, 50 against
+  the same reference: 27 s at n = 50, hours at the paper's grid).
 
 Writes ``studies/output/work_precision.nc`` (dims: problem/config x n) and a
 log-log plot ``work_precision.png``; prints the table.
@@ -59,8 +61,8 @@ def characteristic(n, scheme):
     return np.abs(state.J - exact).sum() / np.abs(exact).sum(), wall
 
 
-def paper_quantities(n):
-    model, state, wall = timed(fm.scene("paper", n=n))
+def paper_quantities(n, solver="coupled"):
+    model, state, wall = timed(fm.scene("paper", n=n, solver=solver, max_iterations=100000))
     return {"outflow": model.disc.boundary_flow_rates(state.flux)[1],
             "max_p": float(state.p.max())}, wall
 
@@ -82,6 +84,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     out = pathlib.Path(args.out_dir)
     ns = [25, 50] if args.quick else [25, 50, 100, 200]
+    simplec_max = 25 if args.quick else 50     # SIMPLEC's sweeps grow like n^2
     rows = []
     for solver in ("coupled", "simplec"):
         for n in ns:
@@ -93,14 +96,15 @@ def main(argv=None):
         for n in ns:
             err, wall = characteristic(n, scheme)
             rows.append(("characteristic", scheme, n, err, wall))
-    for inertia in (False, True):
+    for inertia, solver in ((False, "coupled"), (True, "coupled"), (False, "simplec")):
         for n in ns:
-            if n > 100:
+            if n > (simplec_max if solver == "simplec" else 100):
                 continue
-            e = manufactured_errors(n, inertia=inertia)
-            rows.append(("manufactured-velocity", "navier-stokes" if inertia else "stokes", n,
-                         e["velocity"], e["wall_time_s"]))
+            e = manufactured_errors(n, inertia=inertia, solver=solver)
+            label = ("navier-stokes" if inertia else "stokes") + ("-simplec" if solver == "simplec" else "")
+            rows.append(("manufactured-velocity", label, n, e["velocity"], e["wall_time_s"]))
     paper = [paper_quantities(n) for n in ns]
+    paper_simplec = [paper_quantities(n, "simplec") for n in ns if n <= simplec_max]
     if len(ns) >= 3:
         for key in ("outflow", "max_p"):
             vals = [q[key] for q, _ in paper]
@@ -110,6 +114,8 @@ def main(argv=None):
                   + ("" if np.isfinite(ref) else " (not grid-convergent: no error estimate)"))
             for n, (q, wall) in zip(ns, paper):
                 rows.append((f"paper-{key}", "coupled", n, abs(q[key] - ref) / abs(ref), wall))
+            for n, (q, wall) in zip(ns, paper_simplec):
+                rows.append((f"paper-{key}", "simplec", n, abs(q[key] - ref) / abs(ref), wall))
     configs = sorted({(r[0], r[1]) for r in rows})
     err = np.full((len(configs), len(ns)), np.nan)
     wall = np.full_like(err, np.nan)

@@ -6,7 +6,9 @@ Backends:
 
 ``superlu`` (always there): SciPy's SuperLU with the ``MMD_AT_PLUS_A``
     ordering and a small diagonal pivot threshold (FIPY_NOTES.md; measured
-    at n = 200: 7.5 s per factorisation against 14 s with COLAMD).
+    at n = 200: 7.5 s per factorisation against 14 s with COLAMD), on the
+    row- and column-equilibrated matrix (a viscosity contrast of 1e6 made
+    the unscaled factorisation 140x slower).
 ``pardiso`` (``pip install fipymodel[fast]``): Intel MKL PARDISO through
     pypardiso, nested-dissection ordering, both cores (2.0 s at n = 200).
 ``auto``: pardiso for systems above ``AUTO_PARDISO_SIZE`` unknowns when
@@ -68,17 +70,33 @@ def fix_mmap_threshold() -> bool:
         return False
 
 
+def _equilibration(A: sp.spmatrix):
+    """Row and column scalings r, c with max |r_i A_ij c_j| = 1 in every row and column.
+
+    The Jacobian's rows span the viscosity range (eta*/eta0 = 1e6 gives rows
+    1e6 apart): unscaled, SuperLU's threshold pivoting leaves the diagonal and
+    the fill explodes (measured: 7 s instead of 0.05 s per factorisation at
+    n = 50 for that case).
+    """
+    A = sp.csr_matrix(A)
+    r = 1.0 / np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
+    c = 1.0 / np.maximum(abs(sp.diags(r) @ A).max(axis=0).toarray().ravel(), 1e-300)
+    return r, c
+
+
 class _SuperLU:
     def __init__(self, A, permc_spec, diag_pivot_thresh):
+        self.r, self.c = _equilibration(A)
+        scaled = sp.diags(self.r) @ A @ sp.diags(self.c)
         try:
-            self.lu = spla.splu(sp.csc_matrix(A), permc_spec=permc_spec,
+            self.lu = spla.splu(sp.csc_matrix(scaled), permc_spec=permc_spec,
                                 diag_pivot_thresh=diag_pivot_thresh,
                                 options={"SymmetricMode": diag_pivot_thresh < 1})
         except RuntimeError as exc:          # "Factor is exactly singular"
             raise LinearSolveError(f"sparse LU failed: {exc}") from exc
 
     def solve(self, b):
-        return self.lu.solve(b)
+        return self.c * self.lu.solve(self.r * b)
 
 
 class _Pardiso:

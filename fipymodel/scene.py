@@ -29,7 +29,8 @@ class Scene:
     """Everything a run needs.  Defaults are the paper's steady scene at n = 50.
 
     Physics: ``g = 0.907``, ``alpha = 1.575``, ``J0 = 20``, ``eta0 = 0.01``,
-    ``eta_star = 0.1`` (not in the paper: MODEL.md section 5), ``lam = 0.125``,
+    ``eta_star = 0.1`` (not in the paper: chosen by the calibration study
+    ``studies/calibrate_viscosity.py``, see the README), ``lam = 0.125``,
     ``p0 = 0``.  Geometry: ``H = 1``, ``L = 0.5``, ``L0 = 0.2``, ``H1 = 0.7``
     (45 degree walls).  Equations: inertia on, exponential viscosity,
     compression-only grinding, upwind J convection.  Numerics: the coupled

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 
+import numpy as np
+
 from .coupled import solve_steady_coupled
 from .convergence import SolverDivergedError, SolverNotConvergedError, Tolerances
 from .model import Model
@@ -39,9 +41,13 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
         try:
             if cold and sequencing:
                 state, coarse_info = _coarse_start(model, tol)
-            state, info = solve_steady_coupled(model, state, tolerances=tol, progress=progress,
-                                               linear_backend=scene.linear_solver,
-                                               compact=compact_jacobian(model))
+            # a diverging iterate overflows: the monitor reports it as
+            # diverged-nan, so numpy's overflow warnings would only be noise
+            with np.errstate(over="ignore", invalid="ignore"):
+                state, info = solve_steady_coupled(model, state, tolerances=tol,
+                                                   progress=progress,
+                                                   linear_backend=scene.linear_solver,
+                                                   compact=compact_jacobian(model))
         except SolverDivergedError as exc:
             if not (cold and scene.continuation) or isinstance(exc, SolverNotConvergedError):
                 raise

@@ -42,6 +42,9 @@ LAMS = [0.05, 0.125, 0.2]
 JUDGED = (1, 3, 4, 5, 6, 7)
 
 
+QUICK = {"n": 20, "eta0": [0.01, 0.1], "eta_star": [0.1, 0.3]}   # --quick: 3 pairs, n = 20
+
+
 def candidate_pairs():
     """Every (eta0, eta_star) of the grid with eta_star > eta0."""
     return [(a, b) for a, b in itertools.product(ETA0, ETA_STAR) if b > a]
@@ -143,9 +146,14 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=50)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out-dir", type=pathlib.Path, default=pathlib.Path("studies/output/calibration"))
+    ap.add_argument("--quick", action="store_true",
+                    help=f"n = {QUICK['n']}, eta0 in {QUICK['eta0']}, eta_star in {QUICK['eta_star']}")
     ap.add_argument("--rescore", action="store_true",
                     help="score the saved calibration.nc and constant.nc again, without solving")
     args = ap.parse_args(argv)
+    if args.quick:
+        global ETA0, ETA_STAR
+        ETA0, ETA_STAR, args.n = QUICK["eta0"], QUICK["eta_star"], QUICK["n"]
     args.out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if args.rescore:

@@ -16,7 +16,7 @@ import time
 
 from .convergence import SolverDivergedError
 from .linsolve import DirectSolver, LinearSolveError
-from .transient import _relative_change, implicit_euler_step
+from .transient import implicit_euler_step, relative_state_change
 
 __all__ = ["pseudo_transient_start"]
 
@@ -44,7 +44,7 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
                     "the scene may have no steady state: run it as a transient",
                     f"pseudo-transient steps failed down to dt = {dt:.1e}: {exc}") from exc
             continue
-        change = _relative_change(new, state)
+        change = relative_state_change(new, state)
         state, t, steps = new, t + dt, steps + 1
         if dt >= dt_max or change < change_tol:
             break

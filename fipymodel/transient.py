@@ -59,7 +59,7 @@ def implicit_euler_step(model, old: FlowState, dt: float, *, tolerance: float,
     raise AssertionError("unreachable")
 
 
-def _relative_change(a: FlowState, b: FlowState) -> float:
+def relative_state_change(a: FlowState, b: FlowState) -> float:
     """Largest max-norm change of v, p (and J) relative to each field's scale."""
     num = 0.0
     for x, y in ((a.u, b.u), (a.w, b.w), (a.p, b.p)) + (((a.J, b.J),) if a.J is not None else ()):
@@ -112,7 +112,7 @@ def march(model, progress=None) -> xr.Dataset:
             if scene.adaptive_dt and its <= EASY_STEP and step >= dt * (1 - 1e-12):
                 dt = min(dt * GROWTH, scene.dt_max)
         if previous_snapshot is not None:
-            change_last = _relative_change(state, previous_snapshot)
+            change_last = relative_state_change(state, previous_snapshot)
         previous_snapshot = state.copy()
         wall = time.perf_counter() - t0
         info = {"solver": "implicit-euler", "reason": "converged", "converged": True,

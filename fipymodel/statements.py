@@ -190,7 +190,7 @@ def statement_4(steady: xr.Dataset) -> Verdict:
     the funnel (y < 0.3) and below 1.5 for 0.3 < y < 0.6; outlet centre J in
     (1.05, J0 - 1)."""
     J0 = steady.attrs["J0"]
-    J, (X, Y) = _values(steady, "J"), _grid(steady)
+    J, (_, Y) = _values(steady, "J"), _grid(steady)
     inside, walls = _inside(steady), wall_cells(steady)
     top = J[-1][inside[-1]]
     measured = {"top_fraction_above_0.95_J0": float(np.mean(top > 0.95 * J0)),
@@ -207,7 +207,7 @@ def statement_4(steady: xr.Dataset) -> Verdict:
 def statement_5(steady: xr.Dataset) -> Verdict:
     """max |vx| above y = 0.6 under 20 % of max |vx|; median |vy| of the funnel's
     wall cells (y < 0.3) under 10 % of max |vy|."""
-    vx, vy, (X, Y) = _values(steady, "vx"), _values(steady, "vy"), _grid(steady)
+    vx, vy, (_, Y) = _values(steady, "vx"), _values(steady, "vy"), _grid(steady)
     walls = wall_cells(steady)
     measured = {"max_vx_above_0.6_over_max_vx": float(np.nanmax(np.abs(vx[Y > 0.6]))
                                                       / np.nanmax(np.abs(vx))),

@@ -23,7 +23,6 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 
 import fipymodel as fm

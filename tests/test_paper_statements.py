@@ -6,7 +6,6 @@ and must hold, except statement 7 whose status depends on the reading of
 lam in eq. 2.8 (see the README and studies/output/calibration).
 """
 
-import numpy as np
 import pytest
 
 import fipymodel as fm

@@ -116,7 +116,6 @@ def test_rerun_reuses_finished_cases(tmp_path):
 
 
 def test_killed_study_resumes_and_reruns_only_the_unfinished_cases(tmp_path):
-    import os
     import signal
     import subprocess
     import sys

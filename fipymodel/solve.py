@@ -84,10 +84,11 @@ def compact_jacobian(model: Model) -> bool:
 def _continuation_solve(model: Model, tol: Tolerances, progress, first_failure):
     """Newton from the end of a pseudo-transient march (continuation.py)."""
     from .continuation import pseudo_transient_start
-    start, pt = pseudo_transient_start(model, linear_backend=model.scene.linear_solver)
-    state, info = solve_steady_coupled(model, start, tolerances=tol, progress=progress,
-                                       linear_backend=model.scene.linear_solver,
-                                       compact=compact_jacobian(model))
+    with np.errstate(over="ignore", invalid="ignore"):     # see solve_steady
+        start, pt = pseudo_transient_start(model, linear_backend=model.scene.linear_solver)
+        state, info = solve_steady_coupled(model, start, tolerances=tol, progress=progress,
+                                           linear_backend=model.scene.linear_solver,
+                                           compact=compact_jacobian(model))
     info.update(pt)
     info["cold_start_failure"] = first_failure.reason
     info["wall_time_s"] += pt["time_continuation_s"]

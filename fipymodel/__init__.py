@@ -12,8 +12,10 @@ transport equation for the microinertia J with a pressure-driven sink
 
 __version__ = "0.1.0"
 
-from .convergence import SolverDivergedError, SolverNotConvergedError, Tolerances
+from .convergence import (SolverDivergedError, SolverNotConvergedError, SolverStagnatedError,
+                          Tolerances)
 from .geometry import Funnel, GeometryError
+from .gridcheck import InexactGridWarning
 from .mesh import build_grid
 from .model import Model
 from .parameters import PARAMETERS, ParameterError
@@ -23,7 +25,7 @@ from .scenefile import scene_from_attrs, scene_from_toml, scene_to_toml
 from .solve import solve, solve_steady
 from .study import sweep
 
-__all__ = ["Funnel", "GeometryError", "Model", "PARAMETERS", "ParameterError", "SCENES",
-           "Scene", "SolverDivergedError", "SolverNotConvergedError", "Tolerances",
+__all__ = ["Funnel", "GeometryError", "InexactGridWarning", "Model", "PARAMETERS", "ParameterError", "SCENES",
+           "Scene", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError", "Tolerances",
            "build_grid", "scene", "scene_from_attrs", "scene_from_toml", "scene_to_toml",
            "solve", "solve_steady", "state_dataset", "sweep", "__version__"]

@@ -3,6 +3,7 @@
     fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
                   [--save-scene FILE.toml]
     fipymodel study SPEC.toml [--out study.nc] [--workers N] [--scheduler ADDRESS] [--store DIR]
+                    [--dask-timeout SECONDS]   (exit 3 if any case failed)
     fipymodel scenes
     fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
@@ -15,35 +16,46 @@ import argparse
 import logging
 import os
 import sys
+import warnings
 
 import numpy as np
 
 from .convergence import SolverDivergedError
+from .execution import ClusterError
 from .geometry import GeometryError
+from .gridcheck import InexactGridWarning
 from .parameters import PARAMETERS, ParameterError, parse_value
 from .scene import SCENES, scene as make_scene
+from .storage import OutputError, check_output_path, write_netcdf, write_text
 
 __all__ = ["main"]
 
 
+def _set_once(changes: dict, sources: dict, name: str, value, source: str) -> None:
+    """Record one change; the same name given twice with different values is refused."""
+    if name in changes and changes[name] != value:
+        raise ParameterError(f"{name} is given twice with different values: {sources[name]} "
+                             f"and {source}; give it once")
+    changes[name], sources[name] = value, source
+
+
 def _scene_from_args(args):
-    changes = {}
+    changes, sources = {}, {}
     for item in args.set or []:
         if "=" not in item:
             raise ParameterError(f"--set {item!r} must look like NAME=VALUE")
         name, text = item.split("=", 1)
         name = name.strip()
-        changes[name] = parse_value(name, text.strip())
+        _set_once(changes, sources, name, parse_value(name, text.strip()), f"--set {item}")
     if args.n is not None:
-        changes["n"] = args.n
-    if args.scene.endswith(".toml"):
+        _set_once(changes, sources, "n", args.n, f"--n {args.n}")
+    if args.scene in SCENES:
+        return make_scene(args.scene, **changes)
+    if args.scene.endswith(".toml") or os.path.exists(args.scene):
         from .scenefile import scene_from_toml
-        try:
-            base = scene_from_toml(args.scene)
-        except FileNotFoundError:
-            raise ParameterError(f"scene file {args.scene!r} does not exist") from None
-        return base.replace(**changes)
-    return make_scene(args.scene, **changes)
+        return scene_from_toml(args.scene, overrides=changes)
+    raise ParameterError(f"unknown scene {args.scene!r}: not a built-in scene "
+                         f"({', '.join(SCENES)}) nor an existing scene file")
 
 
 def _summary(ds) -> str:
@@ -60,21 +72,31 @@ def _summary(ds) -> str:
              f"  max |vy|    {a['max_abs_vy']:.6g}   max p {a['max_p']:.6g}   min p {a['min_p']:.4g}"]
     if "min_J" in a:
         lines.append(f"  J range     [{a['min_J']:.4g}, {a['max_J']:.4g}]   cells with p<0: "
-                     f"{100 * a['fraction_p_negative']:.2f} %   J outside [1, J0]: "
-                     f"{100 * a['fraction_J_outside']:.2f} %")
+                     f"{100 * a['fraction_p_negative']:.2f} %   J outside "
+                     f"[{a.get('J_lower_bound', 1):g}, J0]: {100 * a['fraction_J_outside']:.2f} %")
+    events = {k: int(a[k]) for k in SOLVER_EVENTS if a.get(k)}
+    if events:
+        lines.append("  events      " + "  ".join(f"{k}={v}" for k, v in events.items()))
     return "\n".join(lines)
+
+
+#: solver events worth a line in the summary when they happened
+SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
+                 "projected_cells_total", "continuation_steps")
 
 
 def _cmd_run(args) -> int:
     from .solve import solve
     sc = _scene_from_args(args)
+    if args.out:
+        check_output_path(args.out)               # before solving, not after
     if args.save_scene:
         from .scenefile import scene_to_toml
-        with open(args.save_scene, "w") as fh:
-            fh.write(scene_to_toml(sc))
+        check_output_path(args.save_scene, "--save-scene", example="scene.toml")
+        write_text(scene_to_toml(sc), args.save_scene)
     ds = solve(sc, progress=not args.quiet)
     if args.out:
-        ds.to_netcdf(args.out)
+        write_netcdf(ds, args.out)                 # atomic: the previous file or the new one
     print(_summary(ds))
     if args.out:
         print(f"  written     {args.out}")
@@ -82,23 +104,36 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_study(args) -> int:
-    """SPEC.toml: a [scene] table (a scene file), [sweep] product axes, [zip] lists."""
+    """SPEC.toml: a [scene] table (a scene file), [sweep] product axes, [zip] lists.
+
+    Exit 0 when every case converged, 3 when any failed (after writing OUT).
+    """
     from .study import sweep
     base, axes, zipped, zip_dim = _read_study_file(args.spec)
+    check_output_path(args.out)
     store = args.store or f"{args.out}.cases"
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=workers,
-               scheduler=args.scheduler, store=store, progress=not args.quiet, **axes)
-    ds.to_netcdf(args.out)
-    print(f"{ds.attrs['cases']} cases ({ds.attrs['failed_cases']} failed, "
+    ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=workers, scheduler=args.scheduler,
+               store=store, progress=not args.quiet, dask_timeout=args.dask_timeout, **axes)
+    write_netcdf(ds, args.out)
+    failed = ds.attrs["failed_cases"]
+    print(f"{ds.attrs['cases']} cases ({failed} failed, "
           f"{ds.attrs['cases_reused']} reused from {store}) over {ds.attrs['swept']} in "
           f"{ds.attrs['study_wall_time_s']:.1f} s; written {args.out}")
-    return 0
+    if not failed:
+        return 0
+    errors = ds["error"]
+    for index, message in [(i, m) for i, m in np.ndenumerate(errors.values) if m][:5]:
+        where = ", ".join(f"{d}={errors[d].values[i]}" for d, i in zip(errors.dims, index))
+        print(f"  failed: {where}: {message.splitlines()[0][:200]}", file=sys.stderr)
+    print(f"fipymodel: {failed} of {ds.attrs['cases']} cases failed (NaN in {args.out}, "
+          "messages in its variable 'error')", file=sys.stderr)
+    return 3
 
 
 def _read_study_file(path):
     """(base scene, product axes, zipped lists, zip dimension name) of a study file."""
-    from .scenefile import _from_mapping, tomllib
+    from .scenefile import scene_from_mapping, tomllib
     try:
         with open(path, "rb") as fh:
             spec = tomllib.load(fh)
@@ -111,9 +146,15 @@ def _read_study_file(path):
         raise ParameterError(f"a study file has a [scene] table and a [sweep] table of "
                              f"parameter = [values] (Cartesian product) and/or a [zip] table of "
                              f"equal-length lists; found {sorted(spec)}")
+    for table in ("scene", "sweep", "zip"):
+        if not isinstance(spec.get(table, {}), dict):
+            raise ParameterError(f"{table} = {spec[table]!r} in {path!r} must be a [{table}] "
+                                 "table of name = value lines")
     zipped = dict(spec.get("zip", {}))
     zip_dim = zipped.pop("dim", "zip")
-    return _from_mapping(spec.get("scene", {})), spec.get("sweep", {}), zipped, zip_dim
+    if not isinstance(zip_dim, str) or not zip_dim:
+        raise ParameterError(f"[zip] dim = {zip_dim!r} must be a name, e.g. dim = \"pair\"")
+    return scene_from_mapping(spec.get("scene", {})), spec.get("sweep", {}), zipped, zip_dim
 
 
 def _cmd_scenes(args) -> int:
@@ -134,8 +175,13 @@ def _cmd_parameters(args) -> int:
 def _cmd_describe(args) -> int:
     from .model import Model
     sc = _scene_from_args(args)
-    d = Model(sc).describe()
+    model = Model(sc)
+    d = model.describe()
     print(f"scene {sc.name}: {sc.description}")
+    grid = model.grid.representation_attrs()
+    print(f"grid n={sc.n}: {model.grid.number_of_cells} cells, outlet "
+          f"{grid['outlet_width_represented']:.4g} wide on the grid (2*L0={2 * sc.L0:g}); "
+          f"{'represents the shape' if grid['grid_note'] == 'none' else grid['grid_note']}")
     for eq, terms in d["equations"].items():
         print(f"{eq}:")
         for t in terms:
@@ -190,6 +236,9 @@ def _parser():
     study.add_argument("--store", metavar="DIR",
                        help="directory keeping each finished case, so that a rerun skips it "
                             "(default: OUT.cases)")
+    study.add_argument("--dask-timeout", type=float, default=60.0, metavar="SECONDS",
+                       help="stop a --scheduler study when no worker is connected this long "
+                            "(default 60; connecting takes at most 10 s)")
     study.add_argument("--quiet", action="store_true")
     study.set_defaults(func=_cmd_study)
     scenes = sub.add_parser("scenes", help="list the built-in scenes")
@@ -210,18 +259,47 @@ def _parser():
     return p
 
 
+def _run_showing_grid_warnings(args) -> int:
+    """``args.func(args)``, with an InexactGridWarning shown as one 'fipymodel: warning:' line."""
+    with warnings.catch_warnings():
+        default = warnings.showwarning
+
+        def show(message, category, *rest, **kwargs):
+            if issubclass(category, InexactGridWarning):
+                print(f"fipymodel: warning: {message}", file=sys.stderr)
+            else:
+                default(message, category, *rest, **kwargs)
+
+        warnings.showwarning = show
+        return args.func(args)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
                         format="%(message)s")
     try:
-        return args.func(args)
+        return _run_showing_grid_warnings(args)
     except (ParameterError, GeometryError) as exc:
-        print(f"fipymodel: error: {exc}", file=sys.stderr)
+        print(f"fipymodel: error: {'; '.join(str(exc).splitlines())}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("fipymodel: error: out of memory (more than fipymodel.memory estimated for this "
+              "scene); use a smaller n", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fipymodel: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # the reader of our output went away (``| head``): quiet, as the Python docs advise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except SolverDivergedError as exc:
         print(f"fipymodel: solver stopped: {exc}", file=sys.stderr)
         return 3
+    except (OutputError, ClusterError) as exc:
+        print(f"fipymodel: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

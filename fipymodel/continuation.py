@@ -5,8 +5,14 @@ at rest (v = 0, J = J0), with dt growing as the iterate settles (doubled
 after a step that converged in few Newton iterations, quartered after a
 failed one: switched evolution relaxation).  The march stops when dt reaches
 ``dt_max`` or the relative change per step falls below ``change_tol``; its
-state lies inside the basin of the steady Newton iteration.  The time path is
+state lies inside the basin of the steady Newton iteration.  A march that
+reaches ``max_steps`` first is recorded as not settled
+(``continuation_settled = 0``, with a warning).  The time path is
 not accurate (large steps, loose tolerance): only its end point is used.
+
+A step whose iterate overflows or turns invalid (NaN) raises inside the step
+(``np.errstate``: divergence is expected there, and only there) and counts as
+failed; ``continuation_nonfinite_steps`` records how many failed that way.
 """
 
 from __future__ import annotations
@@ -14,8 +20,11 @@ from __future__ import annotations
 import logging
 import time
 
+import numpy as np
+
 from .convergence import SolverDivergedError
 from .linsolve import DirectSolver, LinearSolveError
+from .microinertia import ProductionLawError
 from .transient import implicit_euler_step, relative_state_change
 
 __all__ = ["pseudo_transient_start"]
@@ -30,13 +39,18 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
     t0 = time.perf_counter()
     state = model.initial_state("filled")
     solver = DirectSolver(backend=linear_backend)
-    dt, t, steps, failures = dt0, 0.0, 0, 0
+    dt, t, steps, failures, nonfinite = dt0, 0.0, 0, 0, 0
     change = float("inf")
     while steps < max_steps:
         try:
-            new, its, _ = implicit_euler_step(model, state, dt, tolerance=tolerance, solver=solver)
+            with np.errstate(over="raise", invalid="raise"):
+                new, its, _ = implicit_euler_step(model, state, dt, tolerance=tolerance,
+                                                  solver=solver)
+        except ProductionLawError as exc:
+            raise exc.stop(steps, {}) from exc
         except (SolverDivergedError, LinearSolveError, FloatingPointError) as exc:
             failures += 1
+            nonfinite += isinstance(exc, FloatingPointError)
             dt *= 0.25
             if dt < 1e-8:
                 raise SolverDivergedError(
@@ -51,7 +65,13 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
         if its <= 5:
             dt = min(2 * dt, dt_max)
     solver.release()
+    settled = dt >= dt_max or change < change_tol
+    if not settled:
+        log.warning("pseudo-transient start did not settle in %d steps (last relative change "
+                    "%.1e per step): Newton starts from an unsettled state", steps, change)
     info = {"continuation_steps": steps, "continuation_failed_steps": failures,
+            "continuation_settled": settled,
+            "continuation_nonfinite_steps": nonfinite,
             "continuation_time": t, "continuation_last_change": change,
             "time_continuation_s": time.perf_counter() - t0}
     log.info("pseudo-transient start: %d steps to t = %.3g (last change %.1e), %.1f s",

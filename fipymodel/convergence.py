@@ -1,10 +1,26 @@
 """Stop criteria, divergence detection and named convergence reasons.
 
 Every solve ends with a reason (in the spirit of PETSc's
-``SNESConvergedReason``): ``converged`` or one of the ``diverged-*`` /
-``max-iterations`` reasons.  A diverged reason raises
-:class:`SolverDivergedError`, which carries the reason, the iteration, the
-last residuals and a hint; a solve never hands back a silently wrong field.
+``SNESConvergedReason``):
+
+``converged``              every residual below its tolerance (for the coupled
+                           solver: with no J projected in the last step)
+``max-iterations``         the iteration limit came first
+``stagnated``              the residuals sit at round-off, above a tolerance
+                           that double precision cannot reach
+``diverged-nan``           a residual or a law became NaN/inf
+``diverged-growth``        the worst residual grew by ``growth_limit``
+``diverged-linear-solve``  a singular or non-finite linear system
+``diverged-law``           a user production law returned NaN/inf for finite J, p
+``diverged-bounds``        the residuals fell below the tolerances only for a J
+                           projected onto its bounds (coupled solver)
+``diverged-time-step``     a transient step failed down to the smallest dt
+``diverged-continuation``  the pseudo-transient start failed
+
+Any reason but ``converged`` raises :class:`SolverDivergedError` (its
+subclass :class:`SolverNotConvergedError` for ``max-iterations`` and
+``stagnated``), which carries the reason, the iteration, the last residuals
+and a hint; a solve never hands back a silently wrong field.
 """
 
 from __future__ import annotations
@@ -14,9 +30,19 @@ import math
 import time
 from dataclasses import dataclass, field
 
-__all__ = ["Tolerances", "Monitor", "SolverDivergedError", "SolverNotConvergedError"]
+import numpy as np
+
+__all__ = ["Tolerances", "Monitor", "SolverDivergedError", "SolverNotConvergedError",
+           "SolverStagnatedError", "STAGNATION_LEVEL"]
 
 log = logging.getLogger("fipymodel")
+
+#: worst scale-free residual below which a stalled iteration is round-off:
+#: evaluating r = A x - b rounds each entry by about eps (|A||x| + |b|), and
+#: the scale-free norm of that rounding measured 0.3-0.6 eps (paper, stiff
+#: sink and eta*/eta0 = 1e6 scenes, n = 20-50); 100 eps = 2.2e-14 leaves room
+#: for the linear solves' error and lies 10^6 below the default tolerance
+STAGNATION_LEVEL = 100 * float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -61,7 +87,12 @@ class SolverDivergedError(RuntimeError):
 
 
 class SolverNotConvergedError(SolverDivergedError):
-    """The iteration limit was reached before the tolerances."""
+    """The iteration stopped before the tolerances without diverging
+    (``max-iterations`` or ``stagnated``)."""
+
+
+class SolverStagnatedError(SolverNotConvergedError):
+    """The residuals stopped falling at round-off, above the tolerance."""
 
 
 @dataclass
@@ -73,7 +104,9 @@ class Monitor:
     by ``growth_limit`` over the best value seen (best values below
     ``growth_floor`` count as the floor: the scale-free residuals lie in
     [0, 1], so a rise from 1e-12 to 1e-5 is a perturbation, not divergence),
-    and otherwise returns False.
+    raises :class:`SolverStagnatedError` when the worst residual has stayed
+    below ``stagnation_level`` for ``stagnation_window`` iterations without
+    halving (a tolerance below round-off), and otherwise returns False.
     """
 
     tolerances: dict
@@ -83,6 +116,9 @@ class Monitor:
     label: str = "solve"
     hint: str = "lower the relaxation factors or use a smaller time step"
     log_every: float = 2.0
+    stagnation_level: float = STAGNATION_LEVEL
+    #: Newton gains orders of magnitude per iteration; SIMPLE needs tens of sweeps
+    stagnation_window: int = 5
     progress: object = None
     history: list = field(default_factory=list)
     reason: str = "running"
@@ -121,9 +157,35 @@ class Monitor:
             self.progress(iteration, residuals)
         if converged:
             self.reason = "converged"
+        else:
+            self._check_stagnation(iteration, residuals)
         return converged
 
-    def not_converged(self, iteration: int, residuals: dict, strict: bool = True):
+    def _check_stagnation(self, iteration: int, residuals: dict):
+        k = self.stagnation_window
+        worst = [max(h.values(), default=0.0) for h in self.history[-(k + 1):]]
+        if len(worst) <= k or max(worst) >= self.stagnation_level:
+            return
+        if min(worst[1:]) > 0.5 * worst[0]:
+            self.reason = "stagnated"
+            unmet = {name: tol for name, tol in self.tolerances.items()
+                     if name in residuals and residuals[name] > tol}
+            raise SolverStagnatedError(
+                self.reason, iteration, residuals,
+                f"use a tolerance above {10 * min(worst):.0e}: double precision does not "
+                "reach the requested one for these residuals",
+                f"the worst residual stayed between {min(worst):.1e} and {max(worst):.1e} "
+                f"(round-off, below {self.stagnation_level:.1e}) for {k} iterations without "
+                f"halving; tolerances not met: {unmet}")
+
+    def veto(self, iteration: int, why: str):
+        """Undo a ``converged`` verdict that the caller knows to be wrong."""
+        self.reason = "running"
+        log.info("%s it %d: residuals below tolerance, but %s", self.label, iteration, why)
+
+    def not_converged(self, iteration: int, residuals: dict, strict: bool = True,
+                      detail: str = ""):
+        """Record (and with ``strict`` raise) ``max-iterations``; ``detail`` is appended."""
         self.reason = "max-iterations"
         if strict:
             raise SolverNotConvergedError(
@@ -131,7 +193,7 @@ class Monitor:
                 "raise max_iterations, loosen the tolerances, or check the scene "
                 "(a steady laminar solution may not exist at this viscosity)",
                 f"{self.max_iterations} iterations without reaching the tolerances "
-                f"{self.tolerances}")
+                f"{self.tolerances}{detail}")
 
     @property
     def elapsed(self) -> float:

@@ -1,18 +1,17 @@
-"""Coupled (monolithic) Newton solve of velocity and pressure.
+"""Coupled (monolithic) Newton solve of velocity, pressure and J.
 
-One Newton step solves, for the correction (du, dw, dp),
+Each iteration assembles a Newton step at the current iterate
+(``newton_step.py``), solves it, and backtracks: the step is halved while it
+makes the worst scale-free residual grow.  The microinertia J (when ground)
+is part of the Newton system, or updated after each flow step with the
+current fluxes and pressure (Picard coupling, ``couple_J=False``).  The
+converged fields are those of SIMPLE: the same residuals vanish.
 
-    [ A + N_xu - T_xu    N_xw - T_xw     V Gx + N_xp ] [du]     [R_x]
-    [ N_yu - T_yu        A + N_yw - T_yw V Gy + N_yp ] [dw] = - [R_y]
-    [ S Fu               S Fw            S Fp        ] [dp]     [R_c]
-
-where ``A`` is FiPy's momentum matrix (Picard part), ``N = S diag(v_upwind)
-dF`` the derivative of the convective flux through the face fluxes (Newton
-part, only with inertia), ``T`` the transpose viscous term (only for variable
-eta) and ``F = Fu u + Fw w + Fp p + f0`` the Rhie-Chow face flux.  The
-microinertia J (when ground) is updated after each flow step with the
-current fluxes and pressure, and the viscosity with it (Picard coupling).
-The converged fields are those of SIMPLE: the same residuals vanish.
+J iterates are projected onto ``model.J_bounds`` (an iteration aid that keeps
+eta(J) finite after a far-off step); the projected cells are counted, the
+residuals are always evaluated at the returned (projected) fields (the
+convection term with the face fluxes those fields arrived with), and a state
+that needed projection in its last step is never reported as converged.
 """
 
 from __future__ import annotations
@@ -20,179 +19,59 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.sparse as sp
 
 from .convergence import Monitor, SolverDivergedError, Tolerances
 from .flow import FlowState
-from .linsolve import DirectSolver, LinearSolveError, block_gauss_seidel_gmres
+from .linsolve import DirectSolver, LinearSolveError
+from .microinertia import ProductionLawError, bound_margin
+from .newton_step import NewtonSystem, newton_flow_step
 
-__all__ = ["NewtonSystem", "apply_correction", "newton_flow_step", "solve_steady_coupled"]
+__all__ = ["NewtonSystem", "apply_correction", "newton_flow_step", "project_J",
+           "solve_steady_coupled"]
 
-
-def _upwind_face_values(ops, phi: np.ndarray, flux: np.ndarray) -> np.ndarray:
-    """Upwind face value of a cell field as FiPy's upwind term uses it
-    (cell value on open faces, zero weight on walls)."""
-    id1 = np.where(ops.id1 >= 0, ops.id1, ops.id0)
-    up = np.where(flux >= 0, phi[ops.id0], phi[id1])
-    return np.where(ops.wall, 0.0, up)
-
-
-class NewtonSystem:
-    """Residuals of one iterate and, on demand, its Newton correction."""
-
-    def __init__(self, residuals, D, build, coupled_J=False):
-        self.residuals = residuals
-        self.D = D
-        self._build = build
-        self.coupled_J = coupled_J
-
-    def correction(self, solver: DirectSolver, timers: dict):
-        """Solve the Newton system: (du, dw, dp[, dJ]).
-
-        With J in the system, the flow block K is factorised alone and the
-        whole system is solved by GMRES with the block Gauss-Seidel
-        preconditioner ``[[K, 0], [C, A_J]]`` (one K solve and one cheap J
-        solve per GMRES iteration): full-Newton convergence for the price of
-        the flow factorisation.  If GMRES fails, the J part is dropped and the
-        caller falls back to a Picard J update.
-        """
-        t0 = time.perf_counter()
-        if self._build is None:
-            raise RuntimeError("a NewtonSystem's correction is computed once")
-        K, rhs, nc, coupling = self._build()
-        self._build = None       # its matrices are not needed again: free them now
-        timers["jacobian"] = timers.get("jacobian", 0.0) + time.perf_counter() - t0
-        split = lambda x: tuple(x[k * nc:(k + 1) * nc] for k in range(3))
-        if coupling is None:
-            return split(solver.solve(rhs, K))
-        B, C, AJ, rJ = coupling
-        if solver.reuse and solver._lu is not None:
-            # the last factorisation of K preconditions the new system
-            result = block_gauss_seidel_gmres(solver, K, B, C, AJ, rhs, rJ)
-            if result is not None:
-                return split(result[0]) + (result[1],)
-        solver.factorize(K)
-        first = solver.solve(rhs)
-        result = block_gauss_seidel_gmres(solver, K, B, C, AJ, rhs, rJ, first_flow=first)
-        if result is None:
-            return split(first)
-        return split(result[0]) + (result[1],)
+#: halvings of a Newton step before the line search gives up on improving
+MAX_HALVINGS = 3
+#: iterations in a row whose residuals are below the tolerances only for a
+#: projected J before the solve stops with ``diverged-bounds`` (one more
+#: Newton step from a projected iterate near the solution lands inside)
+BOUNDS_PATIENCE = 3
 
 
-def newton_flow_step(model, state: FlowState, *, dt=None, old=None, timers: dict | None = None,
-                     couple_J: bool = False, compact: bool = False):
-    """Assemble the flow equations at ``state``: a :class:`NewtonSystem`.
-
-    With ``couple_J`` (and a J equation) the system also holds the J rows and
-    the d(momentum)/dJ columns (through eta(J)), so one Newton step updates
-    (u, w, p, J) together; the correction then has four parts.
-    Updates ``state.flux`` to the Rhie-Chow fluxes of ``state``.
-    """
-    disc = model.disc
-    ops = disc.ops
-    timers = timers if timers is not None else {}
-    t0 = time.perf_counter()
-    eta_face = model.eta_face(state.J)
-    mom = disc.momentum(state, eta_face, dt=dt, old=old)
-    D = disc.face_D(mom.a_p)
-    Fu, Fw, Fp, f0 = disc.flux_operator(D)
-    state.flux = Fu @ state.u + Fw @ state.w + Fp @ state.p + f0
-    Gx, Gy = disc.vgrad_p
-    rx = mom.A @ state.u - mom.bx + Gx(state.p)
-    ry = mom.A @ state.w - mom.by + Gy(state.p)
-    Axu, Axw, Ayu, Ayw = mom.A, None, None, mom.A
-    if model.transpose_term:
-        ((Txu, Txw), (Tyu, Tyw)), (cx, cy) = disc.transpose_operator(eta_face)
-        rx = rx - (Txu @ state.u + Txw @ state.w + cx)
-        ry = ry - (Tyu @ state.u + Tyw @ state.w + cy)
-        Axu, Axw, Ayu, Ayw = mom.A - Txu, -Txw, -Tyu, mom.A - Tyw
-    rc = ops.S @ state.flux
-    residuals = disc.relative_residuals(state, mom, eta_face, model.transpose_term)
-    timers["assembly"] = timers.get("assembly", 0.0) + time.perf_counter() - t0
-    u, w, flux = state.u.copy(), state.w.copy(), state.flux.copy()
-    p = state.p.copy()
-    coupled_J = couple_J and model.micro is not None
-    if coupled_J:
-        t0 = time.perf_counter()
-        AJ, bJ, J_up, dRJ_dp = model.micro.newton_blocks(
-            state, dt=dt, J_old=None if old is None else old.J)
-        rJ = AJ @ state.J - bJ
-        scale = abs(AJ) @ np.abs(state.J) + np.abs(bJ)
-        residuals = residuals + (float(np.linalg.norm(rJ) / max(np.linalg.norm(scale), 1e-300)),)
-        # d R / d J through eta(J): -S diag(A_f * stress_f) d eta_f / d J
-        deta = sp.diags(model.law.derivative(state.J))
-        interp = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
-        stress = [disc.v_normal_grad[0](u), disc.v_normal_grad[1](w)]
-        if model.transpose_term:
-            fg = disc.face_gradients()
-            for i in (0, 1):
-                stress[i] = stress[i] + ops.normals[0] * fg[0][i](u) + ops.normals[1] * fg[1][i](w)
-        dRx_dJ = -(ops.S @ sp.diags(ops.areas * stress[0]) @ interp @ deta)
-        dRy_dJ = -(ops.S @ sp.diags(ops.areas * stress[1]) @ interp @ deta)
-        timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
-
-    def build():
-        Fp_jac = Fp
-        if compact:
-            # Jacobian of the Rhie-Chow flux without the averaged cell-gradient
-            # part: a 5-point pressure stencil, far less LU fill; the residual
-            # keeps the full flux, so the converged answer is unchanged.
-            Fp_jac = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
-        SFu, SFw, SFp = ops.S @ Fu, ops.S @ Fw, ops.S @ Fp_jac
-        Pxu = Pxw = Pxp = Pyu = Pyw = Pyp = None
-        if disc.inertia:
-            Su = ops.S @ sp.diags(_upwind_face_values(ops, u, flux))
-            Sw = ops.S @ sp.diags(_upwind_face_values(ops, w, flux))
-            Pxu, Pxw, Pxp = Su @ Fu, Su @ Fw, Su @ Fp_jac
-            Pyu, Pyw, Pyp = Sw @ Fu, Sw @ Fw, Sw @ Fp_jac
-        add = lambda a, b: a if b is None else (b if a is None else a + b)
-        h = disc.grid.h
-        blocks = [[add(Axu, Pxu), add(Axw, Pxw), add(Gx.M, Pxp)],
-                  [add(Ayu, Pyu), add(Ayw, Pyw), add(Gy.M, Pyp)],
-                  [SFu / h, SFw / h, SFp / h]]
-        rhs_parts = [-rx, -ry, -rc / h]
-        coupling = None
-        if coupled_J:
-            SJ = ops.S @ sp.diags(J_up)
-            B = sp.bmat([[dRx_dJ], [dRy_dJ], [sp.csr_matrix((disc.nc, disc.nc))]], format="csr")
-            C = sp.bmat([[SJ @ Fu / h, SJ @ Fw / h, (SJ @ Fp_jac + sp.diags(dRJ_dp)) / h]],
-                        format="csr")
-            coupling = (B, C, (AJ / h).tocsr(), -rJ / h)
-        if disc.closed:
-            assert not coupled_J, 'a closed domain has no J inflow'
-            # closed domain: zero-mean pressure via a Lagrange multiplier that
-            # spreads any boundary-flux inconsistency uniformly over the cells
-            col, row = disc.mean_pressure_border()
-            blocks[0].append(None)
-            blocks[1].append(None)
-            blocks[2].append(col / h)
-            blocks.append([None, None, row, None])
-            rhs_parts.append(-np.atleast_1d(row @ p).ravel())
-        return sp.bmat(blocks, format="csr"), np.concatenate(rhs_parts), disc.nc, coupling
-
-    return NewtonSystem(residuals, D, build, coupled_J)
+def project_J(model, J: np.ndarray) -> tuple[np.ndarray, int]:
+    """``J`` clipped to ``model.J_bounds`` and the number of cells it moved
+    by more than ``bound_margin(J0)`` (rounding at a bound is not counted)."""
+    low, high = model.J_bounds
+    clipped = np.clip(J, low, high)
+    moved = np.abs(clipped - J) > bound_margin(model.scene.J0)
+    return clipped, int(np.count_nonzero(moved))
 
 
 def apply_correction(model, state: FlowState, system: NewtonSystem, correction,
-                     *, dt=None, J_old=None, timers: dict | None = None):
-    """Add a Newton correction to ``state``; without J in the Newton system,
-    follow it by one J solve with the new fluxes and pressure (Picard)."""
+                     *, dt=None, J_old=None, timers: dict | None = None) -> int:
+    """Add a Newton correction to ``state``; without J in the correction,
+    follow it by one J solve with the new fluxes and pressure (Picard).
+
+    J is projected onto ``model.J_bounds`` (see :func:`project_J`); returns
+    the number of cells projected.
+    """
     state.u += correction[0]
     state.w += correction[1]
     state.p += correction[2]
     state.flux = model.disc.face_flux(state, system.D)
-    # the discrete J lies in [J_low, J_high] (an M-matrix transport with a
-    # sink toward 1 and inflow J0): projecting the iterate keeps eta(J)
-    # finite when a far-off step (or a J solve with not yet conservative
-    # fluxes) overshoots; the converged answer is inside the bounds anyway
-    low, high = model.J_bounds
+    # the discrete J of a built-in law lies in model.J_bounds (an M-matrix
+    # transport with a sink toward 1 and inflow J0): projecting the iterate
+    # keeps eta(J) finite when a far-off step (or a J solve with not yet
+    # conservative fluxes) overshoots; the caller judges the result by the
+    # count, so a fixed point outside the bounds is not hidden
+    projected = 0
     if len(correction) == 4:
-        state.J = np.clip(state.J + correction[3], low, high)
+        state.J, projected = project_J(model, state.J + correction[3])
     elif model.micro is not None:
         t0 = time.perf_counter()
-        state.J = np.clip(model.micro.solve(state, dt=dt, J_old=J_old), low, high)
+        state.J, projected = project_J(model, model.micro.solve(state, dt=dt, J_old=J_old))
         if timers is not None:
             timers["microinertia"] = timers.get("microinertia", 0.0) + time.perf_counter() - t0
+    return projected
 
 
 def solve_steady_coupled(model, state: FlowState | None = None, *,
@@ -211,8 +90,21 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
     as a GMRES preconditioner of the full Jacobian it was slower still).  ``linear_backend`` and ``reuse`` choose the
     linear solver (linsolve.py).  None of these change the converged answer.
 
+    Each step is backtracked (halved up to ``MAX_HALVINGS`` times while the
+    worst residual grows); trial states are evaluated with floating-point
+    overflow and invalid operations raising, so a trial that leaves the range
+    where the laws are finite is rejected and halved, and counted.
+
     Returns ``(state, info)``; ``info`` has the reason, iterations, final
-    residuals, the time split and the linear-solver statistics.
+    residuals (of the returned fields), the time split, the linear-solver
+    statistics and the counters ``damped_steps``, ``gmres_fallbacks`` (steps
+    whose block GMRES failed: flow-only step + Picard J update),
+    ``nonfinite_trial_steps``, ``projected_cells_last_iteration`` and
+    ``projected_cells_total``.  Residuals below the tolerances with J
+    projected in the last step are not convergence; after
+    ``BOUNDS_PATIENCE`` such iterations the solve raises
+    :class:`SolverDivergedError` with ``diverged-bounds``, and with
+    ``diverged-law`` when a user production law returns NaN/inf.
     """
     state = state if state is not None else model.initial_state()
     own_solver = solver is None
@@ -228,28 +120,66 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
     timers = {}
     t_start = time.perf_counter()
     residuals = {}
+    counts = {"damped_steps": 0, "gmres_fallbacks": 0, "nonfinite_trial_steps": 0,
+              "projected_cells_last_iteration": 0, "projected_cells_total": 0}
+    vetoes = 0                        # consecutive converged verdicts undone by projection
+    rejected_J = []                   # J range of the trial being evaluated
+
     def assemble(trial):
-        try:
-            system = newton_flow_step(model, trial, timers=timers, couple_J=couple_J,
-                                      compact=compact)
-        except FloatingPointError as exc:
-            raise SolverDivergedError("diverged-nan", iteration, residuals,
-                                      "the iterate left the range where the laws are finite: "
-                                      "try a transient start or milder parameters",
-                                      str(exc)) from exc
+        """The Newton system and residuals at ``trial`` (may raise FloatingPointError)."""
+        system = newton_flow_step(model, trial, timers=timers, couple_J=couple_J,
+                                  compact=compact)
         res = dict(zip(("momentum", "continuity", "microinertia"), system.residuals))
         if model.micro is not None and "microinertia" not in res:
             res["microinertia"] = model.micro.residual(trial)
         return system, res
 
+    def try_step(correction, step):
+        """(trial, system, residuals, projected), or None if the trial is not finite."""
+        trial = state.copy()
+        rejected_J.clear()
+        try:
+            # divergence is expected here, and only here: a far-off trial may
+            # overflow the laws; it is rejected (and counted), never silenced
+            with np.errstate(over="raise", invalid="raise"):
+                projected = apply_correction(model, trial, system,
+                                             tuple(step * c for c in correction), timers=timers)
+                if trial.J is not None:
+                    rejected_J.extend((float(np.min(trial.J)), float(np.max(trial.J))))
+                trial_system, trial_residuals = assemble(trial)
+        except ProductionLawError:
+            raise
+        except (FloatingPointError, LinearSolveError):
+            counts["nonfinite_trial_steps"] += 1
+            return None
+        return trial, trial_system, trial_residuals, projected
+
     iteration = 0
-    system, residuals = assemble(state)
-    damped_steps = 0
+    try:
+        system, residuals = assemble(state)
+    except ProductionLawError as exc:
+        raise exc.stop(0, residuals) from exc
+    except FloatingPointError as exc:
+        raise SolverDivergedError("diverged-nan", 0, residuals,
+                                  "the first guess is outside the range where the laws "
+                                  "are finite", str(exc)) from exc
     for iteration in range(tolerances.max_iterations + 1):
+        projected = counts["projected_cells_last_iteration"]
         if monitor.check(iteration, residuals):
-            break
+            if not projected:
+                break
+            # below the tolerances only for a projected J: not a solution
+            vetoes += 1
+            monitor.veto(iteration, f"{projected} cells of J were projected onto their "
+                                    "bounds in the last step")
+            if vetoes >= BOUNDS_PATIENCE:
+                raise _bounds_stop(model, iteration, residuals, projected)
+        else:
+            vetoes = 0
         if iteration == tolerances.max_iterations:
-            monitor.not_converged(iteration, residuals, strict)
+            monitor.not_converged(iteration, residuals, strict,
+                                  f"; J was projected onto its bounds in {projected} cells "
+                                  "in the last step" if projected else "")
             break
         try:
             correction = system.correction(solver, timers)
@@ -258,30 +188,56 @@ def solve_steady_coupled(model, state: FlowState | None = None, *,
                                       "the Jacobian is singular: check the parameters "
                                       "for NaN/inf or a degenerate geometry",
                                       str(exc)) from exc
+        counts["gmres_fallbacks"] += system.gmres_fallback
         # backtracking on the worst scale-free residual: a full step that makes
-        # it worse is halved (up to 3 times).  The max(p, 0) switch and upwind
-        # switches can otherwise trap Newton in a cycle (seen for alpha = 1e3).
+        # it worse is halved (up to MAX_HALVINGS times).  The max(p, 0) switch and
+        # upwind switches can otherwise trap Newton in a cycle (seen for alpha = 1e3).
         merit = max(residuals.values())
-        step = 1.0
-        for attempt in range(4):
-            trial = state.copy()
-            apply_correction(model, trial, system, tuple(step * c for c in correction),
-                             timers=timers)
-            trial_system, trial_residuals = assemble(trial)
-            if max(trial_residuals.values()) <= merit or attempt == 3 or iteration == 0:
-                break
-            step *= 0.5
-        damped_steps += step < 1.0
-        state, system, residuals = trial, trial_system, trial_residuals
+        accepted = None
+        for attempt in range(MAX_HALVINGS + 1):
+            step = 0.5 ** attempt
+            try:
+                result = try_step(correction, step)
+            except ProductionLawError as exc:
+                raise exc.stop(iteration + 1, residuals) from exc
+            if result is not None:
+                accepted = (step, result)
+                if max(result[2].values()) <= merit or iteration == 0:
+                    break
+        if accepted is None:
+            monitor.reason = "diverged-nan"
+            span = ""
+            if rejected_J and (rejected_J[0] < 1 or rejected_J[1] > model.scene.J0):
+                span = (f" (J of the last trial in [{rejected_J[0]:.3g}, {rejected_J[1]:.3g}], "
+                        f"outside [1, J0={model.scene.J0:g}])")
+            raise SolverDivergedError(
+                "diverged-nan", iteration + 1, residuals, monitor.hint,
+                f"every trial step down to {step:g} of the Newton step overflowed or "
+                f"gave NaN in the laws{span}")
+        step, (state, system, residuals, projected) = accepted
+        counts["damped_steps"] += step < 1.0
+        counts["projected_cells_last_iteration"] = projected
+        counts["projected_cells_total"] += projected
     wall = time.perf_counter() - t_start
     lin = solver.stats()
     if own_solver:
         solver.release()
-    info = {"solver": "coupled", "damped_steps": int(damped_steps), "reason": monitor.reason, "converged": monitor.reason == "converged",
+    info = {"solver": "coupled", "reason": monitor.reason,
+            "converged": monitor.reason == "converged",
             "iterations": iteration, "residuals": residuals, "wall_time_s": wall,
             "time_assembly_s": timers.get("assembly", 0.0) + timers.get("jacobian", 0.0),
             "time_linear_s": lin["factor_time_s"] + lin["solve_time_s"],
             "time_microinertia_s": timers.get("microinertia", 0.0),
-            **{f"linear_{k}": v for k, v in lin.items()}}
+            **counts, **{f"linear_{k}": v for k, v in lin.items()}}
     info["time_other_s"] = wall - info["time_assembly_s"] - info["time_linear_s"] - info["time_microinertia_s"]
     return state, info
+
+
+def _bounds_stop(model, iteration: int, residuals: dict, projected: int) -> SolverDivergedError:
+    low, high = model.J_bounds
+    return SolverDivergedError(
+        "diverged-bounds", iteration, residuals,
+        "the production law drives J out of the interval the model assumes for it "
+        f"([{low:g}, {high:g}]): check its sign and parameters",
+        f"the residuals are below the tolerances only with J projected onto its bounds "
+        f"({projected} cells in the last step, {BOUNDS_PATIENCE} iterations in a row)")

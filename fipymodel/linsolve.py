@@ -38,6 +38,12 @@ __all__ = ["DirectSolver", "LinearSolveError", "available_backends", "block_gaus
 #: unknowns above which ``auto`` prefers PARDISO
 AUTO_PARDISO_SIZE = 60_000
 
+#: _QUIET_KRYLOV: GMRES on the matrix of a far-off Newton iterate may overflow
+#: inside SciPy; its answer is checked (finite, residual reached) and a failed
+#: one is replaced, visibly: a fresh factorisation (``factorizations``) or,
+#: for the block system, a Picard J step (the caller's ``gmres_fallbacks``).
+#: Only these two calls have numpy's overflow/invalid warnings silenced.
+
 
 class LinearSolveError(RuntimeError):
     """The factorisation or the solve failed (singular or non-finite)."""
@@ -178,6 +184,11 @@ class DirectSolver:
         self.factorizations += 1
         return self._lu
 
+    @property
+    def has_factorization(self) -> bool:
+        """Whether a factorisation is kept (to precondition the next system)."""
+        return self._lu is not None
+
     def release(self):
         """Drop the kept factorisation (before making the next: one in memory at a time)."""
         if hasattr(self._lu, "free"):
@@ -200,8 +211,9 @@ class DirectSolver:
             return self._lu.solve(np.asarray(r, dtype=float))
 
         M = spla.LinearOperator(A.shape, matvec=precondition)
-        x, info = spla.gmres(A, b, M=M, rtol=self.krylov_rtol, atol=0.0,
-                             restart=self.krylov_maxiter, maxiter=1)
+        with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
+            x, info = spla.gmres(A, b, M=M, rtol=self.krylov_rtol, atol=0.0,
+                                 restart=self.krylov_maxiter, maxiter=1)
         self.solve_time += time.perf_counter() - t
         self.krylov_iterations += count[0]
         if info != 0 or not np.all(np.isfinite(x)):
@@ -265,9 +277,10 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
     if first_flow is not None:
         x0 = np.concatenate([first_flow, lu_J.solve(rhs_J - C @ first_flow)])
     count = [0]
-    sol, info = spla.gmres(M, b, x0=x0, M=P, rtol=rtol, atol=0.0, restart=maxiter, maxiter=1,
-                           callback=lambda _: count.__setitem__(0, count[0] + 1),
-                           callback_type="pr_norm")
+    with np.errstate(over="ignore", invalid="ignore"):          # see _QUIET_KRYLOV
+        sol, info = spla.gmres(M, b, x0=x0, M=P, rtol=rtol, atol=0.0, restart=maxiter,
+                               maxiter=1, callback=lambda _: count.__setitem__(0, count[0] + 1),
+                               callback_type="pr_norm")
     flow_solver.solve_time += time.perf_counter() - t
     flow_solver.krylov_iterations += count[0]
     if info != 0 or not np.all(np.isfinite(sol)):

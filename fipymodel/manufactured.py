@@ -52,7 +52,9 @@ def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True,
     import fipymodel as fm
     exact, (fx, fy) = _fields(bool(inertia))
     fu, fw, fp, fJ = exact
+    # a closed box with exact wall values: any mask will do, so any n (allow_inexact_grid)
     sc = fm.scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0, inertia=inertia,
+                  allow_inexact_grid=True,
                   J_field=lambda x, y: fJ(x, y) + 0 * x, solver=solver, max_iterations=100000)
 
     def body(grid):

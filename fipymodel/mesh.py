@@ -18,11 +18,10 @@ import fipy
 from fipy.meshes.mesh2D import Mesh2D
 
 from .geometry import Funnel, GeometryError
+from .gridcheck import MIN_OUTLET_CELLS, GridRepresentation, check_outlet_cells, full_grid_size
+from .memory import check_memory
 
 __all__ = ["MaskedGrid", "build_grid", "MIN_OUTLET_CELLS"]
-
-#: The outlet must be resolved by at least this many cells.
-MIN_OUTLET_CELLS = 4
 
 
 @dataclass
@@ -38,6 +37,8 @@ class MaskedGrid:
     mask : (ny, nx) bool, True for the medium's cells.
     cell_index : (ncells,) flat full-grid index ``j * nx + i`` of each kept cell.
     inlet, outlet, walls : FiPy face masks (exterior faces).
+    representation : the represented widths and heights of the funnel
+        (``gridcheck.GridRepresentation``); None for a user mask.
     """
 
     mesh: Mesh2D
@@ -52,6 +53,7 @@ class MaskedGrid:
     inlet: object
     outlet: object
     walls: object
+    representation: GridRepresentation | None = None
 
     @property
     def number_of_cells(self) -> int:
@@ -66,15 +68,13 @@ class MaskedGrid:
     def face_count(self, faces) -> int:
         return int(np.count_nonzero(np.asarray(faces)))
 
-
-def _full_grid_size(length: float, n: int, name: str) -> int:
-    cells = length * n
-    count = int(round(cells))
-    if abs(cells - count) > 1e-9 * max(1.0, cells):
-        raise GeometryError(
-            f"{name}={length} is not a whole number of cells at n={n} (h=1/{n}); "
-            f"choose n so that {name}*n is an integer")
-    return count
+    def representation_attrs(self) -> dict:
+        """Result attributes: the represented outlet (bottom row) and channel (top row) widths."""
+        if self.representation is not None:
+            return self.representation.attrs()
+        return {"outlet_width_represented": float(self.mask[0].sum() * self.h),
+                "channel_width_represented": float(self.mask[-1].sum() * self.h),
+                "grid_note": "user mask: not compared with the funnel"}
 
 
 def build_grid(geometry: Funnel, n: int,
@@ -88,19 +88,24 @@ def build_grid(geometry: Funnel, n: int,
     n : cells per unit length (paper: n = 200, h = 0.005).
     inside : optional predicate ``inside(x, y) -> bool array`` replacing
         ``geometry.contains`` (any other mask of the rectangle).
+
+    Any n that fits the rectangle is built; a ``Scene`` refuses the n that
+    misrepresent the funnel (``gridcheck.check_grid``).  Raises
+    ``InsufficientMemoryError`` before allocating the mesh when the estimated
+    peak of a solve exceeds the machine's memory (``memory.py``).
     """
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool):
         raise GeometryError(f"grid parameter n={n!r} must be an integer")
     if n < 4:
         raise GeometryError(f"grid parameter n={n} must be at least 4")
     h = 1.0 / n
-    nx = _full_grid_size(2 * geometry.L, n, "2L")
-    ny = _full_grid_size(geometry.H, n, "H")
-    funnel_mask = inside is None
-    if funnel_mask:
+    nx = full_grid_size(2 * geometry.L, n, "2L")
+    ny = full_grid_size(geometry.H, n, "H")
+    representation = None
+    if inside is None:
+        representation = check_outlet_cells(geometry, n)
         inside = geometry.contains
-
-    full = fipy.Grid2D(nx=nx, ny=ny, dx=h, dy=h)
+    check_memory(0, n, rectangle_cells=nx * ny)           # before the mask and FiPy's grid
     xc = -geometry.L + (np.arange(nx) + 0.5) * h
     yc = (np.arange(ny) + 0.5) * h
     X, Y = np.meshgrid(xc, yc)
@@ -109,16 +114,9 @@ def build_grid(geometry: Funnel, n: int,
         raise GeometryError("the mask predicate must return one value per cell centre")
     if not mask.any():
         raise GeometryError("the mask keeps no cell")
-    outlet_cells = min(int(mask[0].sum()), int(np.floor(2 * geometry.L0 * n + 1e-9)))
-    if funnel_mask and outlet_cells < MIN_OUTLET_CELLS:
-        # both the nominal width 2 L0 n and the cells the strict-inside rule
-        # keeps in the bottom row (fewer, or for walls flatter than 45 degrees
-        # more, than 2 L0 n) must reach the minimum
-        raise GeometryError(
-            f"grid n={n} resolves the outlet (width 2*L0={2 * geometry.L0}) with "
-            f"{outlet_cells} cells; at least {MIN_OUTLET_CELLS} are needed: increase n "
-            f"(about n >= {int(np.ceil(MIN_OUTLET_CELLS / (2 * geometry.L0)))}) or L0")
     keep = np.flatnonzero(mask.ravel())
+    check_memory(keep.size, n, rectangle_cells=nx * ny)
+    full = fipy.Grid2D(nx=nx, ny=ny, dx=h, dy=h)
 
     # Renumber faces and vertices of the kept cells (Grid2D ids run x-fastest).
     cell_faces = np.asarray(full.cellFaceIDs)[:, keep]
@@ -142,4 +140,5 @@ def build_grid(geometry: Funnel, n: int,
 
     return MaskedGrid(mesh=mesh, n=int(n), h=h, nx=nx, ny=ny, x=xc, y=yc, mask=mask,
                       cell_index=keep, inlet=as_faces(inlet_mask),
-                      outlet=as_faces(outlet_mask), walls=as_faces(walls_mask))
+                      outlet=as_faces(outlet_mask), walls=as_faces(walls_mask),
+                      representation=representation)

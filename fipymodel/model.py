@@ -77,11 +77,16 @@ class Model:
             self._constant_eta = np.full(self.disc.ops.nf, eta)
         if self.micro is not None:
             self.micro.var.setValue(scene.J0)
-        # bounds of the discrete J: >= min(1, initial J) for every law, <= J0
-        # for compression-only grinding (the literal law grows J under tension)
+        # bounds the discrete J of a built-in law keeps (the coupled solver
+        # projects iterates onto them): >= min(1, initial J), and <= J0 for
+        # compression-only grinding (the literal law grows J under tension);
+        # nothing is known of a user law's J, and the TVD deferred correction
+        # is not bounded in 2-D (channel, n = 80: J down to 1 - 5e-6), so
+        # neither is projected at all
         low = 0.0 if (scene.transient and scene.initial == "empty") else 1.0
         high = scene.J0 if scene.grinding == "compression-only" else np.inf
-        self.J_bounds = (low, high)
+        unbounded = callable(scene.grinding) or scene.scheme == "tvd"
+        self.J_bounds = (-np.inf, np.inf) if unbounded else (low, high)
 
     def at_resolution(self, n: int) -> "Model | None":
         """The same model on another grid (None if an extra is a fixed array)."""

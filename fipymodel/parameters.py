@@ -8,7 +8,10 @@ follow MODEL.md.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
+
+import numpy as np
 
 __all__ = ["Parameter", "PARAMETERS", "ParameterError", "validate", "parse_value"]
 
@@ -40,27 +43,28 @@ class Parameter:
         if isinstance(self.kind, tuple):
             if callable(value) and self.name in CALLABLE_OK:
                 return value
-            if value not in self.kind:
+            if not isinstance(value, str) or value not in self.kind:
                 raise ParameterError(f"parameter {self.name}={value!r} is not allowed; "
                                      f"allowed: {self.describe_range()}")
             return value
         if self.kind is bool:
-            if isinstance(value, bool):
-                return value
+            if isinstance(value, (bool, np.bool_)):
+                return bool(value)
             raise ParameterError(f"parameter {self.name}={value!r} must be true or false")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
             raise ParameterError(f"parameter {self.name}={value!r} must be a number "
                                  f"in {self.describe_range()}")
+        value = int(value) if isinstance(value, numbers.Integral) else float(value)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ParameterError(f"parameter {self.name}={value!r} must be finite; "
+                                 f"allowed range {self.describe_range()}")
         if self.kind is int:
             if int(value) != value:
                 raise ParameterError(f"parameter {self.name}={value!r} must be an integer "
                                      f"in {self.describe_range()}")
             value = int(value)
-        else:
-            value = float(value)
-        if not math.isfinite(value):
-            raise ParameterError(f"parameter {self.name}={value!r} must be finite; "
-                                 f"allowed range {self.describe_range()}")
+        elif isinstance(value, int):
+            value = float(value) if abs(value) < 1e300 else (math.inf if value > 0 else -math.inf)
         too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
         too_high = self.high is not None and value > self.high
         if too_low or too_high:
@@ -88,6 +92,10 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in [
     _P("L", float, 0.0, 1e3, low_open=True, doc="half-width of the channel"),
     _P("H", float, 0.0, 1e3, low_open=True, doc="total height"),
     _P("n", int, 4, 4000, doc="cells per unit length (h = 1/n; paper: 200)"),
+    _P("allow_inexact_grid", bool,
+       doc="run a grid that misrepresents the funnel (outlet off by more than 1 % of 2 L0 "
+           "from the best at its spacing, or the funnel or channel under 2 cells high); "
+           "recorded in the result with outlet_width_represented"),
     _P("domain", ("crusher", "cavity"),
        doc="crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, lid moving +x"),
     # which equations and laws
@@ -147,6 +155,9 @@ def parse_value(name: str, text: str):
     except ValueError:
         raise ParameterError(f"parameter {name}={text!r} must be a number in "
                              f"{PARAMETERS[name].describe_range()}") from None
+    if not math.isfinite(value):
+        raise ParameterError(f"parameter {name}={value!r} must be finite; allowed range "
+                             f"{PARAMETERS[name].describe_range()}")
     return int(value) if kind is int and value == int(value) else value
 
 

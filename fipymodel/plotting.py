@@ -330,13 +330,20 @@ def plot_file(path, field: str | None = None, out=None, streamlines: bool = Fals
     """
     from matplotlib.figure import Figure
     path = Path(path)
+    out = path.with_suffix(".png") if out is None else Path(out)
+    _check_image_path(out)
     if not path.is_file():
-        raise ParameterError(f"result file {str(path)!r} does not exist")
+        what = "is a directory" if path.is_dir() else "does not exist"
+        raise ParameterError(f"result file {str(path)!r} {what}")
     try:
         with xr.open_dataset(path) as opened:
             ds = opened.load()
     except (OSError, ValueError) as exc:
         raise ParameterError(f"cannot read {str(path)!r} as a netCDF result: {exc}") from None
+    if "mask" not in ds or not set(GRID_DIMS) <= set(ds["mask"].dims):
+        names = ", ".join(map(str, ds.data_vars)) or "none"
+        raise ParameterError(f"{str(path)!r} is not a fipymodel result: it has no 'mask' "
+                             f"variable on (y, x) (its variables: {names})")
     ds, notes = _one_case(ds)
     if field is None:
         field = "J" if "J" in ds else "speed"
@@ -344,4 +351,14 @@ def plot_file(path, field: str | None = None, out=None, streamlines: bool = Fals
     ax = field_map(ds, field, ax=fig.add_subplot(), streamlines=streamlines)
     if notes:
         ax.set_title(f"{ax.get_title()}\n({'; '.join(notes)})")
-    return save(fig, path.with_suffix(".png") if out is None else out)
+    return save(fig, out)
+
+
+def _check_image_path(out: Path) -> None:
+    """An image file name (not a directory) whose extension matplotlib can write."""
+    from matplotlib.backend_bases import FigureCanvasBase
+    formats = sorted(FigureCanvasBase.get_supported_filetypes())
+    if out.is_dir() or out.suffix.lstrip(".").lower() not in formats:
+        why = "it is a directory" if out.is_dir() else f"extension {out.suffix or '(none)'}"
+        raise ParameterError(f"cannot write an image to {str(out)!r} ({why}); give a file name "
+                             f"ending in one of {', '.join('.' + f for f in formats)}")

@@ -12,8 +12,9 @@ import numpy as np
 import xarray as xr
 
 from .flow import FlowState
+from .microinertia import bound_margin
 
-__all__ = ["state_dataset", "FIELD_META", "diagnostics"]
+__all__ = ["state_dataset", "FIELD_META", "diagnostics", "SOLVER_COUNTERS"]
 
 FIELD_META = {
     "vx": ("horizontal velocity", "1"),
@@ -22,6 +23,19 @@ FIELD_META = {
     "J": ("microinertia", "1"),
     "eta": ("viscosity", "1"),
 }
+
+
+#: counts of solver events carried into the attributes (when the solver made
+#: them): linear-algebra work, Newton steps halved by the line search, steps
+#: whose block GMRES failed (flow-only step + Picard J update), trial steps
+#: rejected because the laws overflowed or gave NaN, cells of J projected
+#: onto its bounds (in the last step: zero in a converged result; in total),
+#: and the pseudo-transient start's steps
+SOLVER_COUNTERS = ("linear_factorizations", "linear_solves", "linear_krylov_iterations",
+                   "damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
+                   "projected_cells_last_iteration", "projected_cells_total",
+                   "continuation_steps", "continuation_failed_steps",
+                   "continuation_nonfinite_steps", "continuation_settled")
 
 
 def _attr(value):
@@ -38,7 +52,14 @@ def _attr(value):
 
 
 def diagnostics(model, state: FlowState) -> dict:
-    """Numbers every result reports: flow rates, extremes, bound violations."""
+    """Numbers every result reports: flow rates, extremes, bound violations.
+
+    ``fraction_J_outside`` is the fraction of cells with J outside [J*, J0]
+    by more than ``microinertia.bound_margin(J0)``; J* = 1, or 0 in a
+    transient from the empty crusher (J = 0 where no grain has arrived yet).
+    It is counted from the returned J, which the solver judged unprojected
+    (see ``coupled.py``).
+    """
     inflow, outflow = model.disc.boundary_flow_rates(state.flux)
     out = {"inflow_rate": inflow, "outflow_rate": outflow,
            "mass_balance_error": abs(inflow - outflow) / max(abs(inflow), abs(outflow), 1e-300),
@@ -47,9 +68,12 @@ def diagnostics(model, state: FlowState) -> dict:
            "max_p": float(np.max(state.p)), "min_p": float(np.min(state.p)),
            "fraction_p_negative": float(np.mean(state.p < 0))}
     if model.micro is not None and state.J is not None:
-        J0 = model.scene.J0
+        scene = model.scene
+        low = 0.0 if (scene.transient and scene.initial == "empty") else 1.0
+        margin = bound_margin(scene.J0)
+        outside = (state.J < low - margin) | (state.J > scene.J0 + margin)
         out.update({"min_J": float(np.min(state.J)), "max_J": float(np.max(state.J)),
-                    "fraction_J_outside": float(np.mean((state.J < 1 - 1e-9) | (state.J > J0 + 1e-9)))})
+                    "J_lower_bound": low, "fraction_J_outside": float(np.mean(outside))})
     return out
 
 
@@ -79,10 +103,12 @@ def state_dataset(model, state: FlowState, info: dict) -> xr.Dataset:
     for key, value in info.get("residuals", {}).items():
         solver_attrs[f"residual_{key}"] = float(value)
     for key in ("time_assembly_s", "time_linear_s", "time_microinertia_s", "time_other_s",
-                "time_coarse_levels_s", "linear_factorizations", "linear_krylov_iterations",
-                "time_continuation_s", "continuation_steps", "continuation_time"):
+                "time_coarse_levels_s", "time_continuation_s", "continuation_time"):
         if key in info:
             solver_attrs[key] = float(info[key])
+    for key in SOLVER_COUNTERS:
+        if key in info:
+            solver_attrs[key] = int(info[key])
     if "cold_start_failure" in info:
         solver_attrs["cold_start_failure"] = info["cold_start_failure"]
     if "linear_backend" in info:
@@ -93,6 +119,7 @@ def state_dataset(model, state: FlowState, info: dict) -> xr.Dataset:
     attrs.update(solver_attrs)
     attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})
     attrs.update({"h": grid.h, "number_of_cells": grid.number_of_cells,
+                  **grid.representation_attrs(),       # outlet_width_represented, grid_note
                   "fipymodel_version": __version__, "fipy_version": fipy.__version__,
                   "Conventions": "CF-1.8"})
     return xr.Dataset(data, coords=coords, attrs=attrs)

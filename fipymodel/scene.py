@@ -19,9 +19,13 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from .geometry import Funnel
+from .gridcheck import check_grid
 from .parameters import PARAMETERS, ParameterError, validate
 
-__all__ = ["Scene", "SCENES", "scene"]
+__all__ = ["Scene", "SCENES", "scene", "USER_CALLABLE"]
+
+#: prefix of a Python callable's name in ``Scene.parameters()`` (and result attributes)
+USER_CALLABLE = "user:"
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,11 @@ class Scene:
 
     ``J_field`` (a function ``J(x, y)``) fixes J when ``grinding='none'``;
     ``mask`` (a predicate ``inside(x, y)``) replaces the funnel shape.
+
+    The grid n must represent the funnel (``gridcheck.check_grid``): an n
+    whose outlet is off by more than 1 % is refused with the nearest good n,
+    unless ``allow_inexact_grid=True``; walls flatter than 45 degrees, wider
+    at every n, warn (``InexactGridWarning``).
     """
 
     name: str = "custom"
@@ -56,6 +65,7 @@ class Scene:
     L0: float = 0.2
     H1: float = 0.7
     n: int = 50
+    allow_inexact_grid: bool = False
     domain: str = "crusher"
     # equations and laws
     inertia: bool = True
@@ -103,7 +113,12 @@ class Scene:
         if any(not (0 < t <= self.t_end) for t in snaps):
             raise ParameterError(f"snapshots={snaps} must lie in (0, t_end={self.t_end}]")
         object.__setattr__(self, "snapshots", tuple(sorted(snaps)))
-        self.geometry  # validates the shape
+        if self.dt_max < self.dt:
+            raise ParameterError(f"dt_max={self.dt_max} is below dt={self.dt}: the largest "
+                                 "time step must be at least the initial one; allowed: dt_max >= dt")
+        geometry = self.geometry  # validates the shape
+        if self.mask is None:
+            check_grid(geometry, self.n, allow_inexact=self.allow_inexact_grid)
 
     @property
     def geometry(self) -> Funnel:
@@ -118,14 +133,14 @@ class Scene:
         return dataclasses.replace(self, **changes)
 
     def parameters(self) -> dict:
-        """Every parameter by name (callables by their name), for attributes."""
+        """Every parameter by name, for attributes; a Python callable as ``user:NAME``."""
         out = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name in ("J_field", "mask"):
-                value = "none" if value is None else getattr(value, "__name__", "user")
+            if value is None and f.name in ("J_field", "mask"):
+                value = "none"
             elif callable(value):
-                value = getattr(value, "__name__", "user")
+                value = USER_CALLABLE + getattr(value, "__name__", "anonymous")
             out[f.name] = value
         return out
 
@@ -138,9 +153,11 @@ SCENES: dict[str, Scene] = {
         Scene(name="paper-width", viscosity="exponential-width", eta0=0.1, eta_star=0.3,
               description="paper with lam read as a J-width, exp(-(J-1)/lam); calibrated "
                           "eta0=0.1, eta_star=0.3: larger lam grinds more (statement 7)"),
-        Scene(name="paper-startup", transient=True,
-              snapshots=(0.00105, 0.0525, 0.105, 105.0),
-              description="transient start-up from the empty crusher, paper's snapshot times"),
+        Scene(name="paper-startup", transient=True, t_end=120.0,
+              snapshots=(0.00105, 0.0525, 0.105, 105.0, 120.0),
+              description="transient start-up from the empty crusher, paper's snapshot times "
+                          "and t = 120, so that statement 8 compares two late snapshots "
+                          "(105 and 120, about 15 transit times H / max|vy| apart)"),
         Scene(name="channel", L0=0.5, H1=1.0, viscosity="constant", grinding="none",
               inertia=False, eta0=1.0,
               description="straight channel, constant viscosity: plane Poiseuille flow"),

@@ -10,20 +10,24 @@ A scene file is flat ``name = value`` TOML with the parameter names of
 
 Unknown keys, wrong types and out-of-range values raise
 :class:`~fipymodel.parameters.ParameterError` naming the key, the value and
-what is allowed.  Every result's attributes hold the full scene, so
-``scene_from_attrs(ds.attrs)`` re-runs any result.
+what is allowed; so do a file that is not UTF-8 text (a byte-order mark is
+accepted), a directory and an empty file.  ``scene_from_toml(path)`` reads a
+file, ``scene_from_toml(text=...)`` a string.  Every result's attributes hold
+the full scene, so ``scene_from_attrs(ds.attrs)`` re-runs any result made
+without Python callables (it refuses, naming them, one made with any).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import pathlib
 
 import numpy as np
 
-from .parameters import PARAMETERS, ParameterError
-from .scene import SCENES, Scene
+from .parameters import CALLABLE_OK, PARAMETERS, ParameterError
+from .scene import SCENES, USER_CALLABLE, Scene
 
 try:
     import tomllib
@@ -63,7 +67,7 @@ def scene_to_toml(scene: Scene) -> str:
 def _from_mapping(data: dict) -> Scene:
     data = dict(data)
     base = data.pop("base", None)
-    if base is not None and base not in SCENES:
+    if base is not None and not (isinstance(base, str) and base in SCENES):
         raise ParameterError(f"base={base!r} is not a built-in scene; allowed: {', '.join(SCENES)}")
     known = set(PARAMETERS) | set(_EXTRA)
     for key in data:
@@ -82,32 +86,92 @@ def _from_mapping(data: dict) -> Scene:
     return dataclasses.replace(start, **data)
 
 
-def scene_from_toml(source) -> Scene:
-    """A Scene from a scene file path or from TOML text (which contains '=')."""
-    is_text = isinstance(source, str) and "=" in source
-    path = None if is_text else pathlib.Path(source)
-    text = str(source) if is_text else path.read_text()
+scene_from_mapping = _from_mapping   # public: a Scene from a parsed table (study files)
+
+
+def _read_scene_file(path: pathlib.Path) -> str:
+    """The text of a scene file (UTF-8, a byte-order mark allowed), or ParameterError."""
+    if path.is_dir():
+        raise ParameterError(f"scene file {str(path)!r} is a directory, not a TOML file")
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ParameterError(f"scene file {str(path)!r} does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"scene file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                             f"{exc.object[exc.start:exc.start + 1]!r}); a scene file is TOML, "
+                             "written in UTF-8") from None
+    except OSError as exc:
+        raise ParameterError(f"cannot read scene file {str(path)!r}: {exc.strerror}") from None
+
+
+def scene_from_toml(path: str | os.PathLike | None = None, *, text: str | None = None,
+                    overrides: dict | None = None) -> Scene:
+    """A Scene from a scene file (``path``) or from TOML ``text``.
+
+    ``overrides`` replace the file's values before the scene is built (so a
+    file's n can be changed to a valid one).  A file or text with no key is
+    refused: an empty file is more likely a failed write than a request for
+    the defaults (write ``base = "paper"``).
+    """
+    if (path is None) == (text is None):
+        raise ParameterError("scene_from_toml takes a file path or text=..., not both or neither")
+    where = "<text>" if text is not None else repr(str(path))
+    if text is None:
+        text = _read_scene_file(pathlib.Path(path))
+    if "\0" in text:
+        raise ParameterError(f"scene file {where} holds NUL bytes: it is binary, not TOML text")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"scene file {source if path else '<text>'} is not valid TOML: {exc}") from exc
-    return _from_mapping(data)
+        raise ParameterError(f"scene file {where} is not valid TOML: {exc}") from None
+    if not data:
+        raise ParameterError(f"scene file {where} sets nothing (no key = value line); write "
+                             'base = "paper" to run the default scene')
+    return _from_mapping({**data, **(overrides or {})})
+
+
+def _unrestorable(attrs: dict) -> list[str]:
+    """Attributes naming Python callables (``user:NAME``), which a result cannot hold."""
+    names = ("mask", "J_field") + tuple(sorted(CALLABLE_OK))
+    out = []
+    for key in names:
+        value = attrs.get(key, "none")
+        if not isinstance(value, str):
+            continue
+        if value.startswith(USER_CALLABLE) or (key in ("mask", "J_field") and value != "none"):
+            out.append(f"{key}={value}")
+    return out
 
 
 def scene_from_attrs(attrs: dict) -> Scene:
-    """The Scene stored in a result's attributes (to re-run the result)."""
+    """The Scene stored in a result's attributes (to re-run the result).
+
+    Raises ParameterError naming what cannot be restored when the result was
+    made with Python callables (a user mask, J_field, viscosity or grinding
+    law): only their names are stored.
+    """
+    lost = _unrestorable(attrs)
+    if lost:
+        raise ParameterError(f"this result was made with Python callables that its attributes "
+                             f"hold only by name: {', '.join(lost)}; rebuild the scene in Python "
+                             "with the same functions (fm.Scene(..., mask=..., viscosity=...))")
     data = {}
     for key in _EXTRA + tuple(PARAMETERS):
         if key not in attrs:
             continue
         value = attrs[key]
-        if key == "snapshots":
-            value = () if isinstance(value, str) else tuple(float(v) for v in np.atleast_1d(value))
-        elif key in PARAMETERS and PARAMETERS[key].kind is bool:
-            value = bool(int(value))
-        elif key in PARAMETERS and PARAMETERS[key].kind is int:
-            value = int(value)
-        elif isinstance(value, np.generic):
-            value = value.item()
+        try:
+            if key == "snapshots":
+                value = () if isinstance(value, str) else tuple(float(v) for v in np.atleast_1d(value))
+            elif key in PARAMETERS and PARAMETERS[key].kind is bool:
+                value = bool(int(value))
+            elif key in PARAMETERS and PARAMETERS[key].kind is int:
+                value = int(value)
+            elif isinstance(value, np.generic):
+                value = value.item()
+        except (TypeError, ValueError):
+            raise ParameterError(f"attribute {key}={value!r} of the result is not a valid "
+                                 f"{key}") from None
         data[key] = value
     return _from_mapping(data)

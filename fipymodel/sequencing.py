@@ -15,6 +15,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from .flow import FlowState
 from .geometry import GeometryError
+from .gridcheck import full_grid_size, is_good_n
 
 __all__ = ["interpolate_state", "coarse_levels"]
 
@@ -61,15 +62,34 @@ def interpolate_state(coarse_model, coarse: FlowState, fine_model) -> FlowState:
     return state
 
 
-def coarse_levels(scene, coarsest: int = 25) -> list[int]:
-    """Grid sizes n/2, n/4, ... (coarsest first) that are valid for the scene."""
-    from .mesh import build_grid
-    levels, n = [], scene.n
-    while n % 2 == 0 and n // 2 >= coarsest:
-        n //= 2
-        try:
-            build_grid(scene.geometry, n, inside=scene.mask)
-        except GeometryError:
+def coarse_levels(scene, coarsest: int = 20) -> list[int]:
+    """Grid sizes near n/2, n/4, ... (coarsest first), each one a grid the scene accepts.
+
+    A level is the n nearest to the target (the smaller on a tie) among those
+    that represent the shape (``gridcheck.is_good_n``; any n that fits the
+    rectangle for a user mask), at least ``coarsest`` and at most 3/4 of the
+    next finer level.  Halving stops once the target falls below 25.
+    """
+    if scene.mask is None:
+        good = lambda m: is_good_n(scene.geometry, m)
+    else:
+        good = lambda m: _fits(scene.geometry, m)
+    levels, finer = [], scene.n
+    while finer / 2 >= 25:
+        allowed = range(coarsest, int(0.75 * finer) + 1)
+        # outward from the target, the smaller first on a tie
+        by_distance = sorted(allowed, key=lambda m: (abs(m - finer / 2), m))
+        finer = next((m for m in by_distance if good(m)), None)
+        if finer is None:
             break
-        levels.append(n)
+        levels.append(finer)
     return levels[::-1]
+
+
+def _fits(geometry, n: int) -> bool:
+    try:
+        full_grid_size(2 * geometry.L, n, "2L")
+        full_grid_size(geometry.H, n, "H")
+    except GeometryError:
+        return False
+    return True

@@ -33,6 +33,11 @@ from .linsolve import DirectSolver, LinearSolveError
 
 __all__ = ["solve_steady_simple", "pressure_correction_term"]
 
+#: sweeps within which a SIMPLE(C) residual not yet at round-off halves: the
+#: paper and funnel scenes at n = 20 (SIMPLEC, 0.9) lose a factor 0.64 per 4
+#: sweeps near 1e-14, so 50 sweeps (a factor 3e-3) without halving is stagnation
+SWEEPS_PER_HALVING = 50
+
 
 def pressure_correction_term(D_face_var):
     """The pressure-correction operator ``div(Dc grad p')`` as a FiPy term."""
@@ -80,7 +85,7 @@ def solve_steady_simple(model, state: FlowState | None = None, *,
     monitor = Monitor(tolerances=tol, growth_limit=tolerances.growth_limit,
                       max_iterations=tolerances.max_iterations, label=variant,
                       hint="lower relax_velocity (e.g. 0.7) and relax_pressure (e.g. 0.1)",
-                      progress=progress)
+                      progress=progress, stagnation_window=SWEEPS_PER_HALVING)
     timers = {"assembly": 0.0}
     t_start = time.perf_counter()
     residuals = {}

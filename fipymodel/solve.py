@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-
-import numpy as np
 
 from .coupled import solve_steady_coupled
 from .convergence import SolverDivergedError, SolverNotConvergedError, Tolerances
@@ -25,12 +24,25 @@ def _tolerances(scene: Scene) -> Tolerances:
                       max_iterations=scene.max_iterations)
 
 
+#: a coarse level only makes a first guess: it is solved to at least this
+#: tolerance, so a tolerance below round-off stops on the requested grid
+COARSE_TOLERANCE = 1e-12
+#: reasons a pseudo-transient start cannot cure: a broken law stays broken,
+#: and a solution outside the bounds stays outside
+NOT_RETRIED = ("diverged-law", "diverged-bounds")
+#: counters of events summed over the coarse levels and the requested grid
+COUNTERS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps", "projected_cells_total")
+
+
 def solve_steady(model: Model, state=None, progress=None, sequencing: bool | None = None):
     """Steady state of ``model`` by the scene's solver: (state, info).
 
     With ``sequencing`` (default: the scene's ``grid_sequencing``) and no
-    first guess, the coupled solver starts from the solution on the grids
-    n/2, n/4, ... (coarsest >= 25 cells per unit), interpolated.
+    first guess, the coupled solver starts from the solution on coarser
+    grids (``sequencing.coarse_levels``), interpolated.  A cold start that
+    diverges is retried from a pseudo-transient start (``continuation``)
+    unless its reason is ``max-iterations``, ``stagnated``, ``diverged-law`` or
+    ``diverged-bounds``.
     """
     scene = model.scene
     tol = _tolerances(scene)
@@ -41,15 +53,13 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
         try:
             if cold and sequencing:
                 state, coarse_info = _coarse_start(model, tol)
-            # a diverging iterate overflows: the monitor reports it as
-            # diverged-nan, so numpy's overflow warnings would only be noise
-            with np.errstate(over="ignore", invalid="ignore"):
-                state, info = solve_steady_coupled(model, state, tolerances=tol,
-                                                   progress=progress,
-                                                   linear_backend=scene.linear_solver,
-                                                   compact=compact_jacobian(model))
+            state, info = solve_steady_coupled(model, state, tolerances=tol,
+                                               progress=progress,
+                                               linear_backend=scene.linear_solver,
+                                               compact=compact_jacobian(model))
         except SolverDivergedError as exc:
-            if not (cold and scene.continuation) or isinstance(exc, SolverNotConvergedError):
+            if (not (cold and scene.continuation) or isinstance(exc, SolverNotConvergedError)
+                    or exc.reason in NOT_RETRIED):
                 raise
             log.warning("Newton from a cold start stopped (%s); retrying from a "
                         "pseudo-transient start", exc.reason)
@@ -61,6 +71,8 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
             extra = sum(c["wall_time_s"] for c in coarse_info)
             info["time_coarse_levels_s"] = extra
             info["wall_time_s"] += extra
+            for key in COUNTERS:
+                info[key] += sum(c[key] for c in coarse_info)
         return state, info
     return solve_steady_simple(model, state, tolerances=tol, variant=scene.solver,
                                relax_velocity=scene.relax_velocity,
@@ -84,11 +96,10 @@ def compact_jacobian(model: Model) -> bool:
 def _continuation_solve(model: Model, tol: Tolerances, progress, first_failure):
     """Newton from the end of a pseudo-transient march (continuation.py)."""
     from .continuation import pseudo_transient_start
-    with np.errstate(over="ignore", invalid="ignore"):     # see solve_steady
-        start, pt = pseudo_transient_start(model, linear_backend=model.scene.linear_solver)
-        state, info = solve_steady_coupled(model, start, tolerances=tol, progress=progress,
-                                           linear_backend=model.scene.linear_solver,
-                                           compact=compact_jacobian(model))
+    start, pt = pseudo_transient_start(model, linear_backend=model.scene.linear_solver)
+    state, info = solve_steady_coupled(model, start, tolerances=tol, progress=progress,
+                                       linear_backend=model.scene.linear_solver,
+                                       compact=compact_jacobian(model))
     info.update(pt)
     info["cold_start_failure"] = first_failure.reason
     info["wall_time_s"] += pt["time_continuation_s"]
@@ -98,6 +109,8 @@ def _continuation_solve(model: Model, tol: Tolerances, progress, first_failure):
 def _coarse_start(model: Model, tol: Tolerances):
     """Solve on the coarse levels, coarsest first; the interpolated first guess."""
     levels = coarse_levels(model.scene)
+    tol = dataclasses.replace(tol, **{k: max(getattr(tol, k), COARSE_TOLERANCE)
+                                      for k in ("momentum", "continuity", "microinertia")})
     state, previous, infos = None, None, []
     for n in levels:
         coarse = model.at_resolution(n)

@@ -8,26 +8,30 @@ adds one dimension (``zip_dim``, default ``"zip"``) along which the lists
 advance together.  Each case's solver statistics (``converged``,
 ``iterations``, ``wall_time_s``, final residuals) are variables along the
 sweep dimensions.  A case that fails does not abort the study: its slice is
-NaN and its message is kept in ``error``.  Parameters that change the grid
-(n and the geometry) cannot be swept into one Dataset.
+NaN, its message is kept in ``error`` and counted in ``failed_cases``.  A
+variable that only some cases have (J when ``grinding`` is swept with
+``"none"``) is kept, NaN where absent.  Parameters that change the grid or
+the time axis (n, the geometry, ``domain``, ``transient``, ``snapshots``, and
+``t_end`` of a transient scene) cannot be swept into one Dataset; repeated
+values are solved once, with a warning.
 
-Execution: ``workers=N`` runs cases on N local processes, ``scheduler=ADDRESS``
-(or a ``distributed.Client``) on a dask.distributed cluster.  With
-``store=DIR`` every finished case is written to DIR as it completes (keyed by
-a hash of its scene), so a rerun of an interrupted study only solves the
-cases that are missing.
+Execution (:mod:`fipymodel.execution`): ``workers=N`` runs cases on N local
+processes, ``scheduler=ADDRESS`` (or a ``distributed.Client``) on a
+dask.distributed cluster, which stops with a message naming the scheduler
+when no worker is connected for ``dask_timeout`` seconds.  With ``store=DIR``
+every finished case is written to DIR as it completes (keyed by a hash of its
+scene, with a checksum, under a lock while it is solved: see
+:mod:`fipymodel.casestore`), so a rerun of an interrupted study only solves
+the cases that are missing, and concurrent studies share the work.
 """
 
 from __future__ import annotations
 
-import concurrent.futures
 import contextlib
 import hashlib
 import itertools
 import logging
-import multiprocessing
-import os
-import pathlib
+import math
 import tempfile
 import time
 from dataclasses import dataclass
@@ -35,16 +39,16 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from .convergence import SolverDivergedError
-from .parameters import ParameterError
+from .casestore import CaseStore
+from .execution import ClusterError, execute
+from .parameters import PARAMETERS, ParameterError
 from .scene import Scene
-from .solve import solve
 
-__all__ = ["sweep", "plan_cases", "Case", "CaseStore", "EXECUTION_ATTRS"]
+__all__ = ["sweep", "plan_cases", "Case", "CaseStore", "ClusterError", "EXECUTION_ATTRS"]
 
 log = logging.getLogger("fipymodel")
 
-GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "mask", "transient")
+GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "mask", "transient", "domain", "snapshots")
 STATS = ("converged", "iterations", "wall_time_s", "residual_momentum", "residual_continuity",
          "residual_microinertia", "outflow_rate", "max_p", "min_J", "max_J")
 #: attributes that describe how a study ran, not what it computed
@@ -65,17 +69,33 @@ class Case:
         return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
+def _check_axis(scene: Scene, name: str, values) -> None:
+    """Refuse what cannot be swept; warn about repeated values."""
+    if name in GRID_PARAMETERS or (name == "t_end" and scene.transient):
+        raise ParameterError(f"cannot sweep {name!r}: it changes the grid or the time axis, so "
+                             "the cases do not share dimensions; set it in the scene and run "
+                             "separate sweeps")
+    if name not in PARAMETERS:
+        raise ParameterError(f"unknown parameter {name!r} (not sweepable); sweepable: "
+                             f"{', '.join(sorted(set(PARAMETERS) - set(GRID_PARAMETERS)))}")
+    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__len__"):
+        raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
+    if len(values) == 0:
+        raise ParameterError(f"axis {name!r} has no values")
+
+
+def _warn_repeats(label: str, values: list) -> None:
+    repeats = [v for i, v in enumerate(values) if v in values[:i]]
+    if repeats:
+        log.warning("sweep %s has repeated values %s: each is solved once and appears more than "
+                    "once along the dimension", label, repeats)
+
+
 def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: str = "zip"):
     """The study's dimensions, coordinates and cases (every scene validated first)."""
     zipped = dict(zipped or {})
     for name, values in {**axes, **zipped}.items():
-        if name in GRID_PARAMETERS:
-            raise ParameterError(f"cannot sweep {name!r}: it changes the grid or the time axis, so "
-                                 "the cases do not share dimensions; run separate sweeps")
-        if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
-            raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
-        if len(values) == 0:
-            raise ParameterError(f"axis {name!r} has no values")
+        _check_axis(scene, name, values)
     both = set(axes) & set(zipped)
     if both:
         raise ParameterError(f"{sorted(both)[0]!r} is both a product axis and a zipped list")
@@ -86,6 +106,10 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
         raise ParameterError(f"zipped lists must have the same length; got {lengths}")
     if zip_dim in axes:
         raise ParameterError(f"zip_dim={zip_dim!r} is also a product axis; choose another name")
+    for name, values in axes.items():
+        _warn_repeats(f"axis {name!r}", list(values))
+    if zipped:
+        _warn_repeats(f"zipped lists {sorted(zipped)}", list(zip(*zipped.values())))
     dims = {name: list(values) for name, values in axes.items()}
     coords = {name: (name, list(values)) for name, values in axes.items()}
     per_dim = [[{name: v} for v in values] for name, values in axes.items()]
@@ -105,109 +129,9 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
     return dims, coords, cases
 
 
-def run_case(scene: Scene):
-    """Solve one case: ``("ok", Dataset)``, ``("failed", message)`` or ``("error", message)``.
-
-    ``failed`` is a solver verdict (deterministic, kept in the store);
-    ``error`` is anything else (retried on a rerun).  Runs inside workers.
-    """
-    try:
-        return "ok", solve(scene)
-    except SolverDivergedError as exc:
-        return "failed", str(exc)
-    except Exception as exc:  # noqa: BLE001 - a study must survive any one case
-        return "error", f"{type(exc).__name__}: {exc}"
-
-
-class CaseStore:
-    """A directory holding one netCDF file per finished case (``KEY.nc``) or its
-    failure message (``KEY.failed``).  Files are written atomically."""
-
-    def __init__(self, directory):
-        self.dir = pathlib.Path(directory)
-        self.dir.mkdir(parents=True, exist_ok=True)
-
-    def finished(self, case: Case) -> bool:
-        return (self.dir / f"{case.key}.nc").exists() or (self.dir / f"{case.key}.failed").exists()
-
-    def save(self, case: Case, status: str, payload) -> None:
-        if status == "ok":
-            target = self.dir / f"{case.key}.nc"
-            tmp = target.with_suffix(".nc.part")
-            payload.to_netcdf(tmp)
-        elif status == "failed":
-            target = self.dir / f"{case.key}.failed"
-            tmp = target.with_suffix(".failed.part")
-            tmp.write_text(payload)
-        else:
-            return
-        os.replace(tmp, target)
-
-    def load(self, case: Case):
-        """(Dataset or None, error message)."""
-        failed = self.dir / f"{case.key}.failed"
-        if failed.exists():
-            return None, failed.read_text()
-        return xr.load_dataset(self.dir / f"{case.key}.nc"), ""
-
-
-@contextlib.contextmanager
-def _threads_per_process(count: int):
-    """Limit BLAS/MKL threads in worker processes started inside the block."""
-    names = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-    saved = {k: os.environ.get(k) for k in names}
-    os.environ.update({k: str(count) for k in names})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def _completed(cases, workers: int, scheduler):
-    """Yield ``(case, (status, payload))`` as cases finish, in any order."""
-    if scheduler is not None:
-        yield from _completed_dask(cases, scheduler)
-        return
-    if workers <= 1 or len(cases) <= 1:
-        for case in cases:
-            yield case, run_case(case.scene)
-        return
-    workers = min(workers, len(cases))
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    with _threads_per_process(threads), concurrent.futures.ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(run_case, case.scene): case for case in cases}
-        try:
-            for fut in concurrent.futures.as_completed(futures):
-                yield futures[fut], fut.result()
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-
-
-def _completed_dask(cases, scheduler):
-    try:
-        import distributed
-    except ImportError:
-        raise ParameterError("scheduler=... needs dask.distributed: "
-                             "pip install 'fipymodel[dask]'") from None
-    own = not isinstance(scheduler, distributed.Client)
-    client = distributed.Client(scheduler) if own else scheduler
-    try:
-        futures = {client.submit(run_case, case.scene, pure=False): case for case in cases}
-        for fut in distributed.as_completed(list(futures)):
-            yield futures[fut], fut.result()
-    finally:
-        if own:
-            client.close()
-
-
 def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", workers: int = 1,
-          scheduler=None, store=None, progress: bool = True, **axes) -> xr.Dataset:
+          scheduler=None, store=None, progress: bool = True, dask_timeout: float = 60.0,
+          **axes) -> xr.Dataset:
     """Solve ``scene`` for every combination of the ``axes`` values (see the module docstring).
 
     ``workers=1`` (the default) solves in this process; ``workers=N`` starts N
@@ -215,98 +139,127 @@ def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", wor
     ``if __name__ == "__main__":`` (``fipymodel study`` runs one per CPU).
     ``store`` (a directory) keeps finished cases so that a rerun skips them;
     without it a temporary directory is used and removed afterwards.
+    ``dask_timeout``: seconds without any dask worker before the study stops
+    with :class:`~fipymodel.execution.ClusterError`.
     """
-    if not isinstance(workers, int) or workers < 1:
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ParameterError(f"workers={workers!r} must be an integer >= 1")
+    if not isinstance(dask_timeout, (int, float)) or not (0 < dask_timeout < math.inf):
+        raise ParameterError(f"dask_timeout={dask_timeout!r} must be a positive number of seconds")
     dims, coords, cases = plan_cases(scene, axes, zipped, zip_dim)
     t0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
-        if store is None:
+        user_store = store is not None
+        if not user_store:
             store = stack.enter_context(tempfile.TemporaryDirectory(prefix="fipymodel-study-"))
-        cases_store = CaseStore(store)
-        pending = [c for c in cases if not cases_store.finished(c)]
-        errors = _run_pending(pending, cases_store, workers, scheduler, progress, len(cases))
-        loaded = [cases_store.load(c) if c.key not in errors else (None, errors[c.key])
-                  for c in cases]
-    ds = _assemble(dims, coords, cases, loaded, swept=[*axes, *(zipped or {})])
-    ds.attrs.update({"study_wall_time_s": time.perf_counter() - t0, "cases_run": len(pending),
-                     "cases_reused": len(cases) - len(pending), "workers": workers,
+        case_store = stack.enter_context(CaseStore(store))
+        results = {}
+        for case in cases:
+            if case.key not in results and (found := case_store.load(case)) is not None:
+                results[case.key] = found
+        pending = list({c.key: c for c in cases if c.key not in results}.values())
+        try:
+            run = _run_pending(pending, case_store, results, len(cases), progress,
+                               workers=workers, scheduler=scheduler, dask_timeout=dask_timeout)
+        except ClusterError as exc:
+            kept = len([p for p in case_store.dir.iterdir() if p.suffix in (".nc", ".failed")])
+            if user_store and kept:
+                raise ClusterError(f"{exc}; {kept} finished cases are kept in {store}: rerun "
+                                   "to resume") from None
+            raise
+        loaded = [_result(case_store, results, case) for case in cases]
+    ds = _assemble(dims, coords, loaded, swept=[*axes, *(zipped or {})])
+    ds.attrs.update({"study_wall_time_s": time.perf_counter() - t0, "cases_run": run,
+                     "cases_reused": len(cases) - run, "workers": workers,
                      "scheduler": str(scheduler) if scheduler is not None else "none"})
     return ds
 
 
-def _run_pending(pending, store: CaseStore, workers, scheduler, progress, total) -> dict:
-    """Run the cases, save each as it finishes; return {key: message} of non-solver errors."""
+def _run_pending(pending, store: CaseStore, results: dict, total: int, progress: bool,
+                 **execution) -> int:
+    """Run the cases (saved as they finish); keep ``error`` messages; return how many ran here."""
     bar = None
     if progress and pending:
         from tqdm.auto import tqdm
         bar = tqdm(total=total, initial=total - len(pending), desc="study", unit="case")
-    errors = {}
+    run = 0
     try:
-        for case, (status, payload) in _completed(pending, workers, scheduler):
-            store.save(case, status, payload)
-            if status != "ok":
-                log.warning("case %s %s: %s", _label(case), status, payload)
-            if status == "error":
-                errors[case.key] = payload
-            if bar is not None:
-                bar.update(1)
-                if status == "ok":
-                    bar.set_postfix(last=f"{payload.attrs['wall_time_s']:.1f}s")
+        with contextlib.closing(execute(pending, store, **execution)) as events:
+            for case, status, payload in events:
+                run += status != "reused"
+                if status in ("failed", "error"):
+                    log.warning("case %s %s: %s", _label(case), status, payload)
+                if status == "error":
+                    results[case.key] = (None, payload)
+                if bar is not None:
+                    bar.update(1)
+                    if status == "ok":
+                        bar.set_postfix(last=f"{payload.attrs['wall_time_s']:.1f}s")
     finally:
         if bar is not None:
             bar.close()
-    return errors
+    return run
+
+
+def _result(store: CaseStore, results: dict, case: Case):
+    """(Dataset or None, error message) of one case, read from the store once."""
+    if case.key not in results:
+        found = store.load(case)
+        results[case.key] = found if found is not None else (
+            None, "its store file is missing or damaged after solving; rerun the study")
+    return results[case.key]
 
 
 def _label(case: Case) -> str:
     return f"#{case.index} ({case.scene.name})"
 
 
-def _same_in_all(key, loaded) -> bool:
-    values = [ds.attrs.get(key) for ds, _ in loaded if ds is not None]
+def _same_in_all(key, present) -> bool:
+    values = [ds.attrs.get(key) for ds in present]
     return all(np.array_equal(np.asarray(v), np.asarray(values[0])) for v in values)
 
 
-def _varying_attrs(template, results) -> list:
-    """Scalar numeric attributes that differ between cases (they become variables)."""
-    out = []
-    for key, value in template.attrs.items():
-        if isinstance(value, (int, float, np.number)) and not isinstance(value, bool) \
-                and not _same_in_all(key, [(ds, "") for ds in results]):
-            out.append(key)
-    return out
+def _numeric(value) -> bool:
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, (bool, np.bool_))
 
 
-def _assemble(dims: dict, coords: dict, cases, loaded, swept) -> xr.Dataset:
-    """Stack the cases' fields and statistics along the sweep dimensions."""
+def _union(names_per_case) -> list:
+    """Names in order of first appearance over the cases."""
+    return list(dict.fromkeys(itertools.chain.from_iterable(names_per_case)))
+
+
+def _assemble(dims: dict, coords: dict, loaded, swept) -> xr.Dataset:
+    """Stack the cases' fields and statistics along the sweep dimensions (NaN where a case
+    failed or does not have the variable)."""
     names = tuple(dims)
     shape = tuple(len(v) for v in dims.values())
-    template = next((ds for ds, _ in loaded if ds is not None), None)
-    if template is None:
-        raise SolverDivergedError("diverged-all-cases", 0, {}, "check the swept ranges",
-                                  loaded[0][1])
+    present = [ds for ds, _ in loaded if ds is not None]
     data = {}
-    for var in template.data_vars:
+    for var in _union(ds.data_vars for ds in present):
         if var == "mask":
             continue
-        blank = np.full(template[var].shape, np.nan)
-        stack = np.stack([ds[var].values if ds is not None else blank for ds, _ in loaded])
-        data[var] = ((*names, *template[var].dims), stack.reshape(shape + template[var].shape),
-                     template[var].attrs)
-    varying = [k for k in _varying_attrs(template, [ds for ds, _ in loaded if ds is not None])
-               if k not in coords and k not in STATS]
-    for stat in [s for s in STATS if s in template.attrs] + varying:
+        example = next(ds[var] for ds in present if var in ds.data_vars)
+        blank = np.full(example.shape, np.nan)
+        stack = np.stack([ds[var].values if ds is not None and var in ds.data_vars else blank
+                          for ds, _ in loaded])
+        data[var] = ((*names, *example.dims), stack.reshape(shape + example.shape), example.attrs)
+    keys = _union(ds.attrs for ds in present)
+    varying = [k for k in keys if k not in coords and k not in STATS and not _same_in_all(k, present)
+               and _numeric(next(ds.attrs[k] for ds in present if k in ds.attrs))]
+    for stat in [s for s in STATS if s in keys] + varying:
         vals = [float(ds.attrs[stat]) if ds is not None and stat in ds.attrs else np.nan
                 for ds, _ in loaded]
         data[stat] = (names, np.array(vals).reshape(shape))
     data["error"] = (names, np.array([msg for _, msg in loaded], dtype=object).reshape(shape),
                      {"long_name": "error message of a failed case ('' if it ran)"})
+    template = present[0] if present else xr.Dataset()
     ds = xr.Dataset(data, coords={**coords, **{c: template[c] for c in template.coords}})
-    ds["mask"] = template["mask"]
+    if "mask" in template:
+        ds["mask"] = template["mask"]
     attrs = {k: v for k, v in template.attrs.items()
-             if k not in swept and k not in STATS and k not in varying and _same_in_all(k, loaded)}
-    attrs.update({"swept": ", ".join(swept), "cases": len(cases),
+             if k not in swept and k not in STATS and k not in varying
+             and all(k in d.attrs for d in present) and _same_in_all(k, present)}
+    attrs.update({"swept": ", ".join(swept), "cases": len(loaded),
                   "failed_cases": sum(bool(msg) for _, msg in loaded)})
     ds.attrs = attrs
     return ds

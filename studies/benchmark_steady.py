@@ -70,7 +70,7 @@ def main(argv=None):
                 r = run_case(scene, n, solver, args.linear if solver == "coupled" else "superlu")
                 rows.append(r)
                 print(f"{r['scene']:<17}{r['n']:>5}{r['cells']:>7} {r['solver']:<8}{r['linear']:<8}"
-                      f"{r['iterations']:>5}{r['wall_s']:>9.2f}{r['assembly_s']:>7.2f}"
+                      f"{r['iterations']:>5}{r['wall_s']:>9.3f}{r['assembly_s']:>7.2f}"
                       f"{r['linear_s']:>8.2f}{r['J_s']:>6.2f}{r['coarse_s']:>9.2f}"
                       f"{r['peak_MB']:>9.0f}  {r['reason']}", flush=True)
     print("\nspeed-up of the coupled path over plain SIMPLEC (same run):")

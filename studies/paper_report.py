@@ -64,8 +64,81 @@ def verdicts(ds: dict, extra: dict) -> list:
             st.statement_7(ds["lam"]), st.statement_8(ds["transient"], extra["steady_transient_grid"])]
 
 
+#: the numbers shown in the summary table, per statement (all are in the details)
+KEY_NUMBERS = {
+    1: ("asymmetry_threshold", "asymmetry_vx", "asymmetry_vy", "asymmetry_p", "asymmetry_J"),
+    3: ("max_p", "y_of_max_p", "x_of_max_p_over_half_width", "max_p_with_corner",
+        "y_of_max_p_with_corner", "fraction_funnel_rows_max_at_wall", "spread_y0.9_over_max_p"),
+    4: ("top_fraction_above_0.95_J0", "fraction_rows_wall_J_near_Jstar",
+        "wall_J_near_Jstar_from_y", "wall_J_near_Jstar_to_y", "max_wall_J", "y_of_max_wall_J",
+        "median_wall_J_funnel", "outlet_centre_J"),
+    5: ("max_vx_above_0.6_over_max_vx", "dead_zone_fraction_of_band", "dead_zone_area",
+        "min_ratio_to_straight_wall", "y_of_min_ratio"),
+    6: ("fraction_cells_lower_speed", "fraction_cells_lower_J", "max_J_ratio", "y_of_max_J_ratio",
+        "fraction_cells_lower_abs_vx", "outflow_ratio"),
+    8: ("vx_funnel_over_top", "late_snapshot_t", "last_snapshot_t", "late_flow_change",
+        "late_J_change", "flow_change_to_steady", "J_change_to_steady"),
+}
+
+
+def _note_3(m: dict) -> str:
+    return (f"Reading: the overall max p = {m['max_p_with_corner']:.3g} lies at y = "
+            f"{m['y_of_max_p_with_corner']:.3g}, in the outlet corner rows where p is singular "
+            f"(it grows with n); above y = {st.CORNER_ZONE:g} the max is {m['max_p']:.3g} at "
+            f"y = {m['y_of_max_p']:.3g}, and {m['fraction_funnel_rows_max_at_wall']:.0%} of the "
+            "funnel rows have their max p in their outer half.")
+
+
+def _note_4(m: dict) -> str:
+    return (f"Reading: the wall J is near J* in {m['fraction_rows_wall_J_near_Jstar']:.0%} of the "
+            f"rows, without a break from y = {m['wall_J_near_Jstar_from_y']:.3g} to "
+            f"{m['wall_J_near_Jstar_to_y']:.3g}; the largest wall J is "
+            f"{m['max_wall_J']:.3g} at y = {m['y_of_max_wall_J']:.3g} (the inlet brings J0 and the "
+            "wall layer is ground on its way down).")
+
+
+def _note_5(m: dict) -> str:
+    return (f"Reading: {m['dead_zone_fraction_of_band']:.1%} of the near-slanted-wall band "
+            f"(area {m['dead_zone_area']:.3g}) moves at under {st.DEAD_RATIO:g} x the straight-"
+            f"wall speed at the same distance; the slowest cell has "
+            f"{m['min_ratio_to_straight_wall']:.3g} x at y = {m['y_of_min_ratio']:.3g}.")
+
+
+def _note_6(m: dict) -> str:
+    return (f"Reading: speed lower in {m['fraction_cells_lower_speed']:.2%} and J lower in "
+            f"{m['fraction_cells_lower_J']:.2%} of the cells; the largest J ratio "
+            f"variable/constant is {m['max_J_ratio']:.5g} at y = {m['y_of_max_J_ratio']:.3g}; "
+            f"|vx| alone is lower in {m['fraction_cells_lower_abs_vx']:.0%} of the cells (in the "
+            "upper channel vx is tiny and changes sign).")
+
+
+def _note_8(m: dict) -> str:
+    its = m.get("newton_iterations_between_late_snapshots")
+    text = (f"Reading: from t = {m['late_snapshot_t']:g} to {m['last_snapshot_t']:g} the flow "
+            f"changed by {m['late_flow_change']:.3g} and J by {m['late_J_change']:.3g}")
+    if its == 0:
+        text += (" (the steps in between needed no Newton iteration: the earlier state already "
+                 "satisfied the equations to the tolerance, so the change is exactly 0 and the "
+                 "comparison with the independent steady solve is the stronger check)")
+    return text + (f"; the last snapshot differs from the steady solve by "
+                   f"{m['flow_change_to_steady']:.3g} (flow) and {m['J_change_to_steady']:.3g} (J).")
+
+
+#: a sentence reading each statement's numbers (keyed by statement number)
+NOTES = {3: _note_3, 4: _note_4, 5: _note_5, 6: _note_6, 8: _note_8}
+
+
 def _fmt(value) -> str:
-    return f"{value:.4g}" if isinstance(value, float) else str(value)
+    return f"{value:.5g}" if isinstance(value, float) else str(value)
+
+
+def _key_numbers(v: st.Verdict) -> str:
+    keys = [k for k in KEY_NUMBERS.get(v.number, ()) if k in v.measured] or list(v.measured)[:6]
+    return ", ".join(f"{k} = {_fmt(v.measured[k])}" for k in keys)
+
+
+def _outcome(v: st.Verdict) -> str:
+    return "yes" if v.holds else "**no** (" + ", ".join(v.failed_checks()) + ")"
 
 
 def markdown(ds: dict, results: list, figures: dict, calibration: dict | None, wall: float) -> str:
@@ -79,19 +152,26 @@ def markdown(ds: dict, results: list, figures: dict, calibration: dict | None, w
         f"`{a['viscosity']}`, eta0 = {float(a['eta0']):g}, eta_star = {float(a['eta_star']):g}, "
         f"lam = {float(a['lam']):g}, alpha = {float(a['alpha']):g}, g = {float(a['g']):g}, "
         f"J0 = {float(a['J0']):g}, grinding `{a['grinding']}`.  Criteria: "
-        "`fipymodel/statements.py` (each function's docstring gives its thresholds).", "",
+        "`fipymodel/statements.py` (thresholds and their reasons are its module constants); "
+        "each check below says what it tests and where.  A statement holds when all its "
+        "checks pass; a failing check is a finding, not a tolerance to loosen.", "",
         f"**{held} of {len(results)} statements hold.**", "",
-        "| # | the paper says | measured | holds |", "|---|---|---|---|"]
+        "| # | the paper says | the criterion | measured | holds |", "|---|---|---|---|---|"]
     for v in results:
-        key = ", ".join(f"{k} = {_fmt(val)}" for k, val in list(v.measured.items())[:6])
-        lines.append(f"| {v.number} | {v.statement} | {key} | "
-                     f"{'yes' if v.holds else '**no** (' + ', '.join(v.failed_checks()) + ')'} |")
-    lines += ["", "## Details", ""]
+        cells = (v.statement, v.criterion, _key_numbers(v), _outcome(v))
+        lines.append(f"| {v.number} | " + " | ".join(c.replace("|", "\\|") for c in cells)
+                     + " |")
+    lines += ["", "## Details: what each check tests, and what it measured", ""]
     for v in results:
-        lines += [f"### Statement {v.number}: {v.statement}", "",
-                  f"Criterion: {v.criterion}.", ""]
-        lines += [f"* {name}: {'pass' if ok else '**fail**'}" for name, ok in v.checks.items()]
-        lines += ["", "Measured: " + "; ".join(f"{k} = {_fmt(val)}" for k, val in v.measured.items()), ""]
+        lines += [f"### Statement {v.number}: {v.statement}", "", f"Criterion: {v.criterion}.", ""]
+        lines += [f"* **{name}**: {'pass' if ok else '**FAIL**'} - tests: "
+                  f"{v.tests.get(name, 'see fipymodel/statements.py')}"
+                  for name, ok in v.checks.items()]
+        lines += ["", "Measured: " + "; ".join(f"{k} = {_fmt(val)}"
+                                              for k, val in v.measured.items()), ""]
+        note = NOTES.get(v.number)
+        if note is not None:
+            lines += [note(v.measured), ""]
     m2 = results[1].measured
     lines += ["## Hagen-Poiseuille check (paper: relative error below 1 % at y = 0.5)", "",
               f"Straight channel, constant viscosity, n = {int(a['n'])}: relative L2 error of vy at "
@@ -107,7 +187,9 @@ def markdown(ds: dict, results: list, figures: dict, calibration: dict | None, w
                   f"cases) chose law `{calibration['law']}`, eta0 = {calibration['eta0']:g}, "
                   f"eta_star = {calibration['eta_star']:g}: statements "
                   f"{calibration['statements_held']} hold there; failing: "
-                  f"{calibration['failing'] or 'none'}.  Table: `studies/output/calibration/calibration.md`.", ""]
+                  f"{calibration['failing'] or 'none'} (scored with the criteria of the calibration run; "
+                  "rerun it after a change of `fipymodel/statements.py`).  Table: "
+                  "`studies/output/calibration/calibration.md`.", ""]
     lines += ["## Figures", ""]
     for number in sorted(figures, key=int):
         fig = figures[number]
@@ -130,8 +212,9 @@ def main(argv=None) -> int:
     calibration = json.loads(args.calibration.read_text()) if args.calibration.is_file() else None
     text = markdown(ds, results, figures, calibration, time.perf_counter() - t0)
     (args.out_dir / "REPORT.md").write_text(text)
-    payload = [{"number": v.number, "statement": v.statement, "holds": v.holds,
-                "checks": v.checks, "measured": v.measured} for v in results]
+    payload = [{"number": v.number, "statement": v.statement, "criterion": v.criterion,
+                "holds": v.holds, "checks": v.checks, "tests": v.tests, "measured": v.measured}
+               for v in results]
     (args.out_dir / "report.json").write_text(json.dumps(payload, indent=1, default=float))
     print("RESULT " + " ".join(f"statement_{v.number}={int(v.holds)}" for v in results))
     print(f"written {args.out_dir / 'REPORT.md'}")

@@ -8,6 +8,7 @@ directory, feed twelve figures::
     constant.nc    the same scene with viscosity="constant" (eta = eta0)  Figs. 12-13
     lam.nc         fm.sweep(... lam=[0.05, 0.1, 0.125, 0.15, 0.2])         Fig. 14
     transient.nc   fm.solve(fm.scene("paper-startup", n=transient_n))     Figs. 3-4
+                   (the paper's four times, and t = 120 for statement 8's late pair)
 
 The viscosity law, eta0 and eta_star are the scenes' defaults (not fixed
 here); every figure's title says which were used.  Sections are those of the
@@ -24,7 +25,7 @@ and ``figures.json`` (figure number -> file, caption, data), and prints
 Usage::
 
     python studies/reproduce_paper.py                 # n = 200 (the paper's grid)
-    python studies/reproduce_paper.py --quick         # n = 50, transient n = 25
+    python studies/reproduce_paper.py --quick         # n = 50, transient n = 20
     python studies/reproduce_paper.py --reuse         # load matching datasets from --out-dir
 """
 
@@ -48,6 +49,7 @@ import fipymodel as fm  # noqa: E402
 from fipymodel import plotting  # noqa: E402
 
 LAMS = (0.05, 0.1, 0.125, 0.15, 0.2)
+PAPER_TIMES = (0.00105, 0.0525, 0.105, 105.0)      # the snapshots of the paper's Figs. 3-4
 HORIZONTAL = (0.99, 0.8, 0.6, 0.4, 0.2, 0.01)      # y of the horizontal sections
 VERTICAL = (0.0, 0.1, 0.2, 0.3, 0.4)               # x of the vertical sections (x = 0: axis)
 CMAP = "turbo_r"   # red = small, violet = large, as the paper's colour plots
@@ -138,6 +140,9 @@ def compute_datasets(n: int, transient_n: int, out_dir, workers: int = 1,
 def _reason(ds: xr.Dataset) -> str:
     if "converged" in ds.data_vars:          # a sweep: one flag per case
         return f"{int(np.nansum(ds['converged'].values))}/{ds['converged'].size} converged"
+    if "reason" in ds.data_vars:             # a transient: one reason per snapshot
+        done = int(np.sum(ds["reason"].values == "converged"))
+        return f"{ds.attrs.get('reason', '?')} ({done}/{ds['reason'].size} snapshots converged)"
     return str(ds.attrs.get("reason", "?"))
 
 
@@ -246,8 +251,16 @@ def _two_section_panels(ds: xr.Dataset, field: str, title: str, number: int, ste
 
 # -- Figs. 3-5: maps -------------------------------------------------------------
 
+def paper_snapshots(transient: xr.Dataset) -> xr.Dataset:
+    """The snapshots at the paper's times (``PAPER_TIMES``), else the first four."""
+    t = transient["time"].values
+    keep = [k for k in range(t.size) if np.isclose(t[k], PAPER_TIMES, rtol=1e-9, atol=0).any()]
+    return transient.isel(time=keep if len(keep) == len(PAPER_TIMES) else slice(0, 4))
+
+
 def _time_maps(transient: xr.Dataset, field: str, number: int, stem: str, what: str,
                paper: str, out_dir) -> Path:
+    transient = paper_snapshots(transient)
     fig = Figure(figsize=(11, 9.5), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
     maxima = []
@@ -563,7 +576,7 @@ def key_numbers(ds: dict[str, xr.Dataset]) -> dict[str, dict[str, float]]:
     out["lam"] = {f"outlet_mean_J_lam{float(v):g}": float(m)
                   for v, m in zip(lam["lam"].values, means.values)}
     out["lam"]["lam_study_wall_time_s"] = float(lam.attrs["study_wall_time_s"])
-    last = transient.isel(time=-1)
+    last = paper_snapshots(transient).isel(time=-1)           # t = 105, the paper's fourth
     out["transient"] = {"transient_max_abs_vx_t1": float(abs(transient["vx"].isel(time=0)).max()),
                         "transient_max_abs_vy_t4": float(abs(last["vy"]).max()),
                         "transient_max_abs_vx_t4": float(abs(last["vx"]).max()),
@@ -581,13 +594,13 @@ def main(argv=None) -> int:
     parser.add_argument("--n", type=int, default=200, help="grid of the steady cases (paper: 200)")
     parser.add_argument("--transient-n", type=int, default=None,
                         help="grid of the start-up transient (default: --n)")
-    parser.add_argument("--quick", action="store_true", help="n = 50, transient n = 25")
+    parser.add_argument("--quick", action="store_true", help="n = 50, transient n = 20")
     parser.add_argument("--out-dir", default=str(DEFAULT_OUT))
     parser.add_argument("--workers", type=int, default=1, help="processes for the lam sweep")
     parser.add_argument("--reuse", action="store_true",
                         help="load datasets already in --out-dir computed with the same scene")
     args = parser.parse_args(argv)
-    n, transient_n = (50, 25) if args.quick else (args.n, args.transient_n or args.n)
+    n, transient_n = (50, 20) if args.quick else (args.n, args.transient_n or args.n)
     out_dir = Path(args.out_dir)
     t0 = time.perf_counter()
     datasets = compute_datasets(n, transient_n, out_dir, workers=args.workers, reuse=args.reuse)

@@ -62,7 +62,8 @@ def characteristic(n, scheme):
 
 
 def paper_quantities(n, solver="coupled"):
-    model, state, wall = timed(fm.scene("paper", n=n, solver=solver, max_iterations=100000))
+    model, state, wall = timed(fm.scene("paper", n=n, solver=solver, max_iterations=100000,
+                                        allow_inexact_grid=True))   # n = 25: outlet 0.44
     return {"outflow": model.disc.boundary_flow_rates(state.flux)[1],
             "max_p": float(state.p.max())}, wall
 

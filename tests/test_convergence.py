@@ -5,7 +5,8 @@ import math
 import pytest
 
 import fipymodel as fm
-from fipymodel.convergence import Monitor, SolverDivergedError, SolverNotConvergedError
+from fipymodel.convergence import (STAGNATION_LEVEL, Monitor, SolverDivergedError,
+                                   SolverNotConvergedError, SolverStagnatedError)
 
 
 def make_monitor(**kw):
@@ -50,3 +51,60 @@ def test_iteration_limit_raises_with_reason():
     with pytest.raises(SolverNotConvergedError) as err:
         fm.solve(sc)
     assert err.value.reason == "max-iterations" and err.value.iteration == 3
+
+
+def test_stall_at_round_off_is_stagnation():
+    """Below STAGNATION_LEVEL (100 eps) a worst residual that does not halve within the
+    window is round-off: a named stop, not hundreds of useless iterations."""
+    m = Monitor(tolerances={"momentum": 1e-20})
+    with pytest.raises(SolverStagnatedError) as err:
+        for it, value in enumerate([1e-3, 1e-9, 1.2e-16, 1.1e-16, 1.0e-16, 9e-17, 9.5e-17, 8e-17]):
+            m.check(it, {"momentum": value})
+    assert err.value.reason == m.reason == "stagnated" and err.value.iteration == 7
+    assert isinstance(err.value, SolverNotConvergedError) and "1e-20" in str(err.value)
+
+
+def test_slow_progress_above_round_off_or_halving_is_not_stagnation():
+    m = Monitor(tolerances={"momentum": 1e-20})
+    for it in range(12):                       # steady 1 % per iteration, but at 1e-10
+        assert not m.check(it, {"momentum": 1e-10 * 0.99 ** it})
+    m = Monitor(tolerances={"momentum": 1e-20})
+    for it in range(12):                       # at round-off, but halving every 4 iterations
+        assert not m.check(it, {"momentum": 1e-15 * 0.5 ** (it / 4)})
+
+
+def test_tolerance_below_double_precision_stops_stagnated():
+    """Paper scene, n = 20: the scale-free residuals bottom out at 1e-16 (about eps / 2),
+    reached after 13 Newton iterations; tolerance 1e-15 is still met there, 1e-17 never.
+    The stop comes 5 iterations later (measured: iteration 19), far from max_iterations."""
+    with pytest.raises(SolverStagnatedError) as err:
+        fm.solve(fm.scene("paper", n=20, tolerance=1e-17))
+    assert err.value.reason == "stagnated" and err.value.iteration <= 25
+    assert max(err.value.residuals.values()) < STAGNATION_LEVEL
+    ds = fm.solve(fm.scene("paper", n=20, tolerance=1e-15))
+    assert ds.attrs["reason"] == "converged" and ds.attrs["iterations"] <= 15
+
+
+def test_stagnated_run_exits_non_zero(capsys):
+    from fipymodel.cli import main
+    assert main(["run", "paper", "--n", "20", "--set", "tolerance=1e-17", "--quiet"]) == 3
+    assert "stagnated" in capsys.readouterr().err
+
+
+def test_non_finite_trial_step_is_rejected_halved_and_counted(monkeypatch):
+    """Overflow is expected only where a trial step is evaluated: there it raises, the
+    step is halved, and the result counts it (nothing silenced around the whole solve)."""
+    import numpy as np
+    import fipymodel.coupled as coupled
+    real, calls = coupled.newton_flow_step, []
+
+    def first_trial_overflows(model, state, **kw):
+        calls.append(1)
+        if len(calls) == 2:                    # call 1: the first guess; 2: the full step
+            np.exp(np.array([1e3]))
+        return real(model, state, **kw)
+
+    monkeypatch.setattr(coupled, "newton_flow_step", first_trial_overflows)
+    ds = fm.solve(fm.scene("paper", n=20))
+    assert ds.attrs["converged"] == 1 and ds.attrs["nonfinite_trial_steps"] == 1
+    assert ds.attrs["damped_steps"] == 1

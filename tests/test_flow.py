@@ -73,10 +73,30 @@ def test_funnel_symmetry(funnel):
         assert np.nanmax(np.abs(f - mirrored)) <= 1e-8 * scale
 
 
-def test_funnel_pressure_exceeds_hydrostatic_channel_value(funnel):
-    """The narrowing makes the medium push on the walls: p > 0 inside, 0 at the outlet."""
+def test_funnel_pressure_follows_the_share_of_the_weight_the_walls_do_not_carry(funnel):
+    """Slice balance of the y-momentum across the straight channel (half-width L) where
+    the flow is developed (v independent of y, so no momentum-flux change, inertia or
+    not): the wall shear of a profile carrying the flow rate Q balances the fraction
+    Q / Q_P of the weight, Q_P = 2 g L^3 / (3 eta) the Poiseuille rate of a channel
+    without funnel (where p = 0), and the slice-averaged pressure gradient the rest:
+
+        <p>(y) = g (1 - Q / Q_P) (H - y).
+
+    The funnel holds the flow back (0 < Q < Q_P), so the medium pushes on the walls.
+    Measured at n = 40: within 0.3 % for y >= 0.7 (more than one half-width above the
+    funnel at y = 0.3, the flow develops over about a width), 0.7 % at y = 0.5, 4 % at
+    y = 0.3; we test y in [0.6, 0.95] to 2 %."""
     model, state, _ = funnel
-    assert state.p.max() > 0.05
+    sc = model.scene
+    _, outflow = model.disc.boundary_flow_rates(state.flux)
+    q_poiseuille = 2 * sc.g * sc.L ** 3 / (3 * sc.eta0)
+    assert 0.1 < outflow / q_poiseuille < 0.5                  # measured 0.26
+    x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
+    rows = np.unique(np.round(y, 9))
+    rows = rows[(rows >= 0.6) & (rows <= 0.95)]
+    average = np.array([state.p[np.isclose(y, r)].mean() for r in rows])
+    developed = sc.g * (1 - outflow / q_poiseuille) * (sc.H - rows)
+    assert np.abs(average / developed - 1).max() < 0.02
     outlet_cells = model.disc.ops.id0[np.asarray(model.grid.outlet)]
     assert np.abs(state.p[outlet_cells]).max() < state.p.max()
 

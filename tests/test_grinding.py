@@ -6,7 +6,9 @@ from scipy.integrate import quad
 
 import fipymodel as fm
 from conftest import observed_order
+from fipymodel.coupled import newton_flow_step, solve_steady_coupled
 from fipymodel.exact import characteristic_J
+from fipymodel.results import state_dataset
 
 
 def solve_state(scene, **model_kw):
@@ -90,11 +92,29 @@ def test_J_bounds_compression_only_n100():
     assert state.J.min() >= 1 - 1e-9 and state.J.max() <= 20 + 1e-9
 
 
-def test_literal_law_reports_cells_outside_bounds():
-    ds = fm.solve(fm.scene("paper", n=50, grinding="literal"))
+def inverted_funnel(x, y):
+    """The paper funnel upside down: a hopper fed through a 0.4 wide slot on top."""
+    return fm.Funnel().contains(x, 1.0 - y)
+
+
+def fraction_outside(ds):
+    """Fraction of the medium's cells with J outside [1, J0], counted from the fields."""
     J = ds["J"].values[ds["mask"].values == 1]
-    outside = np.mean((J < 1 - 1e-9) | (J > 20 + 1e-9))
-    assert ds.attrs["fraction_J_outside"] == pytest.approx(outside)
+    return np.mean((J < 1 - 1e-9) | (J > ds.attrs["J0"] + 1e-9))
+
+
+def test_literal_law_reports_cells_outside_bounds():
+    """Under tension the literal law grows J: J - 1 = (J0 - 1) exp(alpha |p| t) along a
+    streamline.  In the paper funnel tension occurs only at the outlet corners, where J
+    is already near 1, so no cell leaves [1, J0]; in the inverted funnel gravity pulls
+    the wide part away from the narrow inlet (p < 0 in 98 % of the cells) and J rises
+    above J0 in 95 % of them (measured at n = 30: max J = 187).  Stokes: with inertia
+    this hopper has no steady laminar state."""
+    ds = fm.solve(fm.scene("paper", n=30, grinding="literal", mask=inverted_funnel,
+                           inertia=False, p0=0.5))
+    assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_last_iteration"] == 0
+    assert ds.attrs["fraction_J_outside"] == fraction_outside(ds)
+    assert ds.attrs["fraction_J_outside"] > 0.5 and ds.attrs["max_J"] > 2 * ds.attrs["J0"]
     p = ds["p"].values[ds["mask"].values == 1]
     assert ds.attrs["fraction_p_negative"] == pytest.approx(np.mean(p < 0)) and np.any(p < 0)
 
@@ -130,3 +150,87 @@ def test_user_production_law_reproduces_the_built_in_one():
     _, mine, _ = solve_state(fm.scene("paper", n=20, grinding=my_compression_only))
     assert np.abs(mine.J - ref.J).max() <= 1e-6 * ref.J.max()
     assert np.abs(mine.w - ref.w).max() <= 1e-6 * np.abs(ref.w).max()
+
+
+def wrong_sign(alpha):
+    """chi = +alpha max(p, 0) (J - 1): compression *grows* J (a sign error in a user law)."""
+    def law(J, p):
+        return alpha * np.maximum(p, 0.0) * (J - 1.0)
+    law.__name__ = f"wrong_sign_{alpha:g}"
+    return law
+
+
+def test_wrong_sign_user_law_is_reported_not_clipped():
+    """A user law is not projected (nothing is known of its J): with a weak wrong-sign law
+    a steady state exists with J > J0 everywhere (measured at n = 20: max J = 95) and is
+    reported; at the paper's alpha the discrete J equation has no positive solution (in
+    the slow cells by the walls production outruns transport) and the solve stops."""
+    ds = fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(0.3)))
+    assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_last_iteration"] == 0
+    assert ds.attrs["max_J"] > ds.attrs["J0"]
+    assert ds.attrs["fraction_J_outside"] == fraction_outside(ds) > 0.9
+    with pytest.raises(fm.SolverDivergedError) as err:
+        fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(1.575), continuation=False))
+    assert err.value.reason == "diverged-nan" and err.value.iteration < 10
+    assert "outside [1, J0=20]" in str(err.value)
+
+
+def test_converged_state_needs_no_projection_and_its_residuals_are_its_own():
+    """The result reports the cells of J projected onto [1, J0] (none in the last step of
+    a converged solve), and its residuals are those of the returned fields: evaluated
+    afresh from them they meet the tolerance.  (Not to the last digit: the convection
+    term of an evaluation uses the face fluxes the state arrives with, and each
+    evaluation renews them; at convergence that changes the residuals by 5 %.)"""
+    model = fm.Model(fm.scene("paper", n=20))
+    state, info = fm.solve_steady(model)
+    assert info["reason"] == "converged" and info["projected_cells_last_iteration"] == 0
+    assert info["projected_cells_total"] > 0            # the projection did help on the way
+    again = newton_flow_step(model, state.copy(), couple_J=True).residuals
+    assert max(again) <= model.scene.tolerance
+    assert again == pytest.approx(tuple(info["residuals"].values()), rel=0.1)
+    ds = state_dataset(model, state, info)
+    for key in ("projected_cells_last_iteration", "projected_cells_total", "damped_steps",
+                "gmres_fallbacks", "nonfinite_trial_steps", "linear_solves"):
+        assert ds.attrs[key] == info[key], key
+
+
+def test_residuals_met_only_by_projection_are_not_convergence():
+    """Bounds 1e-8 below the solution's largest J: the projected iterate meets the
+    tolerances (its J is off by 1e-8 in a few cells) but is not a solution."""
+    model, state, _ = solve_state(fm.scene("paper", n=20))
+    narrowed = fm.Model(fm.scene("paper", n=20))
+    narrowed.J_bounds = (1.0, float(state.J.max()) - 1e-8)
+    with pytest.raises(fm.SolverDivergedError) as err:
+        solve_steady_coupled(narrowed)
+    assert err.value.reason == "diverged-bounds" and "projected" in str(err.value)
+    assert max(err.value.residuals.values()) < 1e-8
+
+
+def test_tvd_undershoot_is_reported_not_clipped():
+    """The van Leer deferred correction is not bounded in 2-D: in the channel at n = 40
+    its converged J dips below 1 in 4 cells (by up to 1.3e-6).  J is not projected for
+    this scheme, so the result shows it instead of clipping it away."""
+    ds = fm.solve(fm.scene("channel", n=40, p0=1.0, grinding="compression-only",
+                           viscosity="constant", eta0=1.0, scheme="tvd"))
+    assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_total"] == 0
+    assert ds.attrs["min_J"] < 1 - 1e-9
+    cells = ds.attrs["number_of_cells"]
+    assert ds.attrs["fraction_J_outside"] == fraction_outside(ds) == 4 / cells
+
+
+def nan_above(threshold):
+    """Compression-only grinding that returns NaN where p > threshold (a broken law)."""
+    def broken_law(J, p):
+        return np.where(p > threshold, np.nan, -1.575 * np.maximum(p, 0.0) * (J - 1.0))
+    return broken_law
+
+
+@pytest.mark.parametrize("threshold", [-1.0, 0.5])
+def test_user_law_returning_nan_is_a_named_stop(threshold):
+    """NaN from the law at the first guess (threshold -1) or on a later iterate (p > 0.5,
+    reached on the way to max p = 0.70) stops the solve naming the law, without the
+    pseudo-transient retry (a broken law stays broken)."""
+    with pytest.raises(fm.SolverDivergedError) as err:
+        fm.solve(fm.scene("paper", n=20, grinding=nan_above(threshold)))
+    assert err.value.reason == "diverged-law"
+    assert "'broken_law' returned nan" in str(err.value)

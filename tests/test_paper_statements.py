@@ -1,9 +1,11 @@
 """The paper's qualitative statements (MODEL.md section 7) on the default scene.
 
-The criteria live in ``fipymodel.statements`` (each docstring states its
-thresholds and why); here they are applied to the ``paper`` scene at n = 50
-and must hold, except statement 7 whose status depends on the reading of
-lam in eq. 2.8 (see the README and studies/output/calibration).
+The criteria live in ``fipymodel.statements`` (the module constants state
+their thresholds and why; each check says what it tests); here they are
+applied to the ``paper`` scene at n = 50.  Statements 1, 2, 3, 5 and 6 hold;
+statement 4 fails high up the walls (pinned, with where), statement 7
+depends on the reading of lam in eq. 2.8 (see the README and
+studies/output/calibration).  Statement 8 is in test_transient.py.
 """
 
 import pytest
@@ -45,8 +47,16 @@ def test_3_pressure(paper):
     check(st.statement_3(paper))
 
 
-def test_4_microinertia(paper):
-    check(st.statement_4(paper))
+def test_4_microinertia_fails_high_up_the_walls(paper):
+    """J* at the walls "at all heights" does not hold: the inlet brings J0 and
+    the wall layer is ground on the way down, so the wall J is near J* only
+    from the outlet to y = 0.77 (n = 50; to 0.855 at n = 100).  The other three
+    checks hold."""
+    v = st.statement_4(paper)
+    assert v.failed_checks() == ["J* at the walls at all heights"], v.measured
+    assert v.measured["wall_J_near_Jstar_from_y"] <= 0.05
+    assert 0.7 < v.measured["wall_J_near_Jstar_to_y"] < 0.85
+    assert v.measured["max_wall_J"] > 0.95 * paper.attrs["J0"]
 
 
 def test_5_velocities(paper):
@@ -54,7 +64,19 @@ def test_5_velocities(paper):
 
 
 def test_6_variable_viscosity_is_slower_and_grinds_more(paper, constant_eta0):
-    check(st.statement_6(paper, constant_eta0))
+    """Cell by cell at n = 50 (at n = 100 J is higher in the two inlet corner cells)."""
+    v = check(st.statement_6(paper, constant_eta0))
+    assert v.measured["fraction_cells_lower_J"] == 1.0
+
+
+@pytest.mark.slow
+def test_6_fails_in_the_inlet_corners_at_n_100():
+    """At n = 100 (16 s) J with variable viscosity is 0.1 % higher than with
+    eta0 in the top-row wall cells: the statement fails there, by cell."""
+    v = st.statement_6(fm.solve(fm.scene("paper", n=100)),
+                       fm.solve(fm.scene("paper", n=100, viscosity="constant")))
+    assert v.failed_checks() == ["lower J everywhere"]
+    assert v.measured["y_of_max_J_ratio"] > 0.99 and v.measured["max_J_ratio"] < 1.01
 
 
 def outlet_means(name, lams=(0.05, 0.125, 0.2)):

@@ -1,6 +1,6 @@
 """studies/reproduce_paper.py --quick: every figure of the paper, from saved datasets.
 
-One run (module fixture, about 25 s on this machine: n = 50, transient n = 25)
+One run (module fixture, about 25 s on this machine: n = 50, transient n = 20)
 feeds all the tests below.
 """
 
@@ -80,13 +80,14 @@ def test_figures_json_lists_twelve_figures(run):
 def test_datasets_are_the_requested_scenes(datasets):
     steady, constant, lam, transient = (datasets[k] for k in ("steady", "constant", "lam",
                                                                "transient"))
-    assert int(steady.attrs["n"]) == 50 and int(transient.attrs["n"]) == 25
+    assert int(steady.attrs["n"]) == 50 and int(transient.attrs["n"]) == 20
     assert steady.attrs["name"] == "paper" and transient.attrs["name"] == "paper-startup"
     assert constant.attrs["viscosity"] == "constant"
     assert float(constant["eta"].min()) == float(constant["eta"].max()) == \
         float(constant.attrs["eta0"])
     np.testing.assert_allclose(lam["lam"].values, LAMS)
-    np.testing.assert_allclose(transient["time"].values, [0.00105, 0.0525, 0.105, 105.0])
+    np.testing.assert_allclose(transient["time"].values, [0.00105, 0.0525, 0.105, 105.0, 120.0])
+    assert list(transient["reason"].values) == ["converged"] * 5
     assert bool(steady.attrs["converged"]) and bool(constant.attrs["converged"])
     assert np.all(lam["converged"].values == 1)
 
@@ -177,7 +178,22 @@ def test_report_lists_every_statement_with_a_number(run):
     for v in verdicts:
         assert f"| {v['number']} |" in report
         assert v["measured"] and all(math.isfinite(x) for x in v["measured"].values())
+        assert set(v["tests"]) == set(v["checks"])           # every check says what it tests
+        for name, tests in v["tests"].items():
+            assert f"* **{name}**: " in report and tests in report
+    # every table row has five cells (a "|" inside a cell is escaped)
+    rows = [line for line in report.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert len(rows) == 8 and all(line.replace("\\|", "").count("|") == 6 for line in rows)
     # the Hagen-Poiseuille check: the paper's 1 % claim, measured on the channel
     assert verdicts[1]["measured"]["poiseuille_error_y0.5"] < 0.01
     for number in FIGURES:
         assert f"![Fig. {number}]" in report
+    # statement 8 compares the two late snapshots, not t = 0.105 with t = 105
+    assert verdicts[7]["measured"]["late_snapshot_t"] == 105.0
+    assert verdicts[7]["measured"]["last_snapshot_t"] == 120.0
+
+
+def test_time_maps_show_the_papers_four_times(run):
+    index = json.loads((run[0] / "figures.json").read_text())
+    for number in ("3", "4"):
+        assert "t = 0.00105, 0.0525, 0.105, 105 " in index[number]["caption"]

@@ -11,7 +11,7 @@ from fipymodel.cli import main
 def test_toml_round_trip_of_every_built_in_scene():
     for name in fm.SCENES:
         sc = fm.scene(name, n=30, lam=0.2)
-        assert fm.scene_from_toml(fm.scene_to_toml(sc)) == sc
+        assert fm.scene_from_toml(text=fm.scene_to_toml(sc)) == sc
 
 
 def test_result_reruns_from_its_own_attributes(tmp_path, capsys):
@@ -31,7 +31,7 @@ def test_result_reruns_from_its_own_attributes(tmp_path, capsys):
 
 
 def test_base_scene_and_overrides():
-    sc = fm.scene_from_toml('base = "channel"\nn = 40\np0 = 0.5\n')
+    sc = fm.scene_from_toml(text='base = "channel"\nn = 40\np0 = 0.5\n')
     assert sc.L0 == 0.5 and sc.n == 40 and sc.p0 == 0.5 and sc.viscosity == "constant"
 
 
@@ -46,9 +46,51 @@ def test_base_scene_and_overrides():
 ])
 def test_bad_scene_files(text, words):
     with pytest.raises(fm.ParameterError, match=words.replace("(", r"\(").replace(")", r"\)")):
-        fm.scene_from_toml(text)
+        fm.scene_from_toml(text=text)
 
 
 def test_user_callables_cannot_be_written():
     with pytest.raises(fm.ParameterError, match="user callable"):
         fm.scene_to_toml(fm.scene("paper", viscosity=lambda J: J))
+
+
+def wedge(x, y):
+    """A user mask touching the inlet and the outlet."""
+    return np.abs(x) < 0.2 + 0.3 * y
+
+
+def my_viscosity(J):
+    return 0.01 + 0 * J
+
+
+def my_production(J, p):
+    return -(J - 1) * np.maximum(p, 0)
+
+
+def test_a_result_made_with_a_user_mask_cannot_be_rerun_from_its_attributes(tmp_path):
+    path = tmp_path / "masked.nc"
+    fm.solve(fm.scene("channel", n=10, mask=wedge)).to_netcdf(path)
+    attrs = xr.load_dataset(path).attrs
+    assert attrs["mask"] == "user:wedge"
+    with pytest.raises(fm.ParameterError, match="mask=user:wedge"):
+        fm.scene_from_attrs(attrs)
+
+
+@pytest.mark.parametrize("changes, names", [
+    (dict(viscosity=my_viscosity), ["viscosity=user:my_viscosity"]),
+    (dict(grinding=my_production), ["grinding=user:my_production"]),
+    (dict(grinding="none", J_field=lambda x, y: 1 + x), ["J_field=user:<lambda>"]),
+    (dict(mask=wedge, viscosity=my_viscosity), ["mask=user:wedge", "viscosity=user:my_viscosity"]),
+])
+def test_callables_are_named_when_a_scene_cannot_be_restored(changes, names):
+    attrs = fm.scene("paper", n=20, **changes).parameters()
+    with pytest.raises(fm.ParameterError, match="hold only by name") as err:
+        fm.scene_from_attrs(attrs)
+    assert all(name in str(err.value) for name in names)
+
+
+def test_attributes_of_an_older_result_with_a_named_mask_are_refused():
+    """Results written before the 'user:' prefix stored the bare function name."""
+    attrs = {**fm.scene("paper", n=20).parameters(), "mask": "circle"}
+    with pytest.raises(fm.ParameterError, match="mask=circle"):
+        fm.scene_from_attrs(attrs)

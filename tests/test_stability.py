@@ -1,7 +1,7 @@
 """Stiff and extreme scenes converge with sound fields or stop with a named reason.
 
 The full table is ``studies/stability_extremes.py``; these are its cheap cases
-at n = 25.
+at n = 20.
 """
 
 import math
@@ -13,12 +13,15 @@ import fipymodel as fm
 
 
 def check_sound(ds, low=1.0):
-    """No NaN, mass balance to 1e-6, low <= J <= J0 (compression-only)."""
+    """No NaN, mass balance to 1e-6, low <= J <= J0 (compression-only), and for a steady
+    solve no J projected onto its bounds in the last step."""
     last = ds.isel(time=-1) if "time" in ds.dims else ds
     inside = last["mask"].values == 1
     for name in ("vx", "vy", "p", "J"):
         assert np.all(np.isfinite(last[name].values[inside])), name
     assert ds.attrs["converged"] == 1
+    if "time" not in ds.dims:
+        assert ds.attrs["projected_cells_last_iteration"] == 0
     if ds.attrs["inflow_rate"] > 0:
         assert ds.attrs["mass_balance_error"] < 1e-6
     J = last["J"].values[inside]
@@ -27,32 +30,53 @@ def check_sound(ds, low=1.0):
 
 @pytest.mark.parametrize("alpha", [1e3, 1e5])
 def test_stiff_sink_steady(alpha):
-    check_sound(fm.solve(fm.scene("paper", n=25, alpha=alpha)))
+    check_sound(fm.solve(fm.scene("paper", n=20, alpha=alpha)))
 
 
 def test_stiff_sink_with_large_time_step():
-    ds = fm.solve(fm.scene("paper-startup", n=25, alpha=1e5, dt=1.0, adaptive_dt=False,
+    ds = fm.solve(fm.scene("paper-startup", n=20, alpha=1e5, dt=1.0, adaptive_dt=False,
                            t_end=3.0, snapshots=()))
     check_sound(ds, low=0.0)                 # the empty crusher starts at J = 0
     assert ds.attrs["steps"] == 3
 
 
 def test_no_driving_force_with_grinding_gives_rest_and_fresh_grains():
-    ds = fm.solve(fm.scene("paper", n=25, g=0.0, p0=0.0))
+    ds = fm.solve(fm.scene("paper", n=20, g=0.0, p0=0.0))
     inside = ds["mask"].values == 1
     assert np.abs(ds["vy"].values[inside]).max() < 1e-14
     assert np.allclose(ds["J"].values[inside], 20.0)
 
 
-@pytest.mark.parametrize("changes", [dict(eta_star=1e4, lam=2.0), dict(eta0=1e-3)])
-def test_extreme_cases_converge_or_stop_with_reason(changes):
-    try:
-        ds = fm.solve(fm.scene("paper", n=25, **changes))
-    except fm.SolverDivergedError as exc:
-        assert exc.reason.startswith(("diverged", "max-iterations"))
-        assert "Hint" in str(exc) and exc.residuals
-    else:
+def test_contrast_1e6_converges_at_the_jammed_flow_rate():
+    """eta*/eta0 = 1e6, lam = 2 at n = 20: converges (measured: 35 Newton iterations, 24
+    of them damped, 15 with the block GMRES failed and a Picard J step instead).  The
+    flow is so slow that the grains are ground in the first cell row (residence time
+    h/|vy| ~ 1e4 against 1/(alpha p) ~ 10): J <= 1.04, so eta lies within 8 % of eta*
+    and the flow rate within 8 % of the Newtonian funnel's at eta = eta* (Stokes:
+    Q ~ 1/eta).  Measured Q eta* / Q_N = 0.972; it is below 1 only with the transpose
+    term (1.0006 without it), which an 8 % viscosity jump across the inlet row feeds."""
+    ds = fm.solve(fm.scene("paper", n=20, eta_star=1e4, lam=2.0))
+    check_sound(ds)
+    assert ds.attrs["iterations"] <= 45                       # measured 35
+    assert ds.attrs["gmres_fallbacks"] > 0 and ds.attrs["damped_steps"] > 0
+    assert ds.attrs["max_J"] < 1.05
+    newtonian = fm.solve(fm.scene("funnel-newtonian", n=20, eta0=1e4))
+    ratio = ds.attrs["outflow_rate"] / newtonian.attrs["outflow_rate"]
+    assert 0.95 < ratio < 1 / 0.92
+
+
+def test_low_viscosity_converges_to_a_grid_consistent_laminar_state():
+    """eta0 = 1e-3 at n = 20 and 30: converges in 10 Newton iterations, no projection or
+    fallback needed at n = 20; the outflow agrees between the grids to 0.3 % (measured
+    0.2742 and 0.2750); we allow 2 %, far below what a spurious (non-laminar) iterate
+    would give."""
+    rates = []
+    for n in (20, 30):
+        ds = fm.solve(fm.scene("paper", n=n, eta0=1e-3))
         check_sound(ds)
+        assert ds.attrs["iterations"] <= 15                    # measured 10
+        rates.append(ds.attrs["outflow_rate"])
+    assert abs(rates[1] - rates[0]) < 0.02 * rates[1]
 
 
 @pytest.mark.parametrize("name, value", [("eta0", math.nan), ("g", math.inf), ("alpha", -1.0),

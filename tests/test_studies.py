@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import xarray as xr
 
 STUDIES = pathlib.Path(__file__).parents[1] / "studies"
@@ -44,8 +45,28 @@ def test_stability_quick(tmp_path):
 
 
 def test_benchmark_smoke():
-    text = run("benchmark_steady.py", "--n", "25", "--simple-n", "25", "--scenes", "funnel-newtonian")
-    assert "converged" in text and "ratio" in text
+    """The benchmark's table, parsed: both solvers converge on the grid the scene builds;
+    the Stokes funnel is linear, so Newton needs exactly one iteration, and SIMPLEC takes
+    120 sweeps (deterministic: re-measure if SIMPLEC or the grid changes); the printed
+    ratio is SIMPLEC's time over the coupled one's (times are noisy, the 120:1 work is
+    not: measured 2.9x)."""
+    import re
+    import fipymodel as fm
+    text = run("benchmark_steady.py", "--n", "20", "--simple-n", "20", "--scenes", "funnel-newtonian")
+    rows = {}
+    for line in text.splitlines():
+        f = line.split()
+        if len(f) == 13 and f[0] == "funnel-newtonian":
+            rows[f[3]] = {"n": int(f[1]), "cells": int(f[2]), "its": int(f[5]),
+                          "wall": float(f[6]), "reason": f[12]}
+    assert set(rows) == {"coupled", "simplec"}
+    cells = fm.Model(fm.scene("funnel-newtonian", n=20)).grid.number_of_cells
+    for r in rows.values():
+        assert r["n"] == 20 and r["cells"] == cells and r["reason"] == "converged"
+    assert rows["coupled"]["its"] == 1 and rows["simplec"]["its"] == 120
+    ratio = float(re.search(r"ratio\s+([\d.]+)x", text).group(1))
+    assert ratio == pytest.approx(rows["simplec"]["wall"] / rows["coupled"]["wall"], rel=0.05)
+    assert ratio > 1
 
 
 def test_calibration_quick(tmp_path):

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 import fipymodel as fm
+from fipymodel import statements as st
+from fipymodel import transient
 
 
 @pytest.fixture(scope="module")
@@ -11,17 +13,77 @@ def startup():
     return fm.solve(fm.scene("paper-startup", n=20))
 
 
+@pytest.fixture(scope="module")
+def steady():
+    return fm.solve(fm.scene("paper", n=20))
+
+
 def test_snapshots_and_time_dimension(startup):
+    """The paper's four times and t = 120, a later one for statement 8."""
     ds = startup
-    assert list(ds["time"].values) == pytest.approx([0.00105, 0.0525, 0.105, 105.0])
+    assert list(ds["time"].values) == pytest.approx([0.00105, 0.0525, 0.105, 105.0, 120.0])
     assert ds["vx"].dims == ("time", "y", "x")
     assert ds.attrs["initial_state"] == "empty"
     assert ds.attrs["steps"] < 200                    # not 10^5 steps of 0.001
 
 
-def test_late_snapshot_matches_steady_solution(startup):
+def test_reason_is_recorded_per_snapshot(startup):
+    ds = startup
+    assert list(ds["reason"].values) == ["converged"] * 5
+    assert np.all(ds["worst_residual"].values <= ds.attrs["tolerance"])
+    assert np.all(np.diff(ds["steps_taken"].values) > 0)
+    assert ds["steps_taken"].values[-1] == ds.attrs["steps"]
+    assert ds.attrs["reason"] == "converged" and ds.attrs["converged"] == 1
+
+
+def test_relative_change_attribute_names_the_late_snapshots(startup):
+    """It compared t = 0.105 with t = 105 when those were the last two."""
+    assert list(startup.attrs["relative_change_times"]) == [105.0, 120.0]
+    assert startup.attrs["relative_change_last_snapshots"] < 1e-4
+
+
+@pytest.mark.parametrize("monitor_reason, expected", [("converged", "not-converged"),
+                                                      ("stagnated", "stagnated")])
+def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
+        monkeypatch, monitor_reason, expected):
+    """The reason is computed from the steps (the residuals and the monitor's
+    reason), not written as 'converged': the second step here ends with its
+    residuals 1e3 above the tolerance."""
+    real, calls = transient.implicit_euler_step, []
+
+    def second_step_fails(*args, info=None, **kwargs):
+        state, its, residuals = real(*args, info=info, **kwargs)
+        calls.append(1)
+        if len(calls) == 2:
+            residuals = {k: 1e3 * kwargs["tolerance"] for k in residuals}
+            info["reason"] = monitor_reason
+        return state, its, residuals
+
+    monkeypatch.setattr(transient, "implicit_euler_step", second_step_fails)
+    ds = fm.solve(fm.scene("paper-startup", n=10, dt=0.01, adaptive_dt=False, t_end=0.03,
+                           snapshots=(0.01, 0.02, 0.03)))
+    assert list(ds["reason"].values) == ["converged", expected, expected]
+    assert ds.attrs["reason"] == expected and ds.attrs["converged"] == 0
+    assert ds["worst_residual"].values[0] <= 1e-8 < ds["worst_residual"].values[-1]
+
+
+def test_statement_8_holds_on_the_startup(startup, steady):
+    verdict = st.statement_8(startup, steady)
+    assert verdict.holds, (verdict.failed_checks(), verdict.measured)
+    assert verdict.measured["late_snapshot_t"] == 105.0
+
+
+def test_statement_8_fails_on_a_startup_still_under_way(steady):
+    """Late snapshots at t = 0.5 and 1: the crusher is still filling."""
+    ds = fm.solve(fm.scene("paper-startup", n=20, t_end=1.0, snapshots=(0.5, 1.0)))
+    verdict = st.statement_8(ds, steady)
+    assert {"late flow unchanged", "late J unchanged", "late flow at the steady state"} \
+        <= set(verdict.failed_checks())
+    assert verdict.measured["late_flow_change"] > 1e-3
+
+
+def test_late_snapshot_matches_steady_solution(startup, steady):
     """Relative max difference below 1e-5 (both solved to residuals 1e-8)."""
-    steady = fm.solve(fm.scene("paper", n=20))
     late = startup.isel(time=-1)
     for name in ("vx", "vy", "p", "J"):
         diff = np.nanmax(np.abs(late[name].values - steady[name].values))
@@ -60,3 +122,24 @@ def test_stiff_step_from_a_filled_crusher_is_not_called_a_divergence():
     J = ds["J"].values[np.isfinite(ds["J"].values)]
     assert J.min() >= 1 - 1e-9 and J.max() <= ds.attrs["J0"] + 1e-9
     assert ds["vx"].attrs["long_name"] == "horizontal velocity" and ds["mask"].dims == ("y", "x")
+
+
+def test_tolerance_below_round_off_stops_a_transient_as_stagnated():
+    """Shrinking dt cannot beat round-off: the march stops with 'stagnated'
+    instead of quartering dt down to 'diverged-time-step'."""
+    sc = fm.scene("paper-startup", n=20, t_end=0.01, snapshots=(), tolerance=1e-17)
+    with pytest.raises(fm.SolverDivergedError) as err:
+        fm.solve(sc)
+    assert err.value.reason == "stagnated"
+
+
+def nan_above_j10(J, p):
+    return np.where(J > 10, np.nan, -1.575 * np.maximum(p, 0.0) * (J - 1.0))
+
+
+def test_user_law_nan_in_a_transient_is_a_named_stop():
+    sc = fm.scene("paper-startup", n=20, t_end=0.01, snapshots=(), initial="filled",
+                  grinding=nan_above_j10)
+    with pytest.raises(fm.SolverDivergedError) as err:
+        fm.solve(sc)
+    assert err.value.reason == "diverged-law" and "nan_above_j10" in str(err.value)

@@ -83,8 +83,10 @@ print(f"RESULT upwind_error={errors['upwind', n]:.4g} tvd_error={errors['tvd', n
 # Upwind adds numerical diffusion along the streamlines: J lags behind the
 # grinding and stays too high downstream (3.6 % at n = 64, first order).
 # TVD follows the characteristic solution closely and converges at second
-# order.  Both stay within 1 <= J <= J0: the limiter keeps the TVD solution
-# bounded (`fraction_J_outside` is 0 in the result attributes).
+# order.  Upwind stays within 1 <= J <= J0.  The limited TVD correction is
+# bounded only to round-off level in 2-D: J dips below 1 by a few 1e-6 in a
+# handful of cells, and the result says so (`fraction_J_outside` > 0 in its
+# attributes; the solver does not clip it away).
 
 # %% [markdown]
 # ## Figure: the J field, and a section near the outlet

@@ -1,0 +1,129 @@
+"""Safe file writing: a result file is either the previous good one or the new complete one.
+
+:func:`write_netcdf` writes to a hidden temporary file in the target's folder
+(``.NAME.PID.TOKEN.part``), flushes it to disk (``fsync``) and renames it over
+the target (``os.replace``, atomic on POSIX and Windows).  A kill or a full
+disk during the write leaves the previous file intact; the temporary file is
+removed on any error, and one left by a killed process is removed by the next
+write to the same target.  :func:`check_output_path` refuses, before any
+solving, a target that cannot be written (missing folder, a directory).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import glob
+import os
+import pathlib
+import secrets
+import shutil
+import stat
+
+__all__ = ["OutputError", "check_output_path", "write_netcdf", "write_text"]
+
+#: free space (bytes) under which a failed write is reported as a full disk
+_FULL_DISK_MARGIN = 1 << 20
+
+
+class OutputError(OSError):
+    """An output file that cannot be written (missing folder, a directory, a full disk)."""
+
+
+def check_output_path(path, what: str = "--out", example: str = "result.nc") -> pathlib.Path:
+    """The target as a Path, or :class:`OutputError` if it cannot be written."""
+    target = pathlib.Path(path)
+    folder = target.parent
+    if target.is_dir():
+        raise OutputError(f"{what} {str(path)!r} is a directory; give a file name, "
+                          f"e.g. {str(target / example)!r}")
+    if not folder.is_dir():
+        raise OutputError(f"{what} {str(path)!r}: the folder {str(folder)!r} does not exist; "
+                          "create it first")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{what} {str(path)!r}: the folder {str(folder)!r} is not writable "
+                          "by this user")
+    return target
+
+
+def _temporary_name(target: pathlib.Path) -> pathlib.Path:
+    return target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.part")
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def _remove_stale_parts(target: pathlib.Path) -> None:
+    """Remove temporary files of ``target`` left by processes that no longer run."""
+    for part in target.parent.glob(glob.escape(f".{target.name}.") + "*.part"):
+        pid = part.name[len(target.name) + 2:].split(".")[0]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            part.unlink(missing_ok=True)
+
+
+def _fsync(path: pathlib.Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic(target, write, size_hint: int, check=None) -> pathlib.Path:
+    """Run ``write(tmp_path)``, ``check(tmp_path)``, fsync, rename over ``target``; clean up
+    on any error."""
+    target = check_output_path(target, what="output file")
+    _remove_stale_parts(target)
+    tmp = _temporary_name(target)
+    try:
+        write(tmp)
+        if check is not None:
+            check(tmp)
+        if target.exists():                       # keep the previous file's permissions
+            os.chmod(tmp, stat.S_IMODE(target.stat().st_mode))
+        _fsync(tmp)
+        os.replace(tmp, target)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, Exception) and _disk_full(exc, target.parent, size_hint):
+            full = OutputError(f"no space left on device writing {target} (needs about "
+                               f"{size_hint / 1e6:.1f} MB); the previous file, if any, is unchanged")
+            full.errno = errno.ENOSPC
+            raise full from exc
+        raise
+    if hasattr(os, "O_DIRECTORY"):            # make the rename itself durable
+        with contextlib.suppress(OSError):
+            fd = os.open(target.parent, os.O_RDONLY | os.O_DIRECTORY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+    return target
+
+
+def _disk_full(exc: Exception, folder: pathlib.Path, size_hint: int) -> bool:
+    """Whether a failed write was a full disk (HDF5 errors do not carry the errno)."""
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, getattr(errno, "EDQUOT", -1)):
+        return True
+    try:
+        return shutil.disk_usage(folder).free < size_hint + _FULL_DISK_MARGIN
+    except OSError:
+        return False
+
+
+def write_netcdf(ds, path, check=None) -> pathlib.Path:
+    """Write the xarray Dataset ``ds`` to ``path`` atomically (see the module docstring);
+    ``check(tmp_path)``, if given, may raise to refuse the written file before the rename."""
+    return _atomic(path, ds.to_netcdf, int(ds.nbytes), check)
+
+
+def write_text(text: str, path) -> pathlib.Path:
+    """Write ``text`` to ``path`` atomically."""
+    return _atomic(path, lambda tmp: tmp.write_text(text), len(text.encode()))

@@ -1,0 +1,36 @@
+"""Stored small results (tests/data/regression) against a fresh solve, field by field.
+
+An unintended change anywhere (grid rule, laws, boundary conditions, solver
+answer) shows up here.  Regenerate with ``python tests/regression_cases.py``
+only on purpose, with the reason in the commit message.
+"""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from regression_cases import CASES, DATA, FIELDS, NUMBERS, RTOL, case_scene
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_fields_equal_the_stored_result(name):
+    stored = xr.load_dataset(DATA / f"{name}.nc")
+    ds = fm_solve(name)
+    assert np.array_equal(ds["mask"].values, stored["mask"].values)
+    for field in FIELDS:
+        if field not in stored:
+            assert field not in ds
+            continue
+        new, old = ds[field].values, stored[field].values
+        assert np.array_equal(np.isnan(new), np.isnan(old)), field
+        scale = np.nanmax(np.abs(old))
+        err = np.nanmax(np.abs(new - old)) / scale
+        assert err <= RTOL, f"{field}: relative max difference {err:.2e} > {RTOL:g}"
+    scale = max(abs(stored.attrs["max_p"]), abs(stored.attrs["min_p"]), 1.0)
+    for key in NUMBERS:
+        assert ds.attrs[key] == pytest.approx(stored.attrs[key], rel=RTOL, abs=RTOL * scale)
+
+
+def fm_solve(name):
+    import fipymodel as fm
+    return fm.solve(case_scene(name))

@@ -34,7 +34,7 @@ try:
 except ModuleNotFoundError:          # Python 3.10
     import tomli as tomllib
 
-__all__ = ["scene_to_toml", "scene_from_toml", "scene_from_attrs"]
+__all__ = ["scene_to_toml", "scene_from_toml", "scene_from_attrs", "scene_from_mapping"]
 
 _EXTRA = ("name", "description", "snapshots")
 
@@ -64,7 +64,8 @@ def scene_to_toml(scene: Scene) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _from_mapping(data: dict) -> Scene:
+def scene_from_mapping(data: dict) -> Scene:
+    """A Scene from a parsed scene table (``base`` + parameter keys), validated."""
     data = dict(data)
     base = data.pop("base", None)
     if base is not None and not (isinstance(base, str) and base in SCENES):
@@ -84,9 +85,6 @@ def _from_mapping(data: dict) -> Scene:
         data["snapshots"] = tuple(float(t) for t in snaps)
     start = SCENES[base] if base else Scene()
     return dataclasses.replace(start, **data)
-
-
-scene_from_mapping = _from_mapping   # public: a Scene from a parsed table (study files)
 
 
 def _read_scene_file(path: pathlib.Path) -> str:
@@ -128,7 +126,7 @@ def scene_from_toml(path: str | os.PathLike | None = None, *, text: str | None =
     if not data:
         raise ParameterError(f"scene file {where} sets nothing (no key = value line); write "
                              'base = "paper" to run the default scene')
-    return _from_mapping({**data, **(overrides or {})})
+    return scene_from_mapping({**data, **(overrides or {})})
 
 
 def _unrestorable(attrs: dict) -> list[str]:
@@ -174,4 +172,4 @@ def scene_from_attrs(attrs: dict) -> Scene:
             raise ParameterError(f"attribute {key}={value!r} of the result is not a valid "
                                  f"{key}") from None
         data[key] = value
-    return _from_mapping(data)
+    return scene_from_mapping(data)

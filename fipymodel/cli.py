@@ -82,7 +82,7 @@ def _summary(ds) -> str:
 
 #: solver events worth a line in the summary when they happened
 SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
-                 "projected_cells_total", "continuation_steps")
+                 "projected_cells_total", "continuation_steps", "coarse_failures")
 
 
 def _cmd_run(args) -> int:

@@ -35,7 +35,7 @@ SOLVER_COUNTERS = ("linear_factorizations", "linear_solves", "linear_krylov_iter
                    "damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
                    "projected_cells_last_iteration", "projected_cells_total",
                    "continuation_steps", "continuation_failed_steps",
-                   "continuation_nonfinite_steps", "continuation_settled")
+                   "continuation_nonfinite_steps", "continuation_settled", "coarse_failures")
 
 
 def _attr(value):

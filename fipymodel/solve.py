@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 
 from .coupled import solve_steady_coupled
 from .convergence import SolverDivergedError, SolverNotConvergedError, Tolerances
@@ -48,11 +49,11 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
     tol = _tolerances(scene)
     sequencing = scene.grid_sequencing if sequencing is None else sequencing
     if scene.solver == "coupled":
-        coarse_info = []
+        coarse_info, coarse_failures = [], []
         cold = state is None
         try:
             if cold and sequencing:
-                state, coarse_info = _coarse_start(model, tol)
+                state, coarse_info, coarse_failures = _coarse_start(model, tol)
             state, info = solve_steady_coupled(model, state, tolerances=tol,
                                                progress=progress,
                                                linear_backend=scene.linear_solver,
@@ -65,6 +66,9 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
                         "pseudo-transient start", exc.reason)
             state, info = _continuation_solve(model, tol, progress, first_failure=exc)
             coarse_info = []
+        if coarse_failures:
+            info["coarse_failures"] = len(coarse_failures)
+            info["wall_time_s"] += sum(seconds for _, seconds in coarse_failures)
         if coarse_info:
             info["coarse_levels"] = [c["n"] for c in coarse_info]
             info["coarse_iterations"] = [c["iterations"] for c in coarse_info]
@@ -111,24 +115,32 @@ def _coarse_start(model: Model, tol: Tolerances):
     levels = coarse_levels(model.scene)
     tol = dataclasses.replace(tol, **{k: max(getattr(tol, k), COARSE_TOLERANCE)
                                       for k in ("momentum", "continuity", "microinertia")})
-    state, previous, infos = None, None, []
+    state, previous, infos, failures = None, None, [], []
     for n in levels:
         coarse = model.at_resolution(n)
         if coarse is None:
-            return None, []
+            return None, [], []
         if previous is not None:
             state = interpolate_state(previous[0], previous[1], coarse)
-        state, info = solve_steady_coupled(coarse, state, tolerances=tol,
-                                           linear_backend=model.scene.linear_solver,
-                                           compact=compact_jacobian(coarse))
+        started = time.perf_counter()
+        try:
+            state, info = solve_steady_coupled(coarse, state, tolerances=tol,
+                                               linear_backend=model.scene.linear_solver,
+                                               compact=compact_jacobian(coarse))
+        except SolverDivergedError as exc:
+            # a first guess is only a help: start from the last good level (or cold)
+            log.warning("coarse level n=%d stopped (%s); the requested grid starts from %s",
+                        n, exc.reason, f"n={previous[0].scene.n}" if previous else "rest")
+            failures.append((n, time.perf_counter() - started))
+            break
         info["n"] = n
         infos.append(info)
         log.info("coarse level n=%d: %d iterations, %.2f s", n, info["iterations"],
                  info["wall_time_s"])
         previous = (coarse, state)
     if previous is None:
-        return None, []
-    return interpolate_state(previous[0], previous[1], model), infos
+        return None, [], failures
+    return interpolate_state(previous[0], previous[1], model), infos, failures
 
 
 def solve(scene: Scene, *, progress: bool = False):

@@ -84,3 +84,24 @@ def test_low_viscosity_converges_to_a_grid_consistent_laminar_state():
 def test_non_finite_or_out_of_range_parameters_are_rejected(name, value):
     with pytest.raises(fm.ParameterError, match=name):
         fm.scene("paper", **{name: value})
+
+
+def test_a_coarse_level_that_fails_is_skipped_and_recorded(monkeypatch):
+    """A first guess is only a help: a grid-sequencing level that stops (as the
+    n = 20 level of eta*/eta0 = 1e3, lam = 2 does at 200 iterations) must not
+    stop the solve on the requested grid, which then starts from rest."""
+    import importlib
+    solve_module = importlib.import_module("fipymodel.solve")    # fm.solve is the function
+    real = solve_module.solve_steady_coupled
+
+    def failing_on_coarse_levels(model, *args, **kwargs):
+        if model.scene.n != 50:
+            raise fm.SolverNotConvergedError("max-iterations", 200, {"momentum": 1.0}, "test")
+        return real(model, *args, **kwargs)
+
+    monkeypatch.setattr(solve_module, "solve_steady_coupled", failing_on_coarse_levels)
+    ds = fm.solve(fm.scene("funnel-newtonian", n=50))
+    assert ds.attrs["converged"] == 1 and ds.attrs["coarse_failures"] == 1
+    assert "coarse_levels" not in ds.attrs
+    reference = fm.solve(fm.scene("funnel-newtonian", n=50, grid_sequencing=False))
+    assert np.abs(ds["vy"] - reference["vy"]).max() <= 1e-8 * np.abs(reference["vy"]).max()

@@ -12,20 +12,29 @@ transport equation for the microinertia J with a pressure-driven sink
 
 __version__ = "0.1.0"
 
-from .convergence import (SolverDivergedError, SolverNotConvergedError, SolverStagnatedError,
-                          Tolerances)
-from .geometry import Funnel, GeometryError
-from .gridcheck import InexactGridWarning
-from .mesh import build_grid
-from .model import Model
-from .parameters import PARAMETERS, ParameterError
-from .results import state_dataset
-from .scene import SCENES, Scene, scene
-from .scenefile import scene_from_attrs, scene_from_toml, scene_to_toml
-from .solve import solve, solve_steady
-from .study import sweep
+from fipymodel.parameter import Parameter, ParameterError
+from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
+                                     Unknown, scale_free_norm)
+from fipymodel.fv.operators import term_matrix
+from fipymodel.geometry.gridcheck import InexactGridWarning
+from fipymodel.geometry.mesh import build_grid
+from fipymodel.geometry.shapes import Funnel, GeometryError
+from fipymodel.solvers.convergence import (SolverDivergedError, SolverNotConvergedError,
+                                           SolverStagnatedError, Tolerances)
+from fipymodel.solvers.report import SolveReport, TransientReport
+from fipymodel.model import Model
+from fipymodel.scenes.parameters import PARAMETERS
+from fipymodel.scenes.scene import SCENES, Scene, scene
+from fipymodel.scenes.files import scene_from_attrs, scene_from_toml, scene_to_toml
+from fipymodel.output.dataset import state_dataset
+from fipymodel.sweeps.sweep import sweep
+from fipymodel.output import plotting
+from fipymodel.runner import solve, solve_steady
 
-__all__ = ["Funnel", "GeometryError", "InexactGridWarning", "Model", "PARAMETERS", "ParameterError", "SCENES",
-           "Scene", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError", "Tolerances",
-           "build_grid", "scene", "scene_from_attrs", "scene_from_toml", "scene_to_toml",
-           "solve", "solve_steady", "state_dataset", "sweep", "__version__"]
+__all__ = ["FLUX", "Balance", "Funnel", "GeometryError", "InexactGridWarning", "Linearization",
+           "Model", "PARAMETERS", "Parameter", "ParameterError", "Rows", "SCENES", "Scene",
+           "SolveReport", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
+           "State", "StepContext", "Tolerances", "TransientReport", "Unknown", "build_grid",
+           "plotting", "scale_free_norm", "scene", "scene_from_attrs", "scene_from_toml",
+           "scene_to_toml", "solve", "solve_steady", "state_dataset", "sweep", "term_matrix",
+           "__version__"]

@@ -20,13 +20,14 @@ import warnings
 
 import numpy as np
 
-from .convergence import SolverDivergedError
-from .execution import ClusterError
-from .geometry import GeometryError
-from .gridcheck import InexactGridWarning
-from .parameters import PARAMETERS, ParameterError, parse_value
-from .scene import SCENES, scene as make_scene
-from .storage import OutputError, check_output_path, write_netcdf, write_text
+from fipymodel.solvers.convergence import SolverDivergedError
+from fipymodel.sweeps.execution import ClusterError
+from fipymodel.geometry.shapes import GeometryError
+from fipymodel.geometry.gridcheck import InexactGridWarning
+from fipymodel.parameter import parameter_table
+from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
+from fipymodel.scenes.scene import SCENES, scene as make_scene
+from fipymodel.output.storage import OutputError, check_output_path, write_netcdf, write_text
 
 __all__ = ["main"]
 
@@ -52,7 +53,7 @@ def _scene_from_args(args):
     if args.scene in SCENES:
         return make_scene(args.scene, **changes)
     if args.scene.endswith(".toml") or os.path.exists(args.scene):
-        from .scenefile import scene_from_toml
+        from fipymodel.scenes.files import scene_from_toml
         return scene_from_toml(args.scene, overrides=changes)
     raise ParameterError(f"unknown scene {args.scene!r}: not a built-in scene "
                          f"({', '.join(SCENES)}) nor an existing scene file")
@@ -86,12 +87,12 @@ SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
 
 
 def _cmd_run(args) -> int:
-    from .solve import solve
+    from fipymodel.runner import solve
     sc = _scene_from_args(args)
     if args.out:
         check_output_path(args.out)               # before solving, not after
     if args.save_scene:
-        from .scenefile import scene_to_toml
+        from fipymodel.scenes.files import scene_to_toml
         check_output_path(args.save_scene, "--save-scene", example="scene.toml")
         write_text(scene_to_toml(sc), args.save_scene)
     ds = solve(sc, progress=not args.quiet)
@@ -108,7 +109,7 @@ def _cmd_study(args) -> int:
 
     Exit 0 when every case converged, 3 when any failed (after writing OUT).
     """
-    from .study import sweep
+    from fipymodel.sweeps.sweep import sweep
     base, axes, zipped, zip_dim = _read_study_file(args.spec)
     check_output_path(args.out)
     store = args.store or f"{args.out}.cases"
@@ -133,7 +134,7 @@ def _cmd_study(args) -> int:
 
 def _read_study_file(path):
     """(base scene, product axes, zipped lists, zip dimension name) of a study file."""
-    from .scenefile import scene_from_mapping, tomllib
+    from fipymodel.scenes.files import scene_from_mapping, tomllib
     try:
         with open(path, "rb") as fh:
             spec = tomllib.load(fh)
@@ -165,15 +166,13 @@ def _cmd_scenes(args) -> int:
 
 
 def _cmd_parameters(args) -> int:
-    from .scene import Scene
-    defaults = Scene()
-    for name, p in PARAMETERS.items():
-        print(f"{name:<16} default {getattr(defaults, name)!s:<16} {p.describe_range():<38} {p.doc}")
+    """The parameter table (fipymodel.scenes.parameters.PARAMETERS), one line each."""
+    print(parameter_table(PARAMETERS.values()))
     return 0
 
 
 def _cmd_describe(args) -> int:
-    from .model import Model
+    from fipymodel.model import Model
     sc = _scene_from_args(args)
     model = Model(sc)
     d = model.describe()
@@ -199,7 +198,7 @@ def _cmd_plot(args) -> int:
     """FILE.nc -> a PNG map of one field (last snapshot, first case of a sweep)."""
     import matplotlib
     matplotlib.use("Agg")
-    from .plotting import plot_file
+    from fipymodel.output.plotting import plot_file
     out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines)
     print(f"written {out}")
     return 0
@@ -243,7 +242,8 @@ def _parser():
     study.set_defaults(func=_cmd_study)
     scenes = sub.add_parser("scenes", help="list the built-in scenes")
     scenes.set_defaults(func=_cmd_scenes)
-    params = sub.add_parser("parameters", help="list every parameter with its default and range")
+    params = sub.add_parser("parameters", help="list every scene parameter: default, allowed "
+                                                "range, unit, user and meaning")
     params.set_defaults(func=_cmd_parameters)
     describe = sub.add_parser("describe", help="print the equations as assembled")
     scene_args(describe)
@@ -284,7 +284,7 @@ def main(argv=None) -> int:
         print(f"fipymodel: error: {'; '.join(str(exc).splitlines())}", file=sys.stderr)
         return 2
     except MemoryError:
-        print("fipymodel: error: out of memory (more than fipymodel.memory estimated for this "
+        print("fipymodel: error: out of memory (more than fipymodel.geometry.memory estimated for this "
               "scene); use a smaller n", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,37 +1,88 @@
-"""Assembly by need: turn a Scene into the discrete equations it needs.
+"""Assembly by need: turn a Scene into the list of balances it needs.
 
-Only the terms a scene needs exist: no transient term in a steady run, no
-convection term in a Stokes scene, no transpose viscous term (grad eta .
-grad v^T) when eta is constant, no J equation when nothing is ground.
-:meth:`Model.describe` lists what was assembled and what was left out, and why.
+Only what a scene needs exists: the flow balance always (mass + momentum; no
+transient term in a steady run, no convection in a Stokes scene, no
+transpose viscous term when eta is constant), the microinertia balance when
+something is ground, and any balance the caller adds
+(``Model(scene, extra_balances=[...])``).  :meth:`Model.describe` reads the
+assembled terms of each balance and says what was left out, and why.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .flow import FlowDiscretization, FlowState
-from .geometry import GeometryError
-from .mesh import build_grid
-from .microinertia import MicroinertiaEquation
-from .scene import Scene
-from .viscosity import viscosity_law
+from fipymodel.balances.base import Balance, State, Unknown
+from fipymodel.balances.flow import FlowBalance
+from fipymodel.balances.flow_discretization import FlowDiscretization
+from fipymodel.balances.microinertia import MicroinertiaBalance
+from fipymodel.geometry.mesh import build_grid
+from fipymodel.geometry.shapes import GeometryError
+from fipymodel.laws.production import production_law
+from fipymodel.laws.viscosity import viscosity_law
+from fipymodel.scenes.scene import Scene
 
-__all__ = ["Model", "build_model"]
+__all__ = ["Model"]
+
+#: flow unknowns (3 x cells) above which ``jacobian="auto"`` is compact: at
+#: n = 400 (436,000 unknowns) the full Jacobian's factors need 1.8 GB and the
+#: run peaks at 4.0 GB (84 s); the compact one needs 1.3 GB (see README)
+AUTO_COMPACT_SIZE = 300_000
 
 
 class Model:
-    """The grid, flow discretisation, laws and (optional) J equation of a scene."""
+    """The grid and the balances of a scene: the flow first, then the others.
+
+    ``body_force`` and ``wall_velocity`` (arrays, or callables of the grid)
+    and ``open_faces`` serve verification (manufactured solutions);
+    ``transpose_term=False`` drops div(eta (grad v)^T) to show that it
+    matters; ``extra_balances`` are :class:`~fipymodel.balances.base.Balance`
+    instances solved coupled with the others (each is handed the flow
+    discretisation with ``bind``).
+    """
 
     def __init__(self, scene: Scene, *, body_force=None, wall_velocity=None, open_faces=None,
-                 transpose_term: bool | None = None):
-        """``body_force`` and ``wall_velocity`` (arrays, or callables of the grid)
-        and ``open_faces`` serve verification (manufactured solutions);
-        ``transpose_term=False`` drops div(eta (grad v)^T) to show that it matters."""
+                 transpose_term: bool | None = None, extra_balances: list[Balance] = ()):
         self.scene = scene
         self._extras = dict(body_force=body_force, wall_velocity=wall_velocity,
                             open_faces=open_faces, transpose_term=transpose_term)
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
+        self.disc = disc = self._discretisation(grid, body_force, wall_velocity, open_faces)
+        x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
+        ground = scene.grinding != "none"
+        #: fields the scene fixes (a J_field without grinding)
+        self.given = ({"J": np.asarray(scene.J_field(x, y), dtype=float) * np.ones_like(x)}
+                      if scene.J_field is not None and not ground else {})
+        law = viscosity_law(scene.viscosity, eta0=scene.eta0, eta_star=scene.eta_star,
+                            lam=scene.lam)
+        J_varies = ground or "J" in self.given
+        varies = (not law.constant) and J_varies
+        self.flow = FlowBalance(disc, law, given={"J": scene.J0}, varies=J_varies,
+                                transpose_term=varies if transpose_term is None else transpose_term,
+                                compact_jacobian=self._compact(scene, grid))
+        self.balances: list[Balance] = [self.flow]
+        #: what assembly by need left out, and why
+        self.absent = []
+        if ground:
+            low = 0.0 if (scene.transient and scene.initial == "empty") else 1.0
+            self.balances.append(MicroinertiaBalance(
+                disc, J0=scene.J0, law=production_law(scene.grinding, alpha=scene.alpha),
+                scheme=scene.scheme, lower_bound=low))
+        else:
+            self.absent.append("microinertia equation: nothing is ground (grinding = 'none')")
+        self.extra_balances = list(extra_balances)
+        for balance in self.extra_balances:
+            balance.bind(disc)
+            self.balances.append(balance)
+        names = [u.name for b in self.balances for u in b.unknowns]
+        if len(set(names)) != len(names):
+            raise ValueError(f"two balances declare the same unknown: {names}")
+        if disc.closed and len(self.balances) > 1:
+            raise GeometryError("a closed domain has no inflow for a transported field: "
+                                f"drop the balances {[b.name for b in self.balances[1:]]}")
+
+    def _discretisation(self, grid, body_force, wall_velocity, open_faces) -> FlowDiscretization:
+        scene = self.scene
         mesh = grid.mesh
         if scene.domain != "cavity" and open_faces is None:
             missing = [name for name, faces in (("inlet (y = H)", grid.inlet),
@@ -49,137 +100,60 @@ class Model:
             open_faces = np.zeros(mesh.numberOfFaces, dtype=bool)
             lid = np.abs(fy - scene.H) < 1e-9 * grid.h
             wall_velocity = np.array([lid.astype(float), np.zeros(mesh.numberOfFaces)])
-        if callable(wall_velocity):
-            wall_velocity = wall_velocity(grid)
-        if callable(body_force):
-            body_force = body_force(grid)
-        if callable(open_faces):
-            open_faces = open_faces(grid)
-        self.disc = FlowDiscretization(grid, g=scene.g, p_open=p_open, inertia=scene.inertia,
-                                       wall_velocity=wall_velocity, open_faces=open_faces,
-                                       body_force=body_force)
-        self.law = viscosity_law(scene.viscosity, eta0=scene.eta0, eta_star=scene.eta_star,
-                                 lam=scene.lam)
-        grinding = scene.grinding != "none"
-        self.micro = (MicroinertiaEquation(self.disc, J0=scene.J0, alpha=scene.alpha,
-                                           law=scene.grinding, scheme=scene.scheme)
-                      if grinding else None)
-        x, y = (np.asarray(c) for c in mesh.cellCenters)
-        if scene.J_field is not None and not grinding:
-            self.fixed_J = np.asarray(scene.J_field(x, y), dtype=float) * np.ones_like(x)
-        else:
-            self.fixed_J = None
-        self.J_varies = grinding or self.fixed_J is not None
-        self.variable_viscosity = (not self.law.constant) and self.J_varies
-        self.transpose_term = self.variable_viscosity if transpose_term is None else bool(transpose_term)
-        if not self.J_varies:
-            eta = float(np.asarray(self.law(np.array([scene.J0])))[0])
-            self._constant_eta = np.full(self.disc.ops.nf, eta)
-        if self.micro is not None:
-            self.micro.var.setValue(scene.J0)
-        # bounds the discrete J of a built-in law keeps (the coupled solver
-        # projects iterates onto them): >= min(1, initial J), and <= J0 for
-        # compression-only grinding (the literal law grows J under tension);
-        # nothing is known of a user law's J, and the TVD deferred correction
-        # is not bounded in 2-D (channel, n = 80: J down to 1 - 5e-6), so
-        # neither is projected at all
-        low = 0.0 if (scene.transient and scene.initial == "empty") else 1.0
-        high = scene.J0 if scene.grinding == "compression-only" else np.inf
-        unbounded = callable(scene.grinding) or scene.scheme == "tvd"
-        self.J_bounds = (-np.inf, np.inf) if unbounded else (low, high)
+        wall_velocity, body_force, open_faces = (
+            f(grid) if callable(f) else f for f in (wall_velocity, body_force, open_faces))
+        return FlowDiscretization(grid, g=scene.g, p_open=p_open, inertia=scene.inertia,
+                                  wall_velocity=wall_velocity, open_faces=open_faces,
+                                  body_force=body_force)
+
+    @staticmethod
+    def _compact(scene: Scene, grid) -> bool:
+        """Whether the scene's ``jacobian`` setting asks for the compact Jacobian."""
+        if scene.jacobian == "auto":
+            return 3 * grid.number_of_cells > AUTO_COMPACT_SIZE
+        return scene.jacobian == "compact"
 
     def at_resolution(self, n: int) -> "Model | None":
-        """The same model on another grid (None if an extra is a fixed array)."""
+        """The same model on another grid (None if an extra is a fixed array or a balance)."""
         extras = self._extras
-        if any(v is not None and not callable(v) and not isinstance(v, bool)
-               for v in extras.values()):
+        if self.extra_balances or any(v is not None and not callable(v) and not isinstance(v, bool)
+                                      for v in extras.values()):
             return None
         return Model(self.scene.replace(n=n), **extras)
 
-    # -- fields ----------------------------------------------------------------
-    def J_of(self, state: FlowState) -> np.ndarray:
-        if state.J is not None:
-            return state.J
-        if self.fixed_J is not None:
-            return self.fixed_J
-        return np.full(self.disc.nc, self.scene.J0)
+    # -- unknowns and fields ------------------------------------------------------
+    @property
+    def unknowns(self) -> list[Unknown]:
+        return [u for b in self.balances for u in b.unknowns]
 
-    def eta_cell(self, J: np.ndarray | None) -> np.ndarray:
-        if not self.J_varies:
-            return np.full(self.disc.nc, self._constant_eta[0])
-        J = self.fixed_J if J is None else J
-        return self.law(J)
+    @property
+    def transported(self) -> list[Balance]:
+        """The balances after the flow (joined to it in the Newton system)."""
+        return self.balances[1:]
 
-    def eta_face(self, J: np.ndarray | None) -> np.ndarray:
-        """Face viscosity: arithmetic mean of the two cells (cell value outside)."""
-        if not self.J_varies:
-            return self._constant_eta
-        eta = self.eta_cell(J)
-        if not np.all(np.isfinite(eta)) or np.any(eta <= 0):
-            bad = eta[~(np.isfinite(eta) & (eta > 0))][:3]
-            raise FloatingPointError(f"viscosity law {self.law.name!r} gave non-positive "
-                                     f"or non-finite values {bad}")
-        return self.disc.ops.interpolate_cell_field(eta)
+    def balance(self, name: str) -> Balance | None:
+        """The balance called ``name`` (None if the scene does not need it)."""
+        return next((b for b in self.balances if b.name == name), None)
 
-    def initial_state(self, kind: str = "steady") -> FlowState:
-        """Zero velocity and pressure; J = J0 (``filled``) or J = 0 (``empty``)."""
-        state = self.disc.zero_state()
-        if self.micro is not None:
-            value = 0.0 if kind == "empty" else self.scene.J0
-            state.J = np.full(self.disc.nc, value)
-        elif self.fixed_J is not None:
-            state.J = self.fixed_J.copy()
-        return state
+    def initial_state(self, kind: str = "filled") -> State:
+        """Every balance's first values (``filled``: J = J0; ``empty``: J = 0) and the given fields."""
+        fields = {}
+        for balance in self.balances:
+            fields.update(balance.initial_fields(kind))
+        fields.update({k: v.copy() for k, v in self.given.items()})
+        return State(fields, self.disc.velocity_flux(fields["vx"], fields["vy"]))
+
+    def eta_cell(self, state: State) -> np.ndarray:
+        return self.flow.eta_cell(state)
 
     # -- description ----------------------------------------------------------
     def describe(self) -> dict:
-        """Assembled terms per equation, and what was left out with the reason."""
-        s = self.scene
-        transient = s.transient
-        mom = []
-        if transient:
-            mom.append("TransientTerm: dv/dt")
-        if s.inertia:
-            mom.append("UpwindConvectionTerm: (v . grad) v with Rhie-Chow face fluxes")
-        mom.append(f"DiffusionTerm: div(eta grad v), eta = {self.law.formula}"
-                   if self.J_varies else
-                   f"DiffusionTerm: div(eta grad v), eta = {self._constant_eta[0]:g} (constant)")
-        if self.transpose_term:
-            mom.append("transpose viscous term: div(eta (grad v)^T) = grad eta . grad v^T "
-                       "(variable eta; paper eqs. 2.12-2.13)")
-        mom.append("pressure gradient: -grad p (Gauss)")
-        if s.g:
-            mom.append(f"gravity: -g e_y, g = {s.g}")
-        left_out = []
-        if not transient:
-            left_out.append("TransientTerm: steady scene")
-        if not s.inertia:
-            left_out.append("convection (v . grad) v: Stokes scene (inertia = false)")
-        if not self.transpose_term:
-            left_out.append("transpose viscous term grad eta . grad v^T: eta is constant, "
-                            "so div(eta (grad v)^T) = eta grad(div v) = 0")
-        if self.micro is None:
-            left_out.append("microinertia equation: nothing is ground (grinding = 'none')")
-        if not s.g:
-            left_out.append("gravity: g = 0")
-        eqs = {"momentum (x, y)": mom,
-               "continuity": ["div v = 0 with Rhie-Chow face fluxes "
-                              "(relaxation-independent D = V / a_P)"]}
-        if self.micro is not None:
-            eqs["microinertia"] = self.micro.describe(transient)
-        bcs = []
-        if self.disc.closed:
-            bcs.append("closed domain: pressure fixed by its zero mean (Lagrange multiplier)")
-            if s.domain == "cavity":
-                bcs.append("lid y = H: vx = 1, vy = 0")
-        else:
-            bcs.append(f"inlet: p = p0 = {s.p0}, zero-gradient velocity"
-                       + (f", J = J0 = {s.J0}" if self.micro is not None else ""))
-            bcs.append("outlet: p = 0, zero-gradient velocity" +
-                       (", free outflow of J" if self.micro is not None else ""))
-        bcs.append("walls: no slip" + (", no flux of J" if self.micro is not None else ""))
-        return {"equations": eqs, "boundary conditions": bcs, "left out": left_out}
-
-
-def build_model(scene: Scene, **kwargs) -> Model:
-    return Model(scene, **kwargs)
+        """Assembled terms per equation, boundary conditions, and what was left out with the reason."""
+        transient = self.scene.transient
+        equations, bcs, left_out = {}, [], []
+        for balance in self.balances:
+            equations.update(balance.terms(transient))
+            bcs.extend(balance.boundary_conditions())
+            left_out.extend(balance.left_out(transient))
+        return {"equations": equations, "boundary conditions": bcs,
+                "left out": left_out + self.absent}

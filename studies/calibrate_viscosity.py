@@ -11,7 +11,7 @@
 #   under which the paper's "lam = 0" is constant eta0 and a larger lam grinds more.
 #
 # Every pair is scored against the paper's statements 1, 3-7 (MODEL.md
-# section 7) with the numeric criteria of `fipymodel.statements`:
+# section 7) with the numeric criteria of `fipymodel.output.statements`:
 # statements 1, 3, 4, 5 at lam = 0.125, statement 6 against eta = eta0,
 # statement 7 over lam = 0.05, 0.125, 0.2.
 #
@@ -33,7 +33,7 @@ import numpy as np
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel import statements as st
+from fipymodel.output import statements as st
 
 ETA0 = [0.001, 0.003, 0.01, 0.03, 0.1]
 ETA_STAR = [0.01, 0.03, 0.1, 0.3, 1.0]

@@ -2,7 +2,7 @@
 
 Reads the datasets and figures written by ``studies/reproduce_paper.py`` into
 the same directory, checks each statement with the criteria of
-``fipymodel.statements``, and writes ``REPORT.md`` (table, numbers, figures)
+``fipymodel.output.statements``, and writes ``REPORT.md`` (table, numbers, figures)
 and ``report.json`` (the verdicts)::
 
     python studies/reproduce_paper.py            # n = 200 datasets and figures
@@ -26,7 +26,7 @@ from pathlib import Path
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel import statements as st
+from fipymodel.output import statements as st
 
 DEFAULT_OUT = Path("studies/output/paper")
 

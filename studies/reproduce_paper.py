@@ -15,7 +15,7 @@ here); every figure's title says which were used.  Sections are those of the
 paper: horizontal rows at y = 0.99, 0.8, 0.6, 0.4, 0.2, 0.01 on the right
 half x >= 0, vertical columns at x = 0, 0.1, 0.2, 0.3, 0.4 (x = 0 is the axis;
 a value on a cell edge takes the row below / the column to the left, see
-:func:`fipymodel.plotting.section_data`).
+:func:`fipymodel.output.plotting.section_data`).
 
 Besides ``figNN_*.png`` the script writes, for every section figure, the
 plotted curves as ``figNN_*.csv`` (long format: one row per plotted point)

@@ -10,7 +10,7 @@ Problems, each on grid levels n and on the solver paths that make sense:
 * ``characteristic``: one-way-coupled channel, relative L1 error of J against
   the characteristic solution, upwind vs TVD;
 * ``manufactured``: the variable-viscosity manufactured solution on the
-  funnel mask (fipymodel.manufactured), Stokes and with inertia (coupled),
+  funnel mask (fipymodel.verification.manufactured), Stokes and with inertia (coupled),
   Stokes with SIMPLEC up to n = 50;
 * ``paper``: the paper scene against Richardson extrapolation of its three
   finest grids: the observed order p of the outflow rate and max pressure and
@@ -31,8 +31,8 @@ import numpy as np
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel.exact import characteristic_J, poiseuille_vy
-from fipymodel.manufactured import manufactured_errors
+from fipymodel.verification.exact import characteristic_J, poiseuille_vy
+from fipymodel.verification.manufactured import manufactured_errors
 
 OUT = pathlib.Path(__file__).parent / "output"
 
@@ -49,7 +49,7 @@ def poiseuille(n, solver):
     model, state, wall = timed(sc)
     x = np.asarray(model.grid.mesh.cellCenters[0])
     exact = poiseuille_vy(x, p0=sc.p0, g=sc.g, eta=sc.eta0)
-    return np.linalg.norm(state.w - exact) / np.linalg.norm(exact), wall
+    return np.linalg.norm(state["vy"] - exact) / np.linalg.norm(exact), wall
 
 
 def characteristic(n, scheme):
@@ -58,14 +58,14 @@ def characteristic(n, scheme):
     model, state, wall = timed(sc)
     x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
     exact = characteristic_J(x, y, p0=sc.p0, g=sc.g, eta=sc.eta0, alpha=sc.alpha, J0=sc.J0)
-    return np.abs(state.J - exact).sum() / np.abs(exact).sum(), wall
+    return np.abs(state["J"] - exact).sum() / np.abs(exact).sum(), wall
 
 
 def paper_quantities(n, solver="coupled"):
     model, state, wall = timed(fm.scene("paper", n=n, solver=solver, max_iterations=100000,
                                         allow_inexact_grid=True))   # n = 25: outlet 0.44
     return {"outflow": model.disc.boundary_flow_rates(state.flux)[1],
-            "max_p": float(state.p.max())}, wall
+            "max_p": float(state["p"].max())}, wall
 
 
 def richardson(ns, values):

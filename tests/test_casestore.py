@@ -7,8 +7,8 @@ import pytest
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel.casestore import CHECKSUM_ATTR, CaseStore, case_checksum
-from fipymodel.study import EXECUTION_ATTRS, plan_cases
+from fipymodel.sweeps.casestore import CHECKSUM_ATTR, CaseStore, case_checksum
+from fipymodel.sweeps.sweep import EXECUTION_ATTRS, plan_cases
 
 BASE = fm.scene("channel", n=8, grinding="compression-only")     # with J, solved in 0.1 s
 AXES = {"lam": [0.05, 0.1, 0.2]}

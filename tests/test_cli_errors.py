@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel import memory
+from fipymodel.geometry import memory
 from fipymodel.cli import main
 
 

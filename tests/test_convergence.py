@@ -5,7 +5,7 @@ import math
 import pytest
 
 import fipymodel as fm
-from fipymodel.convergence import (STAGNATION_LEVEL, Monitor, SolverDivergedError,
+from fipymodel.solvers.convergence import (STAGNATION_LEVEL, Monitor, SolverDivergedError,
                                    SolverNotConvergedError, SolverStagnatedError)
 
 
@@ -95,16 +95,16 @@ def test_non_finite_trial_step_is_rejected_halved_and_counted(monkeypatch):
     """Overflow is expected only where a trial step is evaluated: there it raises, the
     step is halved, and the result counts it (nothing silenced around the whole solve)."""
     import numpy as np
-    import fipymodel.coupled as coupled
-    real, calls = coupled.newton_flow_step, []
+    import fipymodel.solvers.newton as coupled
+    real, calls = coupled.assemble, []
 
-    def first_trial_overflows(model, state, **kw):
+    def first_trial_overflows(model, state, ctx, **kw):
         calls.append(1)
         if len(calls) == 2:                    # call 1: the first guess; 2: the full step
             np.exp(np.array([1e3]))
-        return real(model, state, **kw)
+        return real(model, state, ctx, **kw)
 
-    monkeypatch.setattr(coupled, "newton_flow_step", first_trial_overflows)
+    monkeypatch.setattr(coupled, "assemble", first_trial_overflows)
     ds = fm.solve(fm.scene("paper", n=20))
     assert ds.attrs["converged"] == 1 and ds.attrs["nonfinite_trial_steps"] == 1
     assert ds.attrs["damped_steps"] == 1

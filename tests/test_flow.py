@@ -5,13 +5,13 @@ import pytest
 
 import fipymodel as fm
 from conftest import observed_order
-from fipymodel.exact import poiseuille_vy
+from fipymodel.verification.exact import poiseuille_vy
 
 
 def solve_state(scene):
     model = fm.Model(scene)
     state, info = fm.solve_steady(model)
-    assert info["reason"] == "converged"
+    assert info.reason == "converged"
     return model, state, info
 
 
@@ -21,13 +21,13 @@ def poiseuille_error(n, p0=0.0, inertia=False, solver="coupled"):
     model, state, _ = solve_state(sc)
     x = np.asarray(model.grid.mesh.cellCenters[0])
     exact = poiseuille_vy(x, p0=p0, g=sc.g, eta=sc.eta0)
-    return np.linalg.norm(state.w - exact) / np.linalg.norm(exact), model, state
+    return np.linalg.norm(state["vy"] - exact) / np.linalg.norm(exact), model, state
 
 
 def test_poiseuille_within_one_percent_on_20_cells():
     err, _, state = poiseuille_error(20)
     assert err < 0.01
-    assert np.max(np.abs(state.u)) < 1e-10 * np.max(np.abs(state.w))
+    assert np.max(np.abs(state["vx"])) < 1e-10 * np.max(np.abs(state["vy"]))
 
 
 def test_poiseuille_second_order():
@@ -41,14 +41,14 @@ def test_poiseuille_with_inlet_pressure_follows_total_gradient(inertia):
     err, model, state = poiseuille_error(20, p0=0.8, inertia=inertia)
     assert err < 0.01
     y = np.asarray(model.grid.mesh.cellCenters[1])
-    assert np.allclose(state.p, 0.8 * y, atol=1e-8)      # linear pressure
+    assert np.allclose(state["p"], 0.8 * y, atol=1e-8)      # linear pressure
 
 
 def test_simple_path_gives_the_poiseuille_answer():
     err_c, _, s_c = poiseuille_error(10)
     err_s, _, s_s = poiseuille_error(10, solver="simplec")
     assert abs(err_c - err_s) < 1e-6
-    assert np.allclose(s_c.w, s_s.w, rtol=0, atol=1e-6 * np.abs(s_c.w).max())
+    assert np.allclose(s_c["vy"], s_s["vy"], rtol=0, atol=1e-6 * np.abs(s_c["vy"]).max())
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_funnel_mass_conservation(funnel):
 def test_funnel_symmetry(funnel):
     model, state, _ = funnel
     grid = model.grid
-    for values, sign in ((state.u, -1), (state.w, 1), (state.p, 1)):
+    for values, sign in ((state["vx"], -1), (state["vy"], 1), (state["p"], 1)):
         f = grid.to_full(values)
         mirrored = sign * f[:, ::-1]
         scale = np.nanmax(np.abs(f))
@@ -94,11 +94,11 @@ def test_funnel_pressure_follows_the_share_of_the_weight_the_walls_do_not_carry(
     x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
     rows = np.unique(np.round(y, 9))
     rows = rows[(rows >= 0.6) & (rows <= 0.95)]
-    average = np.array([state.p[np.isclose(y, r)].mean() for r in rows])
+    average = np.array([state["p"][np.isclose(y, r)].mean() for r in rows])
     developed = sc.g * (1 - outflow / q_poiseuille) * (sc.H - rows)
     assert np.abs(average / developed - 1).max() < 0.02
     outlet_cells = model.disc.ops.id0[np.asarray(model.grid.outlet)]
-    assert np.abs(state.p[outlet_cells]).max() < state.p.max()
+    assert np.abs(state["p"][outlet_cells]).max() < state["p"].max()
 
 
 def test_simplec_and_coupled_converge_to_the_same_fields():
@@ -115,15 +115,15 @@ def test_simplec_and_coupled_converge_to_the_same_fields():
                                             max_iterations=20000))
         answers.append(s)
     for s in answers:
-        for a, b in ((s_c.u, s.u), (s_c.w, s.w), (s_c.p, s.p)):
+        for a, b in ((s_c["vx"], s["vx"]), (s_c["vy"], s["vy"]), (s_c["p"], s["p"])):
             assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
 
 
 def test_no_driving_force_gives_rest():
     sc = fm.scene("funnel-newtonian", n=20, g=0.0, p0=0.0)
     model, state, info = solve_state(sc)
-    assert np.all(np.isfinite(state.w)) and np.abs(state.w).max() < 1e-14
-    assert np.abs(state.p).max() < 1e-14
+    assert np.all(np.isfinite(state["vy"])) and np.abs(state["vy"]).max() < 1e-14
+    assert np.abs(state["p"]).max() < 1e-14
 
 
 def cavity_extremes(n):

@@ -10,7 +10,7 @@ import pytest
 import fipy
 
 from fipymodel import Funnel, build_grid
-from fipymodel.fvops import FaceOperators, term_matrix
+from fipymodel.fv.operators import FaceOperators, term_matrix
 
 
 @pytest.fixture(scope="module")

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import fipymodel as fm
-from fipymodel.gridcheck import (InexactGridWarning, check_grid, is_good_n, nearest_good_n,
+from fipymodel.geometry.gridcheck import (InexactGridWarning, check_grid, is_good_n, nearest_good_n,
                                  represent)
-from fipymodel.sequencing import coarse_levels
+from fipymodel.solvers.sequencing import coarse_levels
 
 FLAT30 = fm.Funnel.from_angle(30.0)
 
@@ -111,7 +111,7 @@ def test_a_user_mask_is_not_checked_against_the_funnel():
                                        (200, [20, 50, 100]), (57, [30])])
 def test_coarse_levels_are_good_grids_near_halves(n, levels):
     scene = fm.scene("paper", n=n)
-    assert coarse_levels(scene) == levels
+    assert coarse_levels(scene.geometry, scene.n, scene.mask is not None) == levels
     assert all(is_good_n(scene.geometry, m) for m in levels)
 
 

@@ -6,15 +6,18 @@ from scipy.integrate import quad
 
 import fipymodel as fm
 from conftest import observed_order
-from fipymodel.coupled import newton_flow_step, solve_steady_coupled
-from fipymodel.exact import characteristic_J
-from fipymodel.results import state_dataset
+from fipymodel.balances.base import StepContext
+from fipymodel.solvers.newton import solve_newton
+from fipymodel.solvers.newton_system import assemble
+from fipymodel.verification.exact import characteristic_J
+from fipymodel.output.dataset import state_dataset
+from fipymodel.laws.viscosity import viscosity_law
 
 
 def solve_state(scene, **model_kw):
     model = fm.Model(scene, **model_kw)
     state, info = fm.solve_steady(model)
-    assert info["reason"] == "converged"
+    assert info.reason == "converged"
     return model, state, info
 
 
@@ -32,7 +35,7 @@ def characteristic_error(n, scheme):
     model, state, _ = solve_state(sc)
     x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
     exact = characteristic_J(x, y, p0=sc.p0, g=sc.g, eta=sc.eta0, alpha=sc.alpha, J0=sc.J0)
-    return np.abs(state.J - exact).sum() / np.abs(exact).sum()
+    return np.abs(state["J"] - exact).sum() / np.abs(exact).sum()
 
 
 def test_characteristic_solution_upwind_first_order():
@@ -57,19 +60,19 @@ def frozen_J(x, y):
 
 def test_frozen_J_channel_matches_exact_profile_second_order():
     """vy(x) = -(q + g) int_{|x|}^{L} s / eta(J(s)) ds for J = J(x) only."""
-    law = fm.viscosity.viscosity_law("exponential", eta0=0.5, eta_star=2.0, lam=0.3)
+    law = viscosity_law("exponential", eta0=0.5, eta_star=2.0, lam=0.3)
     errors, ns = [], [10, 20, 40]
     for n in ns:
         sc = fm.scene("channel", n=n, viscosity="exponential", eta0=0.5, eta_star=2.0, lam=0.3,
                       p0=0.5, J_field=frozen_J)
         model, state, _ = solve_state(sc)
-        assert model.variable_viscosity and model.micro is None
+        assert model.flow.transpose_term and model.balance("microinertia") is None
         x = np.asarray(model.grid.mesh.cellCenters[0])
         q = sc.p0 / sc.H
         prof = {xi: quad(lambda s: s / law(frozen_J(s, 0.0)), abs(xi), sc.L)[0]
                 for xi in np.unique(np.round(x, 12))}
         exact = -(q + sc.g) * np.array([prof[xi] for xi in np.round(x, 12)])
-        errors.append(np.linalg.norm(state.w - exact) / np.linalg.norm(exact))
+        errors.append(np.linalg.norm(state["vy"] - exact) / np.linalg.norm(exact))
     assert errors[1] < 0.01
     assert observed_order(ns, errors) >= 1.8
 
@@ -83,13 +86,13 @@ def paper50():
 
 def test_J_bounds_compression_only(paper50):
     model, state, _ = paper50
-    assert state.J.min() >= 1 - 1e-9 and state.J.max() <= model.scene.J0 + 1e-9
+    assert state["J"].min() >= 1 - 1e-9 and state["J"].max() <= model.scene.J0 + 1e-9
 
 
 @pytest.mark.slow
 def test_J_bounds_compression_only_n100():
     model, state, _ = solve_state(fm.scene("paper", n=100))
-    assert state.J.min() >= 1 - 1e-9 and state.J.max() <= 20 + 1e-9
+    assert state["J"].min() >= 1 - 1e-9 and state["J"].max() <= 20 + 1e-9
 
 
 def inverted_funnel(x, y):
@@ -125,7 +128,7 @@ def test_paper_path_independence():
     _, ref, _ = solve_state(sc)
     for relax in (0.8, 0.9):
         _, s, _ = solve_state(sc.replace(solver="simplec", relax_velocity=relax))
-        for a, b in ((ref.u, s.u), (ref.w, s.w), (ref.p, s.p), (ref.J, s.J)):
+        for a, b in ((ref["vx"], s["vx"]), (ref["vy"], s["vy"]), (ref["p"], s["p"]), (ref["J"], s["J"])):
             assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
 
 
@@ -133,10 +136,10 @@ def test_matrix_changes_with_the_viscosity():
     """FiPy issue #1223 guard: a changed eta(J) must reach the assembled matrix."""
     model = fm.Model(fm.scene("paper", n=20))
     state = model.initial_state()
-    A1 = model.disc.momentum(state, model.eta_face(state.J)).A.copy()
-    J2 = state.J.copy()
-    J2[: model.disc.nc // 2] = 1.0
-    A2 = model.disc.momentum(state, model.eta_face(J2)).A
+    A1 = model.disc.momentum(state, model.flow.eta_face(state)).A.copy()
+    other = state.copy()
+    other["J"][: model.disc.nc // 2] = 1.0
+    A2 = model.disc.momentum(state, model.flow.eta_face(other)).A
     assert abs(A1 - A2).max() > 1e-3
 
 
@@ -148,8 +151,8 @@ def test_user_production_law_reproduces_the_built_in_one():
     """A callable chi(J, p) is linearised with its decreasing part implicit."""
     _, ref, _ = solve_state(fm.scene("paper", n=20))
     _, mine, _ = solve_state(fm.scene("paper", n=20, grinding=my_compression_only))
-    assert np.abs(mine.J - ref.J).max() <= 1e-6 * ref.J.max()
-    assert np.abs(mine.w - ref.w).max() <= 1e-6 * np.abs(ref.w).max()
+    assert np.abs(mine["J"] - ref["J"]).max() <= 1e-6 * ref["J"].max()
+    assert np.abs(mine["vy"] - ref["vy"]).max() <= 1e-6 * np.abs(ref["vy"]).max()
 
 
 def wrong_sign(alpha):
@@ -183,15 +186,16 @@ def test_converged_state_needs_no_projection_and_its_residuals_are_its_own():
     evaluation renews them; at convergence that changes the residuals by 5 %.)"""
     model = fm.Model(fm.scene("paper", n=20))
     state, info = fm.solve_steady(model)
-    assert info["reason"] == "converged" and info["projected_cells_last_iteration"] == 0
-    assert info["projected_cells_total"] > 0            # the projection did help on the way
-    again = newton_flow_step(model, state.copy(), couple_J=True).residuals
-    assert max(again) <= model.scene.tolerance
-    assert again == pytest.approx(tuple(info["residuals"].values()), rel=0.1)
+    assert info.reason == "converged" and info.counters.projected_cells_last_iteration == 0
+    assert info.counters.projected_cells_total > 0      # the projection did help on the way
+    again = assemble(model, state.copy(), StepContext()).residuals
+    assert max(again.values()) <= model.scene.tolerance
+    assert tuple(again.values()) == pytest.approx(tuple(info.residuals.values()), rel=0.1)
     ds = state_dataset(model, state, info)
     for key in ("projected_cells_last_iteration", "projected_cells_total", "damped_steps",
-                "gmres_fallbacks", "nonfinite_trial_steps", "linear_solves"):
-        assert ds.attrs[key] == info[key], key
+                "gmres_fallbacks", "nonfinite_trial_steps"):
+        assert ds.attrs[key] == getattr(info.counters, key), key
+    assert ds.attrs["linear_solves"] == info.linear.solves
 
 
 def test_residuals_met_only_by_projection_are_not_convergence():
@@ -199,9 +203,9 @@ def test_residuals_met_only_by_projection_are_not_convergence():
     tolerances (its J is off by 1e-8 in a few cells) but is not a solution."""
     model, state, _ = solve_state(fm.scene("paper", n=20))
     narrowed = fm.Model(fm.scene("paper", n=20))
-    narrowed.J_bounds = (1.0, float(state.J.max()) - 1e-8)
+    narrowed.balance("microinertia").bounds = (1.0, float(state["J"].max()) - 1e-8)
     with pytest.raises(fm.SolverDivergedError) as err:
-        solve_steady_coupled(narrowed)
+        solve_newton(narrowed)
     assert err.value.reason == "diverged-bounds" and "projected" in str(err.value)
     assert max(err.value.residuals.values()) < 1e-8
 

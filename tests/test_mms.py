@@ -1,4 +1,4 @@
-"""Manufactured solution on the funnel mask (fipymodel.manufactured): variable
+"""Manufactured solution on the funnel mask (fipymodel.verification.manufactured): variable
 viscosity eta(x, y) and the full stress div(eta (grad v + grad v^T)).
 
 Expected orders: 2 for velocity in Stokes flow (central viscous fluxes; the
@@ -11,7 +11,7 @@ discrete solution converges to the wrong answer.
 import pytest
 
 from conftest import observed_order
-from fipymodel.manufactured import manufactured_errors
+from fipymodel.verification.manufactured import manufactured_errors
 
 NS = [10, 20, 40]
 

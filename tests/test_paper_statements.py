@@ -1,6 +1,6 @@
 """The paper's qualitative statements (MODEL.md section 7) on the default scene.
 
-The criteria live in ``fipymodel.statements`` (the module constants state
+The criteria live in ``fipymodel.output.statements`` (the module constants state
 their thresholds and why; each check says what it tests); here they are
 applied to the ``paper`` scene at n = 50.  Statements 1, 2, 3, 5 and 6 hold;
 statement 4 fails high up the walls (pinned, with where), statement 7
@@ -11,7 +11,7 @@ studies/output/calibration).  Statement 8 is in test_transient.py.
 import pytest
 
 import fipymodel as fm
-from fipymodel import statements as st
+from fipymodel.output import statements as st
 
 N = 50
 

@@ -24,6 +24,11 @@ def test_fields_equal_the_stored_result(name):
         new, old = ds[field].values, stored[field].values
         assert np.array_equal(np.isnan(new), np.isnan(old)), field
         scale = np.nanmax(np.abs(old))
+        if field in ("vx", "vy"):
+            # a velocity component is measured against the speed: the straight
+            # channel's vx is zero but for rounding (1e-16 of vy), and its
+            # rounding bits are not a result
+            scale = max(np.nanmax(np.abs(stored["vx"].values)), np.nanmax(np.abs(stored["vy"].values)))
         err = np.nanmax(np.abs(new - old)) / scale
         assert err <= RTOL, f"{field}: relative max difference {err:.2e} > {RTOL:g}"
     scale = max(abs(stored.attrs["max_p"]), abs(stored.attrs["min_p"]), 1.0)

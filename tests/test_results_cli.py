@@ -100,13 +100,14 @@ def test_describe_lists_terms_by_need(capsys):
 def test_assembled_momentum_terms_match_the_scene():
     steady = fm.Model(fm.scene("paper", n=20))
     state = steady.initial_state()
-    assert steady.disc.momentum(state, steady.eta_face(state.J)).terms == ["convection", "viscous"]
+    assert steady.disc.momentum(state, steady.flow.eta_face(state)).terms == ["convection", "viscous"]
     stokes = fm.Model(fm.scene("funnel-newtonian", n=20))
-    assert stokes.disc.momentum(stokes.initial_state(), stokes.eta_face(None)).terms == ["viscous"]
-    assert stokes.micro is None and not stokes.transpose_term
+    state = stokes.initial_state()
+    assert stokes.disc.momentum(state, stokes.flow.eta_face(state)).terms == ["viscous"]
+    assert stokes.balance("microinertia") is None and not stokes.flow.transpose_term
     transient = fm.Model(fm.scene("paper-startup", n=20))
     s = transient.initial_state("empty")
-    assert transient.disc.momentum(s, transient.eta_face(s.J), dt=0.01).terms[0] == "transient"
+    assert transient.disc.momentum(s, transient.flow.eta_face(s), dt=0.01).terms[0] == "transient"
 
 
 @pytest.mark.parametrize("name", list(fm.SCENES))

@@ -90,16 +90,15 @@ def test_a_coarse_level_that_fails_is_skipped_and_recorded(monkeypatch):
     """A first guess is only a help: a grid-sequencing level that stops (as the
     n = 20 level of eta*/eta0 = 1e3, lam = 2 does at 200 iterations) must not
     stop the solve on the requested grid, which then starts from rest."""
-    import importlib
-    solve_module = importlib.import_module("fipymodel.solve")    # fm.solve is the function
-    real = solve_module.solve_steady_coupled
+    import fipymodel.solvers.steady as solve_module
+    real = solve_module.solve_newton
 
     def failing_on_coarse_levels(model, *args, **kwargs):
         if model.scene.n != 50:
             raise fm.SolverNotConvergedError("max-iterations", 200, {"momentum": 1.0}, "test")
         return real(model, *args, **kwargs)
 
-    monkeypatch.setattr(solve_module, "solve_steady_coupled", failing_on_coarse_levels)
+    monkeypatch.setattr(solve_module, "solve_newton", failing_on_coarse_levels)
     ds = fm.solve(fm.scene("funnel-newtonian", n=50))
     assert ds.attrs["converged"] == 1 and ds.attrs["coarse_failures"] == 1
     assert "coarse_levels" not in ds.attrs

@@ -6,7 +6,7 @@ import pytest
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel import statements as st
+from fipymodel.output import statements as st
 
 N = 30
 

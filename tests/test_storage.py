@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from fipymodel import storage
+from fipymodel.output import storage
 from fipymodel.cli import main
-from fipymodel.storage import OutputError, write_netcdf
+from fipymodel.output.storage import OutputError, write_netcdf
 
 
 def _dataset(value: float, size: int = 1000) -> xr.Dataset:
@@ -57,7 +57,7 @@ def test_a_killed_write_keeps_the_previous_file(good_file):
     whose writer is gone, is removed by the next write."""
     script = (
         "import os, signal, numpy as np, xarray as xr\n"
-        "from fipymodel import storage\n"
+        "from fipymodel.output import storage\n"
         "original = xr.Dataset.to_netcdf\n"
         "def to_netcdf(self, path, *a, **k):\n"
         "    original(self, path, *a, **k)\n"
@@ -107,7 +107,7 @@ def test_out_that_cannot_be_written_exits_2_before_solving(tmp_path, capsys, mon
                                                            command, where, message):
     spec = tmp_path / "spec.toml"
     spec.write_text('[scene]\nbase = "channel"\nn = 8\n[sweep]\neta0 = [1.0, 2.0]\n')
-    solve_module = sys.modules["fipymodel.solve"]           # (fipymodel.solve is the function)
+    import fipymodel.runner as solve_module
     monkeypatch.setattr(solve_module, "solve", lambda *a, **k: pytest.fail("solved"))
     args = [str(spec) if a == "SPEC" else a for a in command]
     assert main([*args, "--quiet", "--out", f"{tmp_path}/{where}"]) == 2

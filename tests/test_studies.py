@@ -56,7 +56,7 @@ def test_benchmark_smoke():
     rows = {}
     for line in text.splitlines():
         f = line.split()
-        if len(f) == 13 and f[0] == "funnel-newtonian":
+        if len(f) == 13 and f[0] == "funnel-newtonian" and f[3] in ("coupled", "simplec"):
             rows[f[3]] = {"n": int(f[1]), "cells": int(f[2]), "its": int(f[5]),
                           "wall": float(f[6]), "reason": f[12]}
     assert set(rows) == {"coupled", "simplec"}

@@ -12,7 +12,7 @@ import xarray as xr
 
 import fipymodel as fm
 from fipymodel.cli import main
-from fipymodel.study import EXECUTION_ATTRS
+from fipymodel.sweeps.sweep import EXECUTION_ATTRS
 
 N = 10          # the coarsest funnel grid the grid check accepts (h divides L - L0)
 #: a straight channel with J: solved in a few hundredths of a second (tests of the machinery)

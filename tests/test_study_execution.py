@@ -18,11 +18,11 @@ import pytest
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel import casestore
-from fipymodel.casestore import CaseStore
+from fipymodel.sweeps import casestore
+from fipymodel.sweeps.casestore import CaseStore
 from fipymodel.cli import main
-from fipymodel.execution import ClusterError
-from fipymodel.study import EXECUTION_ATTRS, plan_cases
+from fipymodel.sweeps.execution import ClusterError
+from fipymodel.sweeps.sweep import EXECUTION_ATTRS, plan_cases
 
 N = 10
 TINY = dict(lam=[0.05, 0.2], max_iterations=[1, 200])      # max_iterations=1 fails

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import fipymodel as fm
-from fipymodel import statements as st
-from fipymodel import transient
+from fipymodel.output import statements as st
+from fipymodel.solvers import transient
 
 
 @pytest.fixture(scope="module")
@@ -51,13 +51,13 @@ def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
     residuals 1e3 above the tolerance."""
     real, calls = transient.implicit_euler_step, []
 
-    def second_step_fails(*args, info=None, **kwargs):
-        state, its, residuals = real(*args, info=info, **kwargs)
+    def second_step_fails(*args, **kwargs):
+        result = real(*args, **kwargs)
         calls.append(1)
         if len(calls) == 2:
-            residuals = {k: 1e3 * kwargs["tolerance"] for k in residuals}
-            info["reason"] = monitor_reason
-        return state, its, residuals
+            result.residuals = {k: 1e3 * kwargs["tolerance"] for k in result.residuals}
+            result.reason = monitor_reason
+        return result
 
     monkeypatch.setattr(transient, "implicit_euler_step", second_step_fails)
     ds = fm.solve(fm.scene("paper-startup", n=10, dt=0.01, adaptive_dt=False, t_end=0.03,

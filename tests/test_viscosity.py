@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import fipymodel as fm
-from fipymodel.viscosity import viscosity_law
+from fipymodel.laws.viscosity import viscosity_law
 
 J = np.linspace(1.0, 20.0, 77)
 
@@ -17,7 +17,7 @@ def test_exponential_laws_span_eta_star_to_eta0(name):
     assert np.all(np.diff(eta) < 0) and np.all(eta > 0.01)  # decreasing toward eta0
     h = 1e-6
     fd = (law(J + h) - law(J - h)) / (2 * h)
-    assert np.allclose(law.derivative(J), fd, rtol=1e-6, atol=1e-12)
+    assert np.allclose(law.derivative("J", J), fd, rtol=1e-6, atol=1e-12)
 
 
 def test_the_two_readings_of_lam_differ_as_documented():

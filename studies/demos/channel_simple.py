@@ -7,7 +7,7 @@
 #
 #     vy(x) = -(q + g) (L^2 - x^2) / (2 eta),   q = dp/dy = p0 / H,
 #
-# `fipymodel.exact.poiseuille_vy`.  We solve it with the segregated SIMPLE
+# `fipymodel.verification.exact.poiseuille_vy`.  We solve it with the segregated SIMPLE
 # solver (`solver="simple"`; the other choices are `"simplec"` and the default
 # `"coupled"` Newton solver), record its residual after every sweep, and compare
 # the velocity across the channel at y = 0.5 with the formula.
@@ -27,7 +27,7 @@ import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
-from fipymodel.exact import poiseuille_vy
+from fipymodel.verification.exact import poiseuille_vy
 
 
 parser = argparse.ArgumentParser(description="SIMPLE on the Poiseuille channel")
@@ -62,8 +62,8 @@ def solve_with_history(scene):
 
 model, state, info, history = solve_with_history(scene)
 ds = fm.state_dataset(model, state, info)
-print(f"SIMPLE, n = {n}: {info['reason']} after {info['iterations']} sweeps, "
-      f"{info['wall_time_s']:.2f} s")
+print(f"SIMPLE, n = {n}: {info.reason} after {info.iterations} sweeps, "
+      f"{info.wall_time:.2f} s")
 
 # %% [markdown]
 # ## Velocity at y = 0.5 against Hagen-Poiseuille
@@ -91,14 +91,14 @@ print(f"relative L2 error of vy at y = {float(row['y']):.3g}: {100 * rel_error:.
 # the coupled Newton method (a few iterations at any n).
 
 # %%
-sweeps = {m: solve_with_history(scene.replace(n=m))[2]["iterations"] for m in n_study}
-sweeps[n] = info["iterations"]
+sweeps = {m: solve_with_history(scene.replace(n=m))[2].iterations for m in n_study}
+sweeps[n] = info.iterations
 growth = sweeps[max(n_study)] / sweeps[min(n_study)]
 ratio = max(n_study) / min(n_study)
 order = float(np.log(growth) / np.log(ratio))
 print("sweeps per n:", ", ".join(f"n={m}: {k}" for m, k in sorted(sweeps.items())),
       f"(grows like n^{order:.2f})")
-print(f"RESULT poiseuille_rel_error={rel_error:.4g} simple_sweeps={info['iterations']} "
+print(f"RESULT poiseuille_rel_error={rel_error:.4g} simple_sweeps={info.iterations} "
       f"sweep_growth_exponent={order:.3g} pressure_max_error={p_error:.3g}")
 
 # %% [markdown]

@@ -8,7 +8,7 @@
 # In a straight channel with constant viscosity (scene `channel`) the flow does
 # not feel J (one-way coupling).  With an inlet pressure p0 = 1 the pressure is
 # p = p0 y, the velocity is Hagen-Poiseuille, vy(x) < 0, and each vertical
-# streamline can be integrated by hand (`fipymodel.exact.characteristic_J`):
+# streamline can be integrated by hand (`fipymodel.verification.exact.characteristic_J`):
 #
 #     J(x, y) = 1 + (J0 - 1) exp(-alpha p0 (H^2 - y^2) / (2 H |vy(x)|)).
 #
@@ -32,7 +32,7 @@ import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
-from fipymodel.exact import characteristic_J
+from fipymodel.verification.exact import characteristic_J
 
 parser = argparse.ArgumentParser(description="J equation against the characteristic solution")
 parser.add_argument("--quick", action="store_true", help="smaller grids (for the tests)")

@@ -1,0 +1,1 @@
+"""Balance laws: each module declares its unknowns, parameters, terms, residual and Jacobian blocks."""

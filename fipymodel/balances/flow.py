@@ -1,0 +1,238 @@
+"""Mass and momentum: the flow balance (MODEL.md section 2, paper eqs. 2.12-2.13).
+
+    [dv/dt] + [(v . grad) v] = -grad p + div(eta (grad v + [(grad v)^T])) - g e_y,   div v = 0
+
+on the discretisation of ``flow_discretization.py`` (FiPy's ``TransientTerm``,
+``UpwindConvectionTerm`` and ``DiffusionTerm`` for the momentum operator,
+Rhie-Chow face fluxes for continuity).  The Newton rows, for the correction
+(dvx, dvy, dp) and the unknowns the viscosity law depends on (J):
+
+    [ A - T_xu      - T_xw     V Gx ]              [ dR_x/dJ ]
+    [   - T_yu    A - T_yw     V Gy ]  + d/dF ...  [ dR_y/dJ ]
+    [ 0             0          0    ]              [ 0       ]
+
+where ``d/dF`` are the flux blocks (convection ``S diag(v_upwind)`` with
+inertia, continuity ``S``), which the driver chains with the Rhie-Chow flux
+Jacobian :meth:`FlowLinearization.flux_jacobian`, and ``dR/dJ =
+-S diag(A_f stress_f) interp diag(d eta / dJ)``.  Continuity rows are scaled
+by 1/h (O(1) like the momentum rows).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
+                                     Unknown, scale_free_norm)
+from fipymodel.balances.flow_discretization import FlowDiscretization
+from fipymodel.laws.viscosity import ViscosityLaw
+
+__all__ = ["FlowBalance", "FlowLinearization", "ViscosityError"]
+
+#: the unknown of a closed domain's zero-mean pressure condition (a Lagrange multiplier)
+MEAN_PRESSURE = "mean-pressure multiplier"
+
+
+class ViscosityError(FloatingPointError):
+    """The viscosity law gave non-positive or non-finite values."""
+
+
+class FlowLinearization(Linearization):
+    """The flow's rows, and what the driver needs of the face fluxes."""
+
+    def __init__(self, residuals, rows, D_face, disc):
+        super().__init__(residuals, rows)
+        self.D_face = D_face
+        self.disc = disc
+
+    def flux_of(self, state: State) -> np.ndarray:
+        """Rhie-Chow fluxes of ``state`` with this iterate's D (a trial step's fluxes)."""
+        return self.disc.face_flux(state, self.D_face)
+
+
+class FlowBalance(Balance):
+    """Mass and momentum of the medium, with a viscosity law of the other fields."""
+
+    name = "flow"
+    residual_names = ("momentum", "continuity")
+    owns_flux = True
+    unknowns = (Unknown("vx", "horizontal velocity"), Unknown("vy", "vertical velocity"),
+                Unknown("p", "pressure"))
+
+    def __init__(self, disc: FlowDiscretization, viscosity: ViscosityLaw, *,
+                 given: dict[str, float], varies: bool, transpose_term: bool,
+                 compact_jacobian: bool = False):
+        """``given``: values of the law's arguments where no field supplies them
+        (J = J0 without grinding); ``varies``: whether eta varies in space;
+        ``compact_jacobian``: the Rhie-Chow flux Jacobian without its averaged
+        cell-gradient part (less LU fill, same converged answer)."""
+        self.bind(disc)
+        self.viscosity = viscosity
+        self.given = dict(given)
+        self.varies = bool(varies)
+        self.transpose_term = bool(transpose_term)
+        self.compact_jacobian = bool(compact_jacobian)
+        if not self.varies:
+            args = {name: np.array([value]) for name, value in self.given.items()}
+            eta = float(np.asarray(viscosity(**args))[0])
+            self.constant_eta_face = np.full(disc.ops.nf, eta)
+
+    # -- viscosity -------------------------------------------------------------
+    @property
+    def variable_viscosity(self) -> bool:
+        """Whether eta varies in space (a law of a field that varies)."""
+        return self.varies and not self.viscosity.constant
+
+    def law_arguments(self, state: State) -> dict[str, np.ndarray]:
+        return {name: state.get(name, self.given.get(name)) for name in self.viscosity.arguments}
+
+    def eta_cell(self, state: State) -> np.ndarray:
+        if not self.varies:
+            return np.full(self.disc.nc, self.constant_eta_face[0])
+        return self.viscosity(**self.law_arguments(state))
+
+    def eta_face(self, state: State) -> np.ndarray:
+        """Face viscosity: arithmetic mean of the two cells (cell value outside)."""
+        if not self.varies:
+            return self.constant_eta_face
+        eta = self.eta_cell(state)
+        if not np.all(np.isfinite(eta)) or np.any(eta <= 0):
+            bad = eta[~(np.isfinite(eta) & (eta > 0))][:3]
+            raise ViscosityError(f"viscosity law {self.viscosity.name!r} gave non-positive "
+                                 f"or non-finite values {bad}")
+        return self.disc.ops.interpolate_cell_field(eta)
+
+    # -- the balance -------------------------------------------------------------
+    @property
+    def system_unknowns(self) -> tuple[tuple[str, int], ...]:
+        """(name, size) of the Newton unknowns: vx, vy, p (and a closed domain's multiplier)."""
+        nc = self.disc.nc
+        out = (("vx", nc), ("vy", nc), ("p", nc))
+        return out + ((MEAN_PRESSURE, 1),) if self.disc.closed else out
+
+    def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
+        return dict(self.disc.zero_state().fields)
+
+    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
+        return self.linearize(state, ctx).residuals
+
+    def linearize(self, state: State, ctx: StepContext) -> FlowLinearization:
+        """Assemble at ``state`` and set ``state.flux`` to its Rhie-Chow fluxes."""
+        disc = self.disc
+        eta_face = self.eta_face(state)
+        mom = disc.momentum(state, eta_face, dt=ctx.dt, old=ctx.old)
+        D = disc.face_D(mom.a_p)
+        state.flux = disc.face_flux(state, D)
+        (rx, ry, rc), residuals = self._residuals(state, mom, eta_face)
+        frozen = state.copy()
+
+        def rows(columns):
+            return self._newton_rows(frozen, mom, eta_face, D, (rx, ry, rc), columns)
+        return FlowLinearization(residuals, rows, D, disc)
+
+    def residuals_of(self, state: State, mom, eta_face: np.ndarray) -> dict[str, float]:
+        """The scale-free residuals of an assembled momentum system ``mom`` (SIMPLE)."""
+        return self._residuals(state, mom, eta_face)[1]
+
+    def _residuals(self, state, mom, eta_face):
+        (rx, ry, rc), (sx, sy, sc) = self.disc.residuals(state, mom, eta_face, self.transpose_term)
+        norms = {"momentum": scale_free_norm(np.concatenate([rx, ry]), np.concatenate([sx, sy])),
+                 "continuity": scale_free_norm(rc, sc)}
+        return (rx, ry, rc), norms
+
+    def _newton_rows(self, state, mom, eta_face, D, r, columns) -> Rows:
+        """The flow rows for the system's ``columns``."""
+        disc, ops = self.disc, self.disc.ops
+        h = disc.grid.h
+        Gx, Gy = disc.vgrad_p
+        Axu, Axw, Ayu, Ayw = mom.A, None, None, mom.A
+        if self.transpose_term:
+            ((Txu, Txw), (Tyu, Tyw)), _ = disc.transpose_operator(eta_face)
+            Axu, Axw, Ayu, Ayw = mom.A - Txu, -Txw, -Tyu, mom.A - Tyw
+        blocks = {("vx", "vx"): Axu, ("vx", "vy"): Axw, ("vx", "p"): Gx.M,
+                  ("vy", "vx"): Ayu, ("vy", "vy"): Ayw, ("vy", "p"): Gy.M,
+                  ("p", FLUX): ops.S / h}
+        if disc.inertia:
+            blocks[("vx", FLUX)] = ops.S @ sp.diags(ops.upwind_face_values(state["vx"], state.flux))
+            blocks[("vy", FLUX)] = ops.S @ sp.diags(ops.upwind_face_values(state["vy"], state.flux))
+        rhs = {"vx": -r[0], "vy": -r[1], "p": -r[2] / h}
+        if disc.closed:
+            # zero-mean pressure via a Lagrange multiplier that spreads any
+            # boundary-flux inconsistency uniformly over the cells
+            col, row = disc.mean_pressure_border()
+            blocks[("p", MEAN_PRESSURE)] = col / h
+            blocks[(MEAN_PRESSURE, "p")] = row
+            rhs[MEAN_PRESSURE] = -np.atleast_1d(row @ state["p"]).ravel()
+        for name in self.viscosity.arguments:
+            if name in columns and self.varies:
+                blocks[("vx", name)], blocks[("vy", name)] = self._viscous_derivative(state, name)
+        Fu, Fw, Fp, _ = disc.flux_operator(D)
+        if self.compact_jacobian:
+            # the Rhie-Chow flux without its averaged cell-gradient part: a
+            # 5-point pressure stencil, far less LU fill; the residual keeps
+            # the full flux, so the converged answer is unchanged
+            Fp = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
+        return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": Fp})
+
+    def _viscous_derivative(self, state: State, name: str):
+        """d(R_x, R_y)/d(name) through eta: -S diag(A_f stress_f) interp diag(d eta/d name)."""
+        disc, ops = self.disc, self.disc.ops
+        u, w = state["vx"], state["vy"]
+        deta = sp.diags(self.viscosity.derivative(name, **self.law_arguments(state)))
+        interp = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
+        stress = [disc.v_normal_grad[0](u), disc.v_normal_grad[1](w)]
+        if self.transpose_term:
+            fg = disc.face_gradients()
+            for i in (0, 1):
+                stress[i] = stress[i] + ops.normals[0] * fg[0][i](u) + ops.normals[1] * fg[1][i](w)
+        return tuple(-(ops.S @ sp.diags(ops.areas * s) @ interp @ deta) for s in stress)
+
+    # -- words -------------------------------------------------------------------
+    def terms(self, transient: bool) -> dict[str, list[str]]:
+        disc = self.disc
+        names = [name for name, _ in disc.momentum_terms(self.constant_eta_face
+                                                         if not self.varies else
+                                                         np.ones(disc.ops.nf),
+                                                         dt=1.0 if transient else None)]
+        words = {"transient": "TransientTerm: dv/dt",
+                 "convection": "UpwindConvectionTerm: (v . grad) v with Rhie-Chow face fluxes",
+                 "viscous": (f"DiffusionTerm: div(eta grad v), eta = {self.viscosity.formula}"
+                             if self.varies else
+                             f"DiffusionTerm: div(eta grad v), eta = "
+                             f"{self.constant_eta_face[0]:g} (constant)")}
+        momentum = [words[n] for n in names]
+        if self.transpose_term:
+            momentum.append("transpose viscous term: div(eta (grad v)^T) = grad eta . grad v^T "
+                            "(variable eta; paper eqs. 2.12-2.13)")
+        momentum.append("pressure gradient: -grad p (Gauss)")
+        if disc.g:
+            momentum.append(f"gravity: -g e_y, g = {disc.g}")
+        return {"momentum (x, y)": momentum,
+                "continuity": ["div v = 0 with Rhie-Chow face fluxes "
+                               "(relaxation-independent D = V / a_P)"]}
+
+    def left_out(self, transient: bool) -> list[str]:
+        out = []
+        if not transient:
+            out.append("TransientTerm: steady scene")
+        if not self.disc.inertia:
+            out.append("convection (v . grad) v: Stokes scene (inertia = false)")
+        if not self.transpose_term:
+            out.append("transpose viscous term grad eta . grad v^T: eta is constant, "
+                       "so div(eta (grad v)^T) = eta grad(div v) = 0")
+        if not self.disc.g:
+            out.append("gravity: g = 0")
+        return out
+
+    def boundary_conditions(self) -> list[str]:
+        disc = self.disc
+        if disc.closed:
+            out = ["closed domain: pressure fixed by its zero mean (Lagrange multiplier)"]
+            if np.any(disc.wall_velocity):
+                out.append("lid y = H: vx = 1, vy = 0")
+        else:
+            p0 = float(np.max(disc.p_open))
+            out = [f"inlet: p = p0 = {p0:g}, zero-gradient velocity",
+                   "outlet: p = 0, zero-gradient velocity"]
+        return out + ["walls: no slip"]

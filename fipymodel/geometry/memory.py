@@ -1,0 +1,79 @@
+"""Peak memory of a solve, estimated from the cell count before anything is allocated.
+
+The sparse LU factors of the Newton Jacobian dominate; on a 2-D grid their
+fill grows like N log N (N cells).  Fitted to peaks measured with
+``/usr/bin/time -v fipymodel run paper --n N`` (SuperLU, the default install:
+0.208, 0.389, 1.219 GB at n = 50, 100, 200, each within 0.01 %)::
+
+    peak bytes ~ BASE + PER_CELL_LOG * N log2 N,   BASE = 0.16 GB, PER_CELL_LOG = 1.92 kB
+
+and 0.70 of the factor part with the compact Jacobian that ``jacobian="auto"``
+takes above 300,000 flow unknowns (the ratio of the README's n = 400 peaks,
+2.87 GB compact and 4.0 GB full, PARDISO; the estimate for n = 400 is 3.5 GB).
+Scenes without J need less.  The estimate refuses grids that cannot fit
+(n = 4000: about 500 GB) before an out-of-memory kill could end the run
+without a word; it is not a budget.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from fipymodel.parameter import ParameterError
+
+__all__ = ["estimate_peak_bytes", "available_bytes", "check_memory", "InsufficientMemoryError"]
+
+#: interpreter, FiPy and numpy before the first grid (bytes)
+BASE = 0.16e9
+#: bytes per N log2 N with the full / compact Jacobian (fits of the measured peaks)
+PER_CELL_LOG_FULL = 1.92e3
+PER_CELL_LOG_COMPACT = 0.70 * PER_CELL_LOG_FULL
+#: bytes per cell of the full rectangle: FiPy's Grid2D and the mask, before the medium is cut out
+#: (measured: Grid2D(1000 x 1000) with its id arrays, 140 MB)
+PER_RECTANGLE_CELL = 200.0
+#: cells above which ``jacobian="auto"`` is compact (3 flow unknowns per cell, solve.AUTO_COMPACT_SIZE)
+COMPACT_ABOVE_CELLS = 100_000
+
+
+class InsufficientMemoryError(ParameterError):
+    """The grid needs more memory than this machine has."""
+
+
+def estimate_peak_bytes(cells: int, rectangle_cells: int = 0) -> float:
+    """Estimated peak memory (bytes) of a coupled solve on ``cells`` cells (default Jacobian),
+    plus the full rectangle's grid when ``rectangle_cells`` is given."""
+    per = PER_CELL_LOG_COMPACT if cells > COMPACT_ABOVE_CELLS else PER_CELL_LOG_FULL
+    return BASE + per * cells * math.log2(max(cells, 2)) + PER_RECTANGLE_CELL * rectangle_cells
+
+
+def available_bytes() -> float:
+    """Physical memory of the machine, or the cgroup limit of this process when lower."""
+    total = float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            with open(path) as fh:
+                text = fh.read().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            total = min(total, float(text))
+    return total
+
+
+def check_memory(cells: int, n: int, rectangle_cells: int = 0) -> None:
+    """Raise InsufficientMemoryError when the estimated peak exceeds the machine's memory.
+
+    ``cells = 0`` checks the full rectangle's grid alone (before the mask is computed)."""
+    need, have = estimate_peak_bytes(cells, rectangle_cells), available_bytes()
+    if need <= have:
+        return
+    largest = n
+    while largest > 4 and estimate_peak_bytes(cells * (largest / n) ** 2,
+                                              rectangle_cells * (largest / n) ** 2) > have:
+        largest = int(largest * 0.95)
+    what = f"{cells:,} cells" if cells else f"a rectangle of {rectangle_cells:,} cells"
+    raise InsufficientMemoryError(
+        f"grid n={n} ({what}) needs an estimated {need / 1e9:.3g} GB to solve "
+        f"(0.16 GB + 1.3-1.9 kB x N log2 N, fitted to measured peaks; memory.py) but this machine has "
+        f"{have / 1e9:.3g} GB; use n <= about {largest} or a larger machine")

@@ -1,0 +1,1 @@
+"""Constitutive laws as objects: a value and the derivatives the Newton Jacobian needs."""

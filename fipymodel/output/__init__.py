@@ -1,0 +1,1 @@
+"""Results: Datasets, sweeps and their storage, the paper's criteria, plots."""

@@ -1,0 +1,188 @@
+"""Results as self-describing xarray Datasets on the full rectangle.
+
+Dims ``("y", "x")`` (plus ``time`` for transients), NaN outside the medium,
+a ``mask`` variable, ``long_name`` and ``units`` on every variable (from the
+balances' declared unknowns), and attributes holding every scene parameter
+by its name and the solver's report: reason, iterations, final residuals,
+time by phase, linear-solver work, counters, coarse levels, continuation,
+effective relaxation, and the fipymodel and FiPy versions.  This module is
+the one place that turns (model, state, report) into a Dataset.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from fipymodel.balances.microinertia import bound_margin
+from fipymodel.solvers.report import SolveReport, TransientReport
+
+__all__ = ["state_dataset", "transient_dataset", "FIELD_META", "diagnostics", "report_attrs"]
+
+#: long name and units of the derived fields (the unknowns' come from their balance)
+FIELD_META = {
+    "vx": ("horizontal velocity", "1"),
+    "vy": ("vertical velocity", "1"),
+    "p": ("pressure", "1"),
+    "J": ("microinertia", "1"),
+    "eta": ("viscosity", "1"),
+}
+
+
+def _attr(value):
+    """netCDF-safe attribute value."""
+    if isinstance(value, bool):
+        return int(value)
+    if value is None:
+        return "none"
+    if isinstance(value, (tuple, list)):
+        return np.asarray(value, dtype=float) if value else "none"
+    if isinstance(value, (int, float, str, np.integer, np.floating, np.ndarray)):
+        return value
+    return str(value)
+
+
+def diagnostics(model, state) -> dict:
+    """Numbers every result reports: flow rates, extremes, bound violations.
+
+    ``fraction_J_outside`` is the fraction of cells with J outside [J*, J0]
+    by more than ``microinertia.bound_margin(J0)``; J* = 1, or 0 in a
+    transient from the empty crusher (J = 0 where no grain has arrived yet).
+    It is counted from the returned J, which the solver judged unprojected
+    (see ``solvers/newton.py``).
+    """
+    inflow, outflow = model.disc.boundary_flow_rates(state.flux)
+    vx, vy, p = state["vx"], state["vy"], state["p"]
+    out = {"inflow_rate": inflow, "outflow_rate": outflow,
+           "mass_balance_error": abs(inflow - outflow) / max(abs(inflow), abs(outflow), 1e-300),
+           "max_abs_vy": float(np.max(np.abs(vy))), "max_abs_vx": float(np.max(np.abs(vx))),
+           "max_p": float(np.max(p)), "min_p": float(np.min(p)),
+           "fraction_p_negative": float(np.mean(p < 0))}
+    micro = model.balance("microinertia")
+    if micro is not None:
+        J = state["J"]
+        margin = bound_margin(micro.J0)
+        outside = (J < micro.lower_bound - margin) | (J > micro.J0 + margin)
+        out.update({"min_J": float(np.min(J)), "max_J": float(np.max(J)),
+                    "J_lower_bound": micro.lower_bound,
+                    "fraction_J_outside": float(np.mean(outside))})
+    return out
+
+
+def report_attrs(report: SolveReport) -> dict:
+    """The report of a steady solve as netCDF attributes (nothing dropped)."""
+    t, lin, c = report.timings, report.linear, report.counters
+    attrs = {"reason": report.reason, "converged": int(report.converged),
+             "iterations": int(report.iterations), "wall_time_s": float(t.total),
+             "solver_path": report.solver,
+             **{f"residual_{k}": float(v) for k, v in report.residuals.items()},
+             "time_assembly_s": t.assembly, "time_linear_s": t.linear,
+             **{f"time_{name}_s": seconds for name, seconds in t.balances.items()},
+             "time_other_s": t.other, "linear_backend": lin.backend,
+             "linear_factorizations": lin.factorizations, "linear_solves": lin.solves,
+             "linear_krylov_iterations": lin.krylov_iterations,
+             "damped_steps": c.damped_steps, "gmres_fallbacks": c.gmres_fallbacks,
+             "nonfinite_trial_steps": c.nonfinite_trial_steps,
+             "projected_cells_last_iteration": c.projected_cells_last_iteration,
+             "projected_cells_total": c.projected_cells_total}
+    attrs.update({f"effective_relax_{k}": float(v) for k, v in report.relaxation.items()})
+    done = [level for level in report.coarse_levels if level.iterations is not None]
+    failed = [level for level in report.coarse_levels if level.iterations is None]
+    if done:
+        attrs["coarse_levels"] = np.asarray([level.n for level in done], dtype=np.int32)
+        attrs["coarse_iterations"] = np.asarray([level.iterations for level in done],
+                                                dtype=np.int32)
+    if report.coarse_levels:
+        attrs["time_coarse_levels_s"] = t.coarse_levels
+    if failed:
+        attrs["coarse_failures"] = len(failed)
+        attrs["coarse_failure_reasons"] = ", ".join(f"n={lv.n}: {lv.reason}" for lv in failed)
+    pt = report.continuation
+    if pt is not None:
+        attrs.update({"continuation_steps": pt.steps, "continuation_failed_steps": pt.failed_steps,
+                      "continuation_nonfinite_steps": pt.nonfinite_steps,
+                      "continuation_settled": int(pt.settled), "continuation_time": pt.time,
+                      "continuation_last_change": pt.last_change,
+                      "time_continuation_s": t.continuation,
+                      "cold_start_failure": pt.cold_start_failure})
+    return attrs
+
+
+def _fields(model, state) -> dict:
+    meta = dict(FIELD_META)
+    meta.update({u.name: (u.long_name, u.units) for u in model.unknowns})
+    names = [u.name for u in model.unknowns] + [n for n in model.given if n not in state.fields]
+    names += [n for n in state.fields if n not in names]
+    fields = {name: state[name] for name in names}
+    fields["eta"] = model.eta_cell(state)
+    return {name: (("y", "x"), model.grid.to_full(values),
+                   {"long_name": meta.get(name, (name, "1"))[0],
+                    "units": meta.get(name, (name, "1"))[1]})
+            for name, values in fields.items()}
+
+
+def _dataset(model, state, solver_attrs: dict) -> xr.Dataset:
+    import fipy
+    from fipymodel import __version__
+
+    grid = model.grid
+    data = _fields(model, state)
+    data["mask"] = (("y", "x"), grid.mask.astype(np.int8),
+                    {"long_name": "1 inside the medium, 0 outside", "units": "1"})
+    coords = {"x": ("x", grid.x, {"long_name": "horizontal position (cell centre)", "units": "1"}),
+              "y": ("y", grid.y, {"long_name": "height (cell centre)", "units": "1"})}
+    attrs = {k: _attr(v) for k, v in model.scene.parameters().items()}
+    attrs.update({k: _attr(v) for k, v in solver_attrs.items()})
+    attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})
+    attrs.update({"h": grid.h, "number_of_cells": grid.number_of_cells,
+                  **grid.representation_attrs(),       # outlet_width_represented, grid_note
+                  "balances": ", ".join(b.name for b in model.balances),
+                  "fipymodel_version": __version__, "fipy_version": fipy.__version__,
+                  "Conventions": "CF-1.8"})
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def state_dataset(model, state, report: SolveReport) -> xr.Dataset:
+    """One solved state as a Dataset (see the module docstring)."""
+    return _dataset(model, state, report_attrs(report))
+
+
+#: the per-snapshot records of a transient: name, long_name, dtype
+RECORDS = (("reason", "why the steps up to this snapshot stopped ('converged' if all did)", str),
+           ("worst_residual", "largest final scale-free residual of any step so far", float),
+           ("steps_taken", "time steps taken so far", np.int32),
+           ("newton_iterations", "Newton iterations so far (all steps)", np.int32))
+
+
+def transient_dataset(model, states: list, report: TransientReport) -> xr.Dataset:
+    """The snapshots along ``time``, the per-snapshot records, and the attributes
+    of the last snapshot (its ``reason``/``converged`` hold for the whole run)."""
+    snaps = []
+    for state, record in zip(states, report.snapshots):
+        attrs = {"reason": record.reason, "converged": int(record.reason == "converged"),
+                 "iterations": record.newton_iterations, "wall_time_s": record.wall_time,
+                 "solver_path": report.solver,
+                 **{f"residual_{k}": float(v) for k, v in record.residuals.items()}}
+        snaps.append(_dataset(model, state, attrs))
+    fields = [snap.drop_vars("mask").expand_dims(time=[r.time])
+              for snap, r in zip(snaps, report.snapshots)]
+    ds = xr.concat(fields, dim="time", combine_attrs="override")  # variables keep long_name, units
+    ds["mask"] = snaps[-1]["mask"]
+    ds.attrs = dict(snaps[-1].attrs)               # diagnostics of the last snapshot
+    ds["time"].attrs.update(long_name="time", units="1")
+    values = {"reason": [r.reason for r in report.snapshots],
+              "worst_residual": [r.worst_residual for r in report.snapshots],
+              "steps_taken": [r.steps for r in report.snapshots],
+              "newton_iterations": [r.newton_iterations for r in report.snapshots]}
+    for name, long_name, dtype in RECORDS:
+        ds[name] = ("time", np.asarray(values[name], dtype=dtype),
+                    {"long_name": long_name, "units": "1"})
+    lin = report.linear
+    ds.attrs.update({"steps": report.steps, "largest_dt": report.largest_dt,
+                     "relative_change_last_snapshots": report.relative_change_last_snapshots,
+                     "relative_change_times": (np.asarray(report.relative_change_times)
+                                               if report.relative_change_times else "none"),
+                     "initial_state": report.initial_state, "wall_time_s": report.wall_time,
+                     "linear_backend": lin.backend, "linear_factorizations": lin.factorizations,
+                     "linear_solves": lin.solves})
+    return ds

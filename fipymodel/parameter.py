@@ -1,0 +1,251 @@
+"""A declared parameter: name, type, default, allowed range, unit, meaning, user.
+
+One :class:`Parameter` declares everything about a value a user may set, and
+is the only place that checks it.  The scene's table
+(``fipymodel.scenes.parameters.PARAMETERS``) is made of them, and so is the
+``parameters`` tuple of a balance written outside the package::
+
+    from fipymodel.parameter import Parameter
+
+    D = Parameter("D", float, default=0.1, low=0.0, low_open=True, unit="1",
+                  doc="diffusivity", used_by="scalar")
+    D.check(0.5)        # 0.5; D.check(0) raises ParameterError naming D
+    D.parse("0.5")      # a ``--set D=0.5`` string, converted and checked
+
+A foundation module: it imports nothing from fipymodel.
+"""
+
+from __future__ import annotations
+
+import collections.abc
+import math
+import numbers
+import textwrap
+from dataclasses import KW_ONLY, dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+__all__ = ["Parameter", "ParameterError", "FLOATS", "parameter_docs", "parameter_table"]
+
+#: ``kind`` of a parameter holding a tuple of numbers (each within low, high)
+FLOATS = tuple[float, ...]
+
+
+class ParameterError(ValueError):
+    """A parameter name, type or value that is not allowed."""
+
+
+def _is_bool(value) -> bool:
+    return isinstance(value, (bool, np.bool_))
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter and its rules.
+
+    Parameters
+    ----------
+    name : str
+        The name (a keyword of ``Scene``, a ``--set`` name, a result attribute).
+    kind : type or tuple
+        ``float``, ``int``, ``bool``, a tuple of allowed strings, or
+        :data:`FLOATS` (a tuple of numbers, each within ``low``, ``high``).
+    default
+        The value when none is given (checked like any other value).
+    low, high : float, optional
+        Allowed range of a number (None: unbounded); ``low_open`` makes it
+        ``value > low`` instead of ``value >= low``.
+    unit : str
+        Unit of a number ("1": dimensionless); empty for a switch or a choice.
+    used_by : str
+        The part of the model that reads it ("flow", "microinertia", ...).
+    doc : str
+        Its meaning, one line.
+    callable_ok : bool
+        A choice that also accepts a Python callable (a user law).
+    """
+
+    name: str
+    kind: Any
+    default: Any
+    _: KW_ONLY
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    unit: str = ""
+    used_by: str = ""
+    doc: str = ""
+    callable_ok: bool = False
+
+    def __post_init__(self):
+        if not self.name.isidentifier():
+            raise ParameterError(f"parameter name {self.name!r} must be a Python identifier")
+        numeric = self.kind in (float, int) or self.is_floats
+        if not (numeric or self.kind is bool or self.is_choice):
+            raise ParameterError(f"parameter {self.name}: kind={self.kind!r} must be float, int, "
+                                 "bool, FLOATS or a tuple of allowed strings")
+        if numeric != bool(self.unit):
+            raise ParameterError(f"parameter {self.name}: unit={self.unit!r}; a number declares "
+                                 "its unit ('1' if dimensionless), a switch or a choice none")
+        if self.low is not None and self.high is not None and self.low > self.high:
+            raise ParameterError(f"parameter {self.name}: low={self.low} is above "
+                                 f"high={self.high}")
+        try:
+            default = self.check(self.default)
+        except ParameterError as exc:
+            raise ParameterError(f"the default of {self.name} is not allowed: {exc}") from None
+        object.__setattr__(self, "default", default)
+
+    @property
+    def is_floats(self) -> bool:
+        """True for a parameter that takes a tuple of numbers (:data:`FLOATS`)."""
+        return self.kind == FLOATS
+
+    @property
+    def is_choice(self) -> bool:
+        """True for a parameter that takes one of a tuple of strings."""
+        kind = self.kind
+        return isinstance(kind, tuple) and bool(kind) and all(isinstance(k, str) for k in kind)
+
+    @property
+    def annotation(self):
+        """The Python type of the value (the Scene field's annotation)."""
+        if self.is_floats:
+            return FLOATS
+        if self.is_choice:
+            return str | collections.abc.Callable if self.callable_ok else str
+        return self.kind
+
+    @property
+    def type_name(self) -> str:
+        """The type in words, numpydoc style (``float``, ``{'a', 'b'}``, ...)."""
+        if self.is_floats:
+            return "tuple of float"
+        if self.is_choice:
+            text = "{" + ", ".join(repr(k) for k in self.kind) + "}"
+            return text + " or callable" if self.callable_ok else text
+        return self.kind.__name__
+
+    def describe_range(self) -> str:
+        """What is allowed, in words (the text of every error message)."""
+        if self.is_choice:
+            return "one of " + ", ".join(self.kind) + (" or a callable" * self.callable_ok)
+        if self.kind is bool:
+            return "true or false"
+        return "each in " + self._interval() if self.is_floats else self._interval()
+
+    def _interval(self) -> str:
+        lo = "-inf" if self.low is None else repr(self.low)
+        hi = "inf" if self.high is None else repr(self.high)
+        return f"{'(' if self.low_open else '['}{lo}, {hi}]"
+
+    def check(self, value):
+        """``value`` converted to this parameter's type; ParameterError if not allowed."""
+        if self.is_choice:
+            if callable(value) and self.callable_ok:
+                return value
+            if not isinstance(value, str) or value not in self.kind:
+                raise ParameterError(f"parameter {self.name}={value!r} is not allowed; "
+                                     f"allowed: {self.describe_range()}")
+            return value
+        if self.kind is bool:
+            if _is_bool(value):
+                return bool(value)
+            raise ParameterError(f"parameter {self.name}={value!r} must be true or false")
+        if self.is_floats:
+            if isinstance(value, (str, bytes)) or not isinstance(value, (collections.abc.Sequence,
+                                                                        np.ndarray)):
+                raise ParameterError(f"parameter {self.name}={value!r} must be a list of numbers, "
+                                     f"{self.describe_range()}")
+            return tuple(self._check_number(v, float, element=True) for v in value)
+        return self._check_number(value, self.kind)
+
+    def _check_number(self, value, kind, element=False):
+        """One number of kind ``kind`` in range (``element``: one of a tuple's numbers)."""
+        def shown(v):
+            return f"{self.name} element {v!r}" if element else f"{self.name}={v!r}"
+
+        if _is_bool(value) or not isinstance(value, numbers.Real):
+            raise ParameterError(f"parameter {shown(value)} must be a number "
+                                 f"in {self._interval()}")
+        value = int(value) if isinstance(value, numbers.Integral) else float(value)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ParameterError(f"parameter {shown(value)} must be finite; "
+                                 f"allowed range {self._interval()}")
+        if kind is int:
+            if int(value) != value:
+                raise ParameterError(f"parameter {shown(value)} must be an integer "
+                                     f"in {self._interval()}")
+            value = int(value)
+        elif isinstance(value, int):
+            value = float(value) if abs(value) < 1e300 else (math.inf if value > 0 else -math.inf)
+        low, high = self.low, self.high
+        too_low = low is not None and (value <= low if self.low_open else value < low)
+        too_high = high is not None and value > high
+        if too_low or too_high:
+            raise ParameterError(f"parameter {shown(value)} is out of range; "
+                                 f"allowed: {self._interval()}")
+        return value
+
+    def parse(self, text: str):
+        """A command-line string (``--set NAME=TEXT``) converted and checked."""
+        text = text.strip()
+        if self.kind is bool:
+            word = text.lower()
+            if word in ("true", "1", "yes", "on"):
+                return True
+            if word in ("false", "0", "no", "off"):
+                return False
+            raise ParameterError(f"parameter {self.name}={text!r} must be true or false")
+        if self.is_choice:
+            return self.check(text)
+        if self.is_floats:
+            words = [w.strip() for w in text.split(",") if w.strip()]
+            try:
+                return self.check(tuple(float(w) for w in words))
+            except ValueError as exc:
+                if isinstance(exc, ParameterError):
+                    raise
+                raise ParameterError(f"parameter {self.name}={text!r} must be comma-separated "
+                                     f"numbers, {self.describe_range()}") from None
+        try:
+            value = float(text)
+        except ValueError:
+            raise ParameterError(f"parameter {self.name}={text!r} must be a number in "
+                                 f"{self.describe_range()}") from None
+        return self.check(value)
+
+    def doc_entry(self) -> str:
+        """This parameter as a numpydoc ``Parameters`` entry."""
+        facts = [f"Allowed: {self.describe_range()}"]
+        if self.unit:
+            facts.append(f"unit {self.unit}")
+        if self.used_by:
+            facts.append(f"used by {self.used_by}")
+        text = (self.doc[:1].upper() + self.doc[1:] + ".  " if self.doc else "") + "; ".join(facts)
+        return (f"{self.name} : {self.type_name}, default {self.default!r}\n"
+                + textwrap.fill(text + ".", width=75, initial_indent="    ",
+                                subsequent_indent="    ", break_on_hyphens=False,
+                                break_long_words=False))
+
+
+def parameter_docs(parameters: Iterable[Parameter]) -> str:
+    """The numpydoc entries of ``parameters``, one after the other."""
+    return "\n".join(p.doc_entry() for p in parameters)
+
+
+def parameter_table(parameters: Iterable[Parameter]) -> str:
+    """A text table: name, default, allowed range, unit, used by, meaning."""
+    header = ("name", "default", "allowed", "unit", "used by", "meaning")
+    rows = [header] + [(p.name, str(p.default), p.describe_range(), p.unit or "-",
+                        p.used_by or "-", p.doc) for p in parameters]
+    caps = (24, 18, 32, 6, 14)          # a longer cell pushes its row on, the others stay aligned
+    widths = [min(cap, max(len(row[i]) for row in rows)) for i, cap in enumerate(caps)]
+    lines = []
+    for row in rows:
+        line = ""
+        for cell, width in zip(row[:-1], widths):
+            line += f"{cell:<{width}}  "
+        lines.append((line + row[-1]).rstrip())
+    return "\n".join(lines)

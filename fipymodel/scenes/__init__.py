@@ -1,0 +1,1 @@
+"""Scenes: the parameter table, built-in scenes and scene files."""

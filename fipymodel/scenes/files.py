@@ -1,0 +1,174 @@
+"""Scene files (TOML): write a scene out, read it back, rebuild it from a result.
+
+A scene file is flat ``name = value`` TOML with the parameter names of
+``fipymodel parameters``; ``base = "paper"`` starts from a built-in scene::
+
+    base = "paper"
+    n = 100
+    lam = 0.2
+    grinding = "literal"
+
+Unknown keys, wrong types and out-of-range values raise
+:class:`~fipymodel.parameter.ParameterError` naming the key, the value and
+what is allowed; so do a file that is not UTF-8 text (a byte-order mark is
+accepted), a directory and an empty file.  ``scene_from_toml(path)`` reads a
+file, ``scene_from_toml(text=...)`` a string.  Every result's attributes hold
+the full scene, so ``scene_from_attrs(ds.attrs)`` re-runs any result made
+without Python callables (it refuses, naming them, one made with any).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import pathlib
+
+import numpy as np
+
+from fipymodel.parameter import Parameter
+from fipymodel.scenes.parameters import CALLABLE_OK, PARAMETERS, ParameterError
+from fipymodel.scenes.scene import SCENES, USER_CALLABLE, Scene
+
+try:
+    import tomllib
+except ModuleNotFoundError:          # Python 3.10
+    import tomli as tomllib
+
+__all__ = ["scene_to_toml", "scene_from_toml", "scene_from_attrs", "scene_from_mapping"]
+
+#: scene fields that are not parameters but belong in a scene file
+_EXTRA = ("name", "description")
+
+
+def _toml_value(key, value) -> str:
+    if callable(value):
+        raise ParameterError(f"{key} is a user callable ({getattr(value, '__name__', 'user')}); "
+                             "a scene file can only name built-in laws")
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(repr(float(v)) for v in value) + "]"
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParameterError(f"{key}={value} is not finite")
+    return repr(value)
+
+
+def scene_to_toml(scene: Scene) -> str:
+    """The whole scene as a scene file (every parameter written out)."""
+    if scene.J_field is not None or scene.mask is not None:
+        raise ParameterError("J_field and mask are Python callables; a scene file cannot hold them")
+    lines = ["# fipymodel scene file: fipymodel run THIS_FILE.toml"]
+    for key in _EXTRA + tuple(PARAMETERS):
+        lines.append(f"{key} = {_toml_value(key, getattr(scene, key))}")
+    return "\n".join(lines) + "\n"
+
+
+def scene_from_mapping(data: dict) -> Scene:
+    """A Scene from a parsed scene table (``base`` + parameter keys), validated."""
+    data = dict(data)
+    base = data.pop("base", None)
+    if base is not None and not (isinstance(base, str) and base in SCENES):
+        raise ParameterError(f"base={base!r} is not a built-in scene; allowed: {', '.join(SCENES)}")
+    known = set(PARAMETERS) | set(_EXTRA)
+    for key in data:
+        if key not in known:
+            raise ParameterError(f"unknown key {key!r} in the scene file; allowed keys: "
+                                 f"base, {', '.join(sorted(known))}")
+    for key in _EXTRA:
+        if key in data and not isinstance(data[key], str):
+            raise ParameterError(f"{key}={data[key]!r} must be a string")
+    start = SCENES[base] if base else Scene()
+    return dataclasses.replace(start, **data)
+
+
+def _read_scene_file(path: pathlib.Path) -> str:
+    """The text of a scene file (UTF-8, a byte-order mark allowed), or ParameterError."""
+    if path.is_dir():
+        raise ParameterError(f"scene file {str(path)!r} is a directory, not a TOML file")
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ParameterError(f"scene file {str(path)!r} does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"scene file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                             f"{exc.object[exc.start:exc.start + 1]!r}); a scene file is TOML, "
+                             "written in UTF-8") from None
+    except OSError as exc:
+        raise ParameterError(f"cannot read scene file {str(path)!r}: {exc.strerror}") from None
+
+
+def scene_from_toml(path: str | os.PathLike | None = None, *, text: str | None = None,
+                    overrides: dict | None = None) -> Scene:
+    """A Scene from a scene file (``path``) or from TOML ``text``.
+
+    ``overrides`` replace the file's values before the scene is built (so a
+    file's n can be changed to a valid one).  A file or text with no key is
+    refused: an empty file is more likely a failed write than a request for
+    the defaults (write ``base = "paper"``).
+    """
+    if (path is None) == (text is None):
+        raise ParameterError("scene_from_toml takes a file path or text=..., not both or neither")
+    where = "<text>" if text is not None else repr(str(path))
+    if text is None:
+        text = _read_scene_file(pathlib.Path(path))
+    if "\0" in text:
+        raise ParameterError(f"scene file {where} holds NUL bytes: it is binary, not TOML text")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"scene file {where} is not valid TOML: {exc}") from None
+    if not data:
+        raise ParameterError(f"scene file {where} sets nothing (no key = value line); write "
+                             'base = "paper" to run the default scene')
+    return scene_from_mapping({**data, **(overrides or {})})
+
+
+def _unrestorable(attrs: dict) -> list[str]:
+    """Attributes naming Python callables (``user:NAME``), which a result cannot hold."""
+    names = ("mask", "J_field") + tuple(sorted(CALLABLE_OK))
+    out = []
+    for key in names:
+        value = attrs.get(key, "none")
+        if not isinstance(value, str):
+            continue
+        if value.startswith(USER_CALLABLE) or (key in ("mask", "J_field") and value != "none"):
+            out.append(f"{key}={value}")
+    return out
+
+
+def scene_from_attrs(attrs: dict) -> Scene:
+    """The Scene stored in a result's attributes (to re-run the result).
+
+    Raises ParameterError naming what cannot be restored when the result was
+    made with Python callables (a user mask, J_field, viscosity or grinding
+    law): only their names are stored.
+    """
+    lost = _unrestorable(attrs)
+    if lost:
+        raise ParameterError(f"this result was made with Python callables that its attributes "
+                             f"hold only by name: {', '.join(lost)}; rebuild the scene in Python "
+                             "with the same functions (fm.Scene(..., mask=..., viscosity=...))")
+    data = {}
+    for key in _EXTRA + tuple(PARAMETERS):
+        if key not in attrs:
+            continue
+        try:
+            data[key] = _from_attr(PARAMETERS.get(key), attrs[key])
+        except (TypeError, ValueError):
+            raise ParameterError(f"attribute {key}={attrs[key]!r} of the result is not a valid "
+                                 f"{key}") from None
+    return scene_from_mapping(data)
+
+
+def _from_attr(parameter: Parameter | None, value):
+    """A result attribute back as a parameter value (netCDF holds bools as 0/1, no empty list)."""
+    if parameter is not None and parameter.is_floats:
+        return () if isinstance(value, str) else tuple(float(v) for v in np.atleast_1d(value))
+    if parameter is not None and parameter.kind is bool:
+        return bool(int(value))
+    if parameter is not None and parameter.kind is int:
+        return int(value)
+    return value.item() if isinstance(value, np.generic) else value

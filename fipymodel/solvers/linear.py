@@ -1,0 +1,294 @@
+"""Sparse direct solves of the coupled systems, with their timing.
+
+The velocity-pressure Jacobian is a saddle-point matrix whose continuity rows
+are O(h) smaller than the momentum rows; the caller scales them to O(1).
+Backends:
+
+``superlu`` (always there): SciPy's SuperLU with the ``MMD_AT_PLUS_A``
+    ordering and a small diagonal pivot threshold (FIPY_NOTES.md; measured
+    at n = 200: 7.5 s per factorisation against 14 s with COLAMD), on the
+    row- and column-equilibrated matrix (a viscosity contrast of 1e6 made
+    the unscaled factorisation 140x slower).
+``pardiso`` (``pip install fipymodel[fast]``): Intel MKL PARDISO through
+    pypardiso, nested-dissection ordering, both cores (2.0 s at n = 200).
+``auto``: pardiso for systems above ``AUTO_PARDISO_SIZE`` unknowns when
+    importable (below that its per-factorisation overhead loses: 3.6 s
+    against 0.6 s for the paper scene at n = 25), else superlu.
+
+``reuse=True`` turns a sequence of nearby matrices (Newton iterations) into
+one factorisation plus preconditioned GMRES: the last factorisation
+preconditions the new matrix, and a fresh factorisation is made only when
+GMRES does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from fipymodel.solvers.report import LinearStats
+
+__all__ = ["DirectSolver", "LinearSolveError", "available_backends", "block_gauss_seidel_gmres"]
+
+
+#: unknowns above which ``auto`` prefers PARDISO
+AUTO_PARDISO_SIZE = 60_000
+
+#: _QUIET_KRYLOV: GMRES on the matrix of a far-off Newton iterate may overflow
+#: inside SciPy; its answer is checked (finite, residual reached) and a failed
+#: one is replaced, visibly: a fresh factorisation (``factorizations``) or,
+#: for the block system, a Picard J step (the caller's ``gmres_fallbacks``).
+#: Only these two calls have numpy's overflow/invalid warnings silenced.
+
+
+class LinearSolveError(RuntimeError):
+    """The factorisation or the solve failed (singular or non-finite)."""
+
+
+@functools.lru_cache(maxsize=1)
+def available_backends() -> tuple[str, ...]:
+    out = ["superlu"]
+    try:
+        import pypardiso  # noqa: F401  (availability check)
+        out.append("pardiso")
+    except ImportError:
+        pass
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=1)
+def fix_mmap_threshold() -> bool:
+    """Keep large arrays out of the heap so that freed memory returns to the OS.
+
+    glibc raises its mmap threshold after each large free (up to 32 MB), so
+    later large numpy arrays come from the heap, whose fragments stay
+    resident: measured on the paper scene at n = 400 as 0.4 GB of a 4.4 GB
+    peak.  Fixing the threshold at 128 KiB (``mallopt(M_MMAP_THRESHOLD)``)
+    removes that; called once, before the first large factorisation.
+    """
+    try:
+        return bool(ctypes.CDLL("libc.so.6").mallopt(-3, 128 * 1024))
+    except (OSError, AttributeError):     # not glibc
+        return False
+
+
+def _equilibration(A: sp.spmatrix):
+    """Row and column scalings r, c with max |r_i A_ij c_j| = 1 in every row and column.
+
+    The Jacobian's rows span the viscosity range (eta*/eta0 = 1e6 gives rows
+    1e6 apart): unscaled, SuperLU's threshold pivoting leaves the diagonal and
+    the fill explodes (measured: 7 s instead of 0.05 s per factorisation at
+    n = 50 for that case).
+    """
+    A = sp.csr_matrix(A)
+    r = 1.0 / np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
+    c = 1.0 / np.maximum(abs(sp.diags(r) @ A).max(axis=0).toarray().ravel(), 1e-300)
+    return r, c
+
+
+class _SuperLU:
+    def __init__(self, A, permc_spec, diag_pivot_thresh):
+        self.r, self.c = _equilibration(A)
+        scaled = sp.diags(self.r) @ A @ sp.diags(self.c)
+        try:
+            self.lu = spla.splu(sp.csc_matrix(scaled), permc_spec=permc_spec,
+                                diag_pivot_thresh=diag_pivot_thresh,
+                                options={"SymmetricMode": diag_pivot_thresh < 1})
+        except RuntimeError as exc:          # "Factor is exactly singular"
+            raise LinearSolveError(f"sparse LU failed: {exc}") from exc
+
+    def solve(self, b):
+        return self.c * self.lu.solve(self.r * b)
+
+
+class _Pardiso:
+    def __init__(self, A):
+        import pypardiso
+        self.A = sp.csr_matrix(A)
+        self.A.sort_indices()
+        self.solver = pypardiso.PyPardisoSolver()
+        try:
+            self.solver.factorize(self.A)
+        except Exception as exc:             # pypardiso raises PyPardisoError
+            raise LinearSolveError(f"PARDISO factorisation failed: {exc}") from exc
+
+    def free(self):
+        """Release MKL's memory for this factorisation (pypardiso never does it
+        by itself: every discarded solver used to keep its factors alive)."""
+        if self.solver is not None:
+            self.solver.free_memory(everything=True)
+            self.solver = None
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    def solve(self, b):
+        # phase 33 (solve with the stored factors) without pypardiso's
+        # per-call matrix comparison
+        self.solver.set_phase(33)
+        return self.solver._call_pardiso(self.A, np.ascontiguousarray(b, dtype=np.float64))
+
+
+@dataclass
+class DirectSolver:
+    """Direct sparse solves, optionally reused as a GMRES preconditioner."""
+
+    backend: str = "superlu"
+    permc_spec: str = "MMD_AT_PLUS_A"
+    diag_pivot_thresh: float = 0.01
+    reuse: bool = False
+    krylov_rtol: float = 1e-8
+    krylov_maxiter: int = 25
+    factor_time: float = 0.0
+    solve_time: float = 0.0
+    used_backend: str = "none"
+    factorizations: int = 0
+    solves: int = 0
+    krylov_iterations: int = 0
+    _lu: object = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.backend not in ("auto", "superlu", "pardiso"):
+            raise ValueError(f"linear backend {self.backend!r} must be 'auto', 'superlu' "
+                             "or 'pardiso'")
+        if self.backend == "pardiso" and "pardiso" not in available_backends():
+            raise ValueError("linear backend 'pardiso' needs pypardiso: "
+                             "pip install 'fipymodel[fast]'")
+
+    def _backend_for(self, A) -> str:
+        if self.backend != "auto":
+            return self.backend
+        big = A.shape[0] > AUTO_PARDISO_SIZE
+        return "pardiso" if big and "pardiso" in available_backends() else "superlu"
+
+    def factorize(self, A: sp.spmatrix):
+        t = time.perf_counter()
+        self.release()
+        if A.shape[0] > AUTO_PARDISO_SIZE:
+            fix_mmap_threshold()
+        self.used_backend = self._backend_for(A)
+        try:
+            if self.used_backend == "pardiso":
+                self._lu = _Pardiso(A)
+            else:
+                self._lu = _SuperLU(A, self.permc_spec, self.diag_pivot_thresh)
+        finally:
+            self.factor_time += time.perf_counter() - t
+        self.factorizations += 1
+        return self._lu
+
+    @property
+    def has_factorization(self) -> bool:
+        """Whether a factorisation is kept (to precondition the next system)."""
+        return self._lu is not None
+
+    def release(self):
+        """Drop the kept factorisation (before making the next: one in memory at a time)."""
+        if hasattr(self._lu, "free"):
+            self._lu.free()
+        self._lu = None
+
+    def _direct(self, b):
+        t = time.perf_counter()
+        x = self._lu.solve(np.asarray(b, dtype=float))
+        self.solve_time += time.perf_counter() - t
+        return x
+
+    def _krylov(self, A, b):
+        """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
+        t = time.perf_counter()
+        count = [0]
+
+        def precondition(r):
+            count[0] += 1
+            return self._lu.solve(np.asarray(r, dtype=float))
+
+        M = spla.LinearOperator(A.shape, matvec=precondition)
+        with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
+            x, info = spla.gmres(A, b, M=M, rtol=self.krylov_rtol, atol=0.0,
+                                 restart=self.krylov_maxiter, maxiter=1)
+        self.solve_time += time.perf_counter() - t
+        self.krylov_iterations += count[0]
+        if info != 0 or not np.all(np.isfinite(x)):
+            return None
+        if np.linalg.norm(A @ x - b) > 10 * self.krylov_rtol * max(np.linalg.norm(b), 1e-300):
+            return None
+        return x
+
+    def solve(self, b: np.ndarray, A: sp.spmatrix | None = None) -> np.ndarray:
+        """Solve ``A x = b`` (``A=None``: with the kept factorisation)."""
+        x = None
+        if A is not None and self.reuse and self._lu is not None:
+            x = self._krylov(A, np.asarray(b, dtype=float))
+        if x is None:
+            if A is not None:
+                self.factorize(A)
+            if self._lu is None:
+                raise LinearSolveError("no factorisation to solve with")
+            x = self._direct(b)
+        self.solves += 1
+        if not np.all(np.isfinite(x)):
+            raise LinearSolveError("the linear solve returned non-finite values")
+        return x
+
+    def apply_factorization(self, b: np.ndarray) -> np.ndarray:
+        """The kept factorisation's solve of ``b`` (a preconditioner; not counted)."""
+        return self._lu.solve(np.asarray(b, dtype=float))
+
+    def stats(self) -> LinearStats:
+        return LinearStats(self.used_backend, self.factorizations, self.solves,
+                           self.krylov_iterations, self.factor_time, self.solve_time)
+
+
+def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, rhs_J, *,
+                             first_flow=None, rtol: float = 1e-10, maxiter: int = 40):
+    """Solve ``[[K, B], [C, AJ]] [x; j] = [rhs_flow; rhs_J]`` by GMRES.
+
+    ``K`` is the flow block, ``AJ`` the block of the other balances' rows and
+    unknowns.  Preconditioner: ``x = K^-1 r_x`` with the factorisation
+    ``flow_solver`` already holds for ``K``, then ``j = AJ^-1 (r_J - C x)`` (a
+    separate LU of the transport block).  Returns ``(x, j)`` or None if GMRES fails.
+    """
+    n_flow = K.shape[0]
+    try:
+        lu_J = spla.splu(sp.csc_matrix(AJ), permc_spec="COLAMD")
+    except RuntimeError:
+        return None
+    t = time.perf_counter()
+
+    def precondition(r):
+        r = np.asarray(r, dtype=float).ravel()
+        x = flow_solver.apply_factorization(r[:n_flow])
+        return np.concatenate([x, lu_J.solve(r[n_flow:] - C @ x)])
+
+    def product(v):          # [[K, B], [C, AJ]] v without forming the block matrix
+        v = np.asarray(v, dtype=float).ravel()
+        x, j = v[:n_flow], v[n_flow:]
+        return np.concatenate([K @ x + B @ j, C @ x + AJ @ j])
+
+    size = n_flow + AJ.shape[0]
+    M = spla.LinearOperator((size, size), matvec=product)
+    P = spla.LinearOperator((size, size), matvec=precondition)
+    b = np.concatenate([rhs_flow, rhs_J])
+    x0 = None
+    if first_flow is not None:
+        x0 = np.concatenate([first_flow, lu_J.solve(rhs_J - C @ first_flow)])
+    count = [0]
+    with np.errstate(over="ignore", invalid="ignore"):          # see _QUIET_KRYLOV
+        sol, info = spla.gmres(M, b, x0=x0, M=P, rtol=rtol, atol=0.0, restart=maxiter,
+                               maxiter=1, callback=lambda _: count.__setitem__(0, count[0] + 1),
+                               callback_type="pr_norm")
+    flow_solver.solve_time += time.perf_counter() - t
+    flow_solver.krylov_iterations += count[0]
+    if info != 0 or not np.all(np.isfinite(sol)):
+        return None
+    return sol[:n_flow], sol[n_flow:]

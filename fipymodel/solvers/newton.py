@@ -1,0 +1,261 @@
+"""The block-Newton solver: every balance of a model, coupled, with a line search.
+
+Each iteration assembles the Newton system of all balances at the current
+iterate (``newton_system.py``), solves it, and backtracks: the step is halved
+while it makes the worst scale-free residual grow.  The balances after the
+flow are unknowns of the Newton system (``coupled=True``) or updated after
+each flow step by a segregated solve with the new fluxes and pressure
+(Picard coupling).  The converged fields are those of SIMPLE: the same
+residuals vanish.
+
+Bounded unknowns (J) are projected onto their bounds (an iteration aid that
+keeps the laws finite after a far-off step); the projected cells are
+counted, the residuals are always evaluated at the returned (projected)
+fields, and a state that needed projection in its last step is never
+reported as converged.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from fipymodel.balances.base import State, StepContext
+from fipymodel.balances.flow import ViscosityError
+from fipymodel.laws.production import LawError
+from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances, law_stop
+from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.newton_system import NewtonSystem, assemble
+from fipymodel.solvers.report import SolveReport
+
+__all__ = ["apply_correction", "solve_newton"]
+
+#: halvings of a Newton step before the line search gives up on improving
+MAX_HALVINGS = 3
+#: iterations in a row whose residuals are below the tolerances only for a
+#: projected J before the solve stops with ``diverged-bounds`` (one more
+#: Newton step from a projected iterate near the solution lands inside)
+BOUNDS_PATIENCE = 3
+
+
+def segregated_update(model, state: State, ctx: StepContext, solver: DirectSolver) -> None:
+    """Each balance after the flow solved for its unknowns, the others held fixed."""
+    for balance in model.transported:
+        for name, (A, b) in balance.segregated_system(state, ctx).items():
+            state[name] = solver.solve(b, A)
+
+
+def apply_correction(model, state: State, system: NewtonSystem, correction: dict, *,
+                     ctx: StepContext = StepContext(), solver: DirectSolver | None = None,
+                     report: SolveReport | None = None) -> int:
+    """Add a Newton correction to ``state``; without the other balances in
+    the correction, follow it by their segregated update (Picard).
+
+    Bounded unknowns are projected (``Unknown.project``); returns the number
+    of cells projected.
+    """
+    for name in ("vx", "vy", "p"):
+        state[name] = state[name] + correction[name]
+    state.flux = system.flow.flux_of(state)
+    t0 = time.perf_counter()
+    if model.transported and not all(u.name in correction for u in model.unknowns):
+        segregated_update(model, state, ctx, solver or transport_solver())
+    else:
+        for unknown in model.unknowns[3:]:
+            state[unknown.name] = state[unknown.name] + correction[unknown.name]
+    if report is not None and model.transported:
+        report.timings.add(model.transported[0].name, time.perf_counter() - t0)
+    projected = 0
+    for unknown in model.unknowns:
+        state[unknown.name], moved = unknown.project(state[unknown.name])
+        projected += moved
+    return projected
+
+
+def transport_solver() -> DirectSolver:
+    """The direct solver of the transport matrices (COLAMD, full pivoting)."""
+    return DirectSolver(permc_spec="COLAMD", diag_pivot_thresh=1.0)
+
+
+class _LineSearch:
+    """Trial steps of one Newton correction: halved while the worst residual grows."""
+
+    def __init__(self, model, coupled: bool, report: SolveReport):
+        self.model = model
+        self.coupled = coupled
+        self.report = report
+        #: (unknown, min, max) of the last trial's fields outside their expected range
+        self.rejected_span = []
+        self.transport = transport_solver()
+
+    def assemble(self, state: State) -> NewtonSystem:
+        return assemble(self.model, state, StepContext(), coupled=self.coupled,
+                        timings=self.report.timings)
+
+    def trial(self, state: State, system: NewtonSystem, correction: dict, step: float):
+        """(trial, system, projected), or None if the trial is not finite."""
+        trial = state.copy()
+        self.rejected_span = []
+        try:
+            # divergence is expected here, and only here: a far-off trial may
+            # overflow the laws; it is rejected (and counted), never silenced
+            with np.errstate(over="raise", invalid="raise"):
+                projected = apply_correction(
+                    self.model, trial, system, {k: step * c for k, c in correction.items()},
+                    solver=self.transport, report=self.report)
+                for unknown in self.model.unknowns:
+                    lo, hi = float(np.min(trial[unknown.name])), float(np.max(trial[unknown.name]))
+                    if lo < unknown.expected[0] or hi > unknown.expected[1]:
+                        self.rejected_span.append((unknown, lo, hi))
+                return trial, self.assemble(trial), projected
+        except LawError:
+            raise
+        except (FloatingPointError, LinearSolveError):
+            self.report.counters.nonfinite_trial_steps += 1
+            return None
+
+    def step(self, state: State, system: NewtonSystem, correction: dict, first: bool):
+        """The accepted (step, trial, system, projected), or None if every trial overflowed."""
+        merit = max(system.residuals.values())
+        accepted = None
+        for attempt in range(MAX_HALVINGS + 1):
+            step = 0.5 ** attempt
+            result = self.trial(state, system, correction, step)
+            if result is not None:
+                accepted = (step,) + result
+                if max(result[1].residuals.values()) <= merit or first:
+                    break
+        self.last_step = step
+        return accepted
+
+
+def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = Tolerances(),
+                 solver: DirectSolver | None = None, strict: bool = True, progress=None,
+                 linear_backend: str = "auto", reuse: bool = True,
+                 coupled: bool = True) -> tuple[State, SolveReport]:
+    """Steady state of every balance by Newton steps: ``(state, report)``.
+
+    The other balances enter through block-preconditioned GMRES (only the
+    flow block is factorised: a direct 4-field factorisation took SuperLU
+    840 s instead of 8 s at n = 100).  ``coupled=False`` updates them by one
+    segregated solve after each flow step instead (Picard: same answer, more
+    iterations).  ``linear_backend`` and ``reuse`` choose the linear solver
+    (``linear.py``).  None of these change the converged answer.
+
+    Each step is backtracked (halved up to ``MAX_HALVINGS`` times while the
+    worst residual grows); trial states are evaluated with floating-point
+    overflow and invalid operations raising, so a trial that leaves the range
+    where the laws are finite is rejected, halved and counted.  Residuals
+    below the tolerances with cells projected in the last step are not
+    convergence; after ``BOUNDS_PATIENCE`` such iterations the solve raises
+    :class:`SolverDivergedError` with ``diverged-bounds``, and with
+    ``diverged-law`` when a user law returns NaN/inf.
+    """
+    state = state if state is not None else model.initial_state()
+    own_solver = solver is None
+    solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
+    report = SolveReport(solver="coupled")
+    monitor = Monitor(tolerances=tolerances.for_residuals(_residual_names(model)),
+                      growth_limit=tolerances.growth_limit,
+                      max_iterations=tolerances.max_iterations, label="coupled",
+                      hint=("the Newton iteration diverged: try solver='simple' or a "
+                            "pseudo-transient start (transient run), or check the parameters"),
+                      progress=progress, history=report.history)
+    search = _LineSearch(model, coupled, report)
+    t_start = time.perf_counter()
+    system = _first_system(search, state)
+    vetoes = 0                        # consecutive converged verdicts undone by projection
+    iteration = 0
+    for iteration in range(tolerances.max_iterations + 1):
+        projected = report.counters.projected_cells_last_iteration
+        if monitor.check(iteration, system.residuals):
+            if not projected:
+                break
+            # below the tolerances only for a projected field: not a solution
+            vetoes += 1
+            monitor.veto(iteration, f"{projected} cells were projected onto their "
+                                    "bounds in the last step")
+            if vetoes >= BOUNDS_PATIENCE:
+                raise _bounds_stop(model, iteration, system.residuals, projected)
+        else:
+            vetoes = 0
+        if iteration == tolerances.max_iterations:
+            monitor.not_converged(iteration, system.residuals, strict,
+                                  f"; {projected} cells were projected onto their bounds "
+                                  "in the last step" if projected else "")
+            break
+        state, system = _newton_iteration(search, monitor, solver, state, system, iteration)
+    report.reason = monitor.reason
+    report.iterations = iteration
+    report.residuals = dict(system.residuals)
+    report.linear = solver.stats()
+    report.timings.linear = report.linear.factor_time + report.linear.solve_time
+    report.linear += search.transport.stats()     # (its time is the balances')
+    report.timings.total = time.perf_counter() - t_start
+    if own_solver:
+        solver.release()
+    return state, report
+
+
+def _residual_names(model) -> list[str]:
+    names = ["momentum", "continuity"]
+    for balance in model.transported:
+        names.extend(balance.residual_names)
+    return names
+
+
+def _first_system(search: _LineSearch, state: State) -> NewtonSystem:
+    """The system at the first guess, or the named stop if the laws fail there."""
+    try:
+        return search.assemble(state)
+    except LawError as exc:
+        raise law_stop(exc, 0, {}) from exc
+    except FloatingPointError as exc:
+        raise SolverDivergedError("diverged-nan", 0, {},
+                                  "the first guess is outside the range where the laws "
+                                  "are finite", str(exc)) from exc
+
+
+def _newton_iteration(search: _LineSearch, monitor: Monitor, solver: DirectSolver,
+                      state: State, system: NewtonSystem, iteration: int):
+    """One correction and its line search: the accepted (state, system)."""
+    report = search.report
+    try:
+        correction = system.correction(solver, report.timings)
+    except LinearSolveError as exc:
+        raise SolverDivergedError("diverged-linear-solve", iteration, system.residuals,
+                                  "the Jacobian is singular: check the parameters "
+                                  "for NaN/inf or a degenerate geometry", str(exc)) from exc
+    report.counters.gmres_fallbacks += system.gmres_fallback
+    # backtracking on the worst scale-free residual: a full step that makes it
+    # worse is halved (up to MAX_HALVINGS times).  The max(p, 0) switch and
+    # upwind switches can otherwise trap Newton in a cycle (seen for alpha = 1e3).
+    try:
+        accepted = search.step(state, system, correction, first=iteration == 0)
+    except LawError as exc:
+        raise law_stop(exc, iteration + 1, system.residuals) from exc
+    if accepted is None:
+        monitor.reason = "diverged-nan"
+        span = "".join(f" ({u.name} of the last trial in [{lo:.3g}, {hi:.3g}], outside "
+                       f"{u.expected_label})" for u, lo, hi in search.rejected_span)
+        raise SolverDivergedError(
+            "diverged-nan", iteration + 1, system.residuals, monitor.hint,
+            f"every trial step down to {search.last_step:g} of the Newton step overflowed or "
+            f"gave NaN in the laws{span}")
+    step, state, system, projected = accepted
+    report.counters.damped_steps += step < 1.0
+    report.counters.projected_cells_last_iteration = projected
+    report.counters.projected_cells_total += projected
+    return state, system
+
+
+def _bounds_stop(model, iteration: int, residuals: dict, projected: int) -> SolverDivergedError:
+    bounded = [u for u in model.unknowns if u.bounded]
+    where = ", ".join(f"{u.name} in [{u.bounds[0]:g}, {u.bounds[1]:g}]" for u in bounded)
+    return SolverDivergedError(
+        "diverged-bounds", iteration, residuals,
+        f"a law drives the fields out of the interval the model assumes for them ({where}): "
+        "check its sign and parameters",
+        f"the residuals are below the tolerances only with cells projected onto their bounds "
+        f"({projected} cells in the last step, {BOUNDS_PATIENCE} iterations in a row)")

@@ -1,0 +1,148 @@
+"""The Newton system of any list of balances at one iterate.
+
+The balances' rows (``Balance.linearize``) are joined into
+
+    [ K  B ] [dx]     [r_flow ]
+    [ C  A ] [dy] = - [r_other]
+
+with ``x`` the unknowns of the flux owner (the flow: vx, vy, p) and ``y``
+those of the other balances.  A block keyed by ``(row, FLUX)`` is the row's
+derivative with respect to the face fluxes; it is chained with the flux
+Jacobian ``dF / d(vx, vy, p)`` here, so the momentum convection, continuity
+and every transported balance reach the flow unknowns the same way.
+
+Solve: the flow block ``K`` is factorised (SuperLU/PARDISO; with ``reuse``
+the last factorisation preconditions GMRES on the new K); with other
+balances the whole system goes to GMRES with the block Gauss-Seidel
+preconditioner ``[[K, 0], [C, A]]`` (one K solve and one LU solve of the
+small transport block per iteration).  If GMRES fails, the correction holds
+the flow unknowns only (``gmres_fallback``) and the caller updates the other
+balances by a segregated solve.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from fipymodel.balances.base import FLUX, State, StepContext
+from fipymodel.solvers.linear import DirectSolver, block_gauss_seidel_gmres
+from fipymodel.solvers.report import Timings
+
+__all__ = ["NewtonSystem", "assemble"]
+
+
+def _block_matrix(rows: list, cols: list, blocks: dict, sizes: dict) -> sp.csr_matrix:
+    """The sparse matrix of ``blocks[(row, col)]`` (missing blocks are zero)."""
+    grid = [[blocks.get((r, c)) for c in cols] for r in rows]
+    for i, r in enumerate(rows):           # bmat drops an all-None block row silently
+        if all(b is None for b in grid[i]):
+            grid[i][0] = sp.csr_matrix((sizes[r], sizes[cols[0]]))
+    for j, c in enumerate(cols):
+        if all(grid[i][j] is None for i in range(len(rows))):
+            grid[0][j] = sp.csr_matrix((sizes[rows[0]], sizes[c]))
+    return sp.bmat(grid, format="csr")
+
+
+class NewtonSystem:
+    """The residuals of one iterate and, on demand, its Newton correction."""
+
+    def __init__(self, model, linearizations: list, coupled: bool):
+        self.model = model
+        self.linearizations = linearizations
+        #: True when the other balances are unknowns of the Newton system
+        self.coupled = coupled and len(linearizations) > 1
+        self.residuals = {}
+        for lin in linearizations:
+            self.residuals.update(lin.residuals)
+        #: True when GMRES failed and the correction lacks the other balances' part
+        self.gmres_fallback = False
+
+    @property
+    def flow(self):
+        """The flux owner's linearisation (its fluxes of a trial state)."""
+        return self.linearizations[0]
+
+    def _assemble(self):
+        flow_balance = self.model.flow
+        flow_cols = [name for name, _ in flow_balance.system_unknowns]
+        sizes = dict(flow_balance.system_unknowns)
+        other_cols = []
+        if self.coupled:
+            for balance in self.model.transported:
+                for unknown in balance.unknowns:
+                    other_cols.append(unknown.name)
+                    sizes[unknown.name] = self.model.disc.nc
+        columns = set(flow_cols) | set(other_cols)
+        flow_rows = self.flow.rows(columns)
+        rows = [flow_rows] + ([lin.rows(columns) for lin in self.linearizations[1:]]
+                              if self.coupled else [])
+        blocks, rhs = {}, {}
+        for part in rows:
+            rhs.update(part.rhs)
+            for (row, col), block in part.blocks.items():
+                if col != FLUX:
+                    blocks[(row, col)] = _add(blocks.get((row, col)), block)
+        for part in rows:
+            for (row, col), block in part.blocks.items():
+                if col == FLUX:
+                    for name, dF in flow_rows.flux_jacobian.items():
+                        blocks[(row, name)] = _add(blocks.get((row, name)), block @ dF)
+        return flow_cols, other_cols, sizes, blocks, rhs
+
+    def correction(self, solver: DirectSolver, timings: Timings) -> dict[str, np.ndarray]:
+        """Solve the Newton system: the correction of each unknown by name."""
+        t0 = time.perf_counter()
+        flow_cols, other_cols, sizes, blocks, rhs = self._assemble()
+        K = _block_matrix(flow_cols, flow_cols, blocks, sizes)
+        rhs_flow = np.concatenate([rhs[c] for c in flow_cols])
+        coupling = None
+        if other_cols:
+            coupling = (_block_matrix(flow_cols, other_cols, blocks, sizes),
+                        _block_matrix(other_cols, flow_cols, blocks, sizes),
+                        _block_matrix(other_cols, other_cols, blocks, sizes),
+                        np.concatenate([rhs[c] for c in other_cols]))
+        del blocks
+        timings.add("assembly", time.perf_counter() - t0)
+        split = lambda x, cols: _split(x, cols, sizes)
+        if coupling is None:
+            return split(solver.solve(rhs_flow, K), flow_cols)
+        B, C, A, r_other = coupling
+        if solver.reuse and solver.has_factorization:
+            # the last factorisation of K preconditions the new system
+            result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other)
+            if result is not None:
+                return {**split(result[0], flow_cols), **split(result[1], other_cols)}
+        solver.factorize(K)
+        first = solver.solve(rhs_flow)
+        result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first)
+        if result is None:
+            self.gmres_fallback = True
+            return split(first, flow_cols)
+        return {**split(result[0], flow_cols), **split(result[1], other_cols)}
+
+
+def _add(a, b):
+    return b if a is None else (a if b is None else a + b)
+
+
+def _split(x: np.ndarray, cols: list, sizes: dict) -> dict[str, np.ndarray]:
+    out, start = {}, 0
+    for c in cols:
+        out[c] = x[start:start + sizes[c]]
+        start += sizes[c]
+    return out
+
+
+def assemble(model, state: State, ctx: StepContext, *, coupled: bool = True,
+             timings: Timings | None = None) -> NewtonSystem:
+    """Every balance linearised at ``state`` (the flow first: it sets ``state.flux``)."""
+    timings = timings if timings is not None else Timings()
+    linearizations = []
+    for balance in model.balances:
+        t0 = time.perf_counter()
+        linearizations.append(balance.linearize(state, ctx))
+        timings.add("assembly" if balance.owns_flux else balance.name, time.perf_counter() - t0)
+    return NewtonSystem(model, linearizations, coupled)

@@ -1,0 +1,169 @@
+"""What a solve did, as one typed report (no dict of string keys between modules).
+
+Every solver returns a :class:`SolveReport`; the transient returns a
+:class:`TransientReport` (one :class:`SolveReport`-like record per snapshot);
+``fipymodel.output.dataset`` turns (model, state, report) into the Dataset.
+The ``reason`` is always the monitor's (``convergence.py``), never written by hand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["CoarseLevel", "ContinuationReport", "Counters", "LinearStats", "SolveReport",
+           "Timings", "TransientReport", "SnapshotRecord"]
+
+
+@dataclass
+class Timings:
+    """Wall time by phase (s): assembly of the flow rows and the Jacobian, linear
+    solves, each other balance by name, coarse levels, continuation."""
+
+    assembly: float = 0.0
+    linear: float = 0.0
+    balances: dict[str, float] = field(default_factory=dict)
+    coarse_levels: float = 0.0
+    continuation: float = 0.0
+    total: float = 0.0
+
+    def add(self, phase: str, seconds: float) -> None:
+        """Add to ``assembly``/``linear`` or to the balance called ``phase``."""
+        if phase in ("assembly", "linear"):
+            setattr(self, phase, getattr(self, phase) + seconds)
+        else:
+            self.balances[phase] = self.balances.get(phase, 0.0) + seconds
+
+    @property
+    def other(self) -> float:
+        return (self.total - self.assembly - self.linear - sum(self.balances.values())
+                - self.coarse_levels - self.continuation)
+
+
+@dataclass
+class LinearStats:
+    """Work of the sparse direct solver (and the Krylov iterations it preconditioned)."""
+
+    backend: str = "none"
+    factorizations: int = 0
+    solves: int = 0
+    krylov_iterations: int = 0
+    factor_time: float = 0.0
+    solve_time: float = 0.0
+
+    def __iadd__(self, other: "LinearStats") -> "LinearStats":
+        self.backend = other.backend if self.backend == "none" else self.backend
+        for name in ("factorizations", "solves", "krylov_iterations", "factor_time", "solve_time"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        return self
+
+
+@dataclass
+class Counters:
+    """Events of a Newton solve: line-search halvings, block-GMRES fallbacks (a
+    flow-only step and a segregated update of the other balances), trial steps
+    rejected because a law overflowed, cells projected onto their bounds."""
+
+    damped_steps: int = 0
+    gmres_fallbacks: int = 0
+    nonfinite_trial_steps: int = 0
+    projected_cells_last_iteration: int = 0
+    projected_cells_total: int = 0
+
+    def __iadd__(self, other: "Counters") -> "Counters":
+        for name in ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
+                     "projected_cells_total"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        return self
+
+
+@dataclass
+class CoarseLevel:
+    """One grid-sequencing level: its n, Newton iterations and wall time (None: it stopped)."""
+
+    n: int
+    iterations: int | None
+    wall_time: float
+    reason: str
+
+
+@dataclass
+class ContinuationReport:
+    """The pseudo-transient start: steps, failures, whether it settled, where it ended."""
+
+    steps: int
+    failed_steps: int
+    nonfinite_steps: int
+    settled: bool
+    time: float
+    last_change: float
+    wall_time: float
+    cold_start_failure: str = ""
+
+
+@dataclass
+class SolveReport:
+    """What one steady solve (or one time step) did."""
+
+    solver: str
+    reason: str = "running"
+    iterations: int = 0
+    #: final scale-free residuals by equation (of the returned fields)
+    residuals: dict[str, float] = field(default_factory=dict)
+    #: the residuals of every iteration
+    history: list[dict[str, float]] = field(default_factory=list)
+    timings: Timings = field(default_factory=Timings)
+    linear: LinearStats = field(default_factory=LinearStats)
+    counters: Counters = field(default_factory=Counters)
+    #: effective relaxation factors of a segregated solve (SIMPLEC: pressure 1)
+    relaxation: dict[str, float] = field(default_factory=dict)
+    coarse_levels: list[CoarseLevel] = field(default_factory=list)
+    continuation: ContinuationReport | None = None
+
+    @property
+    def converged(self) -> bool:
+        return self.reason == "converged"
+
+    @property
+    def wall_time(self) -> float:
+        return self.timings.total
+
+    def absorb_coarse(self, levels: list[tuple[CoarseLevel, "SolveReport | None"]]) -> None:
+        """Add the coarse levels' time, counters and linear work to this report."""
+        for level, report in levels:
+            self.coarse_levels.append(level)
+            self.timings.coarse_levels += level.wall_time
+            self.timings.total += level.wall_time
+            if report is not None:
+                self.counters += report.counters
+
+
+@dataclass
+class SnapshotRecord:
+    """The steps up to one snapshot: the first failing step's reason sticks."""
+
+    time: float
+    reason: str
+    worst_residual: float
+    steps: int
+    newton_iterations: int
+    residuals: dict[str, float]
+    wall_time: float
+
+
+@dataclass
+class TransientReport:
+    """A transient run: its snapshots' records and the step statistics."""
+
+    solver: str = "implicit-euler"
+    snapshots: list[SnapshotRecord] = field(default_factory=list)
+    steps: int = 0
+    largest_dt: float = 0.0
+    relative_change_last_snapshots: float = float("nan")
+    relative_change_times: tuple[float, float] | None = None
+    initial_state: str = "empty"
+    linear: LinearStats = field(default_factory=LinearStats)
+    wall_time: float = 0.0
+
+    @property
+    def reason(self) -> str:
+        return self.snapshots[-1].reason if self.snapshots else "running"

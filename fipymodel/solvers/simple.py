@@ -1,0 +1,201 @@
+"""SIMPLE / SIMPLEC pressure-velocity coupling (segregated steady solver).
+
+One sweep, with under-relaxation alpha_u of the momentum and alpha_p of the
+pressure:
+
+1. momentum predictor: ``(A + (1 - alpha_u)/alpha_u a_P) v* = b - V grad p + T(v)
+   + (1 - alpha_u)/alpha_u a_P v`` for both components with one factorisation
+   (the transpose viscous term T is lagged);
+2. Rhie-Chow fluxes F* of (v*, p) with the unrelaxed D = V / a_P;
+3. pressure correction, a FiPy ``DiffusionTerm(coeff=Dc_f)`` for p' with
+   p' = 0 on open faces: ``div(Dc grad p') = sum_f F*``; ``Dc = alpha_u V / a_P``
+   (SIMPLE) or ``V / (a_P / alpha_u - sum a_nb)`` (SIMPLEC);
+4. corrections ``v = v* - Dc grad p'``, ``p += alpha_p p'``, ``F = F* - Dc_f A_f dp'/dn``.
+
+The relaxation only shapes the path: the converged fields make the same
+unrelaxed residuals vanish as the coupled solver (see ``coupled.py``).
+Matrices and factorisations are reused while their coefficients are frozen
+(constant viscosity without inertia).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import fipy
+
+from fipymodel.balances.base import State, StepContext
+from fipymodel.fv.operators import term_matrix
+from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances
+from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.newton import segregated_update, transport_solver
+from fipymodel.solvers.report import SolveReport
+
+__all__ = ["solve_simple"]
+
+#: sweeps within which a SIMPLE(C) residual not yet at round-off halves: the
+#: paper and funnel scenes at n = 20 (SIMPLEC, 0.9) lose a factor 0.64 per 4
+#: sweeps near 1e-14, so 50 sweeps (a factor 3e-3) without halving is stagnation
+SWEEPS_PER_HALVING = 50
+
+
+class _PressureCorrection:
+    """``div(Dc grad p') = sum_f F*`` as a FiPy ``DiffusionTerm`` with p' = 0 on open faces."""
+
+    def __init__(self, disc):
+        self.disc = disc
+        mesh = disc.mesh
+        self.var = fipy.CellVariable(mesh=mesh, name="p'")
+        if not disc.closed:
+            self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=disc.ops.open) > 0.5)
+        self.coefficient = fipy.FaceVariable(mesh=mesh, name="Dc_f")
+        self.solver = DirectSolver()
+
+    def factorize(self, dc_face: np.ndarray) -> None:
+        self.coefficient.setValue(dc_face)
+        L, _ = term_matrix(fipy.DiffusionTerm(coeff=self.coefficient), self.var)
+        if self.disc.closed:
+            col, row = self.disc.mean_pressure_border()
+            L = sp.bmat([[L, col], [row, None]])
+        self.solver.factorize(L)
+
+    def solve(self, flux_star: np.ndarray) -> np.ndarray:
+        rhs = self.disc.ops.S @ flux_star
+        if self.disc.closed:
+            rhs = np.append(rhs, 0.0)
+        return self.solver.solve(rhs)[:self.disc.nc]
+
+
+class _Sweep:
+    """One SIMPLE(C) sweep's algorithm steps (see the module docstring)."""
+
+    def __init__(self, model, variant: str, alpha_u: float, alpha_p: float, report: SolveReport):
+        self.model, self.flow, self.disc = model, model.flow, model.flow.disc
+        self.variant, self.alpha_u, self.alpha_p = variant, alpha_u, alpha_p
+        self.report = report
+        self.momentum_solver = DirectSolver()
+        self.correction = _PressureCorrection(self.disc)
+        self.transport = transport_solver()
+        #: coefficients frozen: constant viscosity, no inertia, nothing transported
+        self.frozen = not self.disc.inertia and not self.flow.varies and not model.transported
+        self.mom = None
+
+    def residuals(self, state: State) -> dict[str, float]:
+        """Assemble the momentum system at ``state`` (new fluxes) and every residual."""
+        t0 = time.perf_counter()
+        self.eta_face = self.flow.eta_face(state)
+        if not (self.frozen and self.mom is not None):
+            self.mom = self.disc.momentum(state, self.eta_face)
+        self.D = self.disc.face_D(self.mom.a_p)
+        state.flux = self.disc.face_flux(state, self.D)
+        lin = self.flow.residuals_of(state, self.mom, self.eta_face)
+        self.report.timings.add("assembly", time.perf_counter() - t0)
+        for balance in self.model.transported:
+            lin.update(balance.residuals(state, StepContext()))
+        return lin
+
+    def predictor(self, state: State):
+        """Relaxed momentum predictor v* (transpose term lagged) and the correction coefficient."""
+        t0 = time.perf_counter()
+        disc, mom, alpha_u = self.disc, self.mom, self.alpha_u
+        extra = (1.0 - alpha_u) / alpha_u * mom.a_p
+        bx = mom.bx - disc.vgrad_p[0](state["p"]) + extra * state["vx"]
+        by = mom.by - disc.vgrad_p[1](state["p"]) + extra * state["vy"]
+        if self.flow.transpose_term:
+            ((Txu, Txw), (Tyu, Tyw)), (cx, cy) = disc.transpose_operator(self.eta_face)
+            bx += Txu @ state["vx"] + Txw @ state["vy"] + cx
+            by += Tyu @ state["vx"] + Tyw @ state["vy"] + cy
+        if self.variant == "simplec":
+            neighbours = -(np.asarray(mom.A.sum(axis=1)).ravel() - mom.A.diagonal())
+            dc_cell = disc.ops.volumes / (mom.a_p / alpha_u - neighbours)
+        else:
+            dc_cell = alpha_u * disc.ops.volumes / mom.a_p
+        dc_face = disc.ops.interpolate_cell_field(dc_cell) * disc.not_wall
+        self.report.timings.add("assembly", time.perf_counter() - t0)
+        if not (self.frozen and self.momentum_solver.factorizations):
+            self.momentum_solver.factorize(mom.A + sp.diags(extra))
+        star = State({"vx": self.momentum_solver.solve(bx), "vy": self.momentum_solver.solve(by),
+                      "p": state["p"]}, state.flux)
+        return star, dc_cell, dc_face
+
+    def correct(self, state: State, star: State, dc_cell, dc_face) -> None:
+        """Pressure correction p' and the corrected velocity, pressure and fluxes."""
+        disc = self.disc
+        flux_star = disc.face_flux(star, self.D)
+        if not (self.frozen and self.correction.solver.factorizations):
+            t0 = time.perf_counter()
+            self.correction.factorize(dc_face)
+            self.report.timings.add("assembly", time.perf_counter() - t0)
+        p_corr = self.correction.solve(flux_star)
+        state["vx"] = star["vx"] - dc_cell * (disc.grad_p[0].M @ p_corr)
+        state["vy"] = star["vy"] - dc_cell * (disc.grad_p[1].M @ p_corr)
+        state["p"] = state["p"] + self.alpha_p * p_corr
+        state.flux = flux_star - dc_face * disc.ops.areas * (disc.p_normal_grad.M @ p_corr)
+
+    def transport_update(self, state: State) -> None:
+        if self.model.transported:
+            t0 = time.perf_counter()
+            segregated_update(self.model, state, StepContext(), self.transport)
+            self.report.timings.add(self.model.transported[0].name, time.perf_counter() - t0)
+
+
+def _check_relaxation(name, value, allow_one=True):
+    upper_ok = value <= 1 if allow_one else value < 1
+    if not (isinstance(value, (int, float)) and 0 < value and upper_ok):
+        raise ValueError(f"{name}={value!r} must lie in (0, 1{']' if allow_one else ')'}")
+
+
+def solve_simple(model, state: State | None = None, *,
+                 tolerances: Tolerances = Tolerances(max_iterations=20000),
+                 relax_velocity: float = 0.9, relax_pressure: float = 0.2,
+                 variant: str = "simplec", strict: bool = True,
+                 progress=None) -> tuple[State, SolveReport]:
+    """Steady flow (and the other balances) by SIMPLE or SIMPLEC sweeps.
+
+    ``variant="simplec"`` (default) uses the SIMPLEC correction coefficient
+    and full pressure correction (``relax_pressure`` is then ignored: the
+    report's ``relaxation`` holds the factors used).
+    """
+    if variant not in ("simple", "simplec"):
+        raise ValueError(f"variant={variant!r} must be 'simple' or 'simplec'")
+    _check_relaxation("relax_velocity", relax_velocity, allow_one=False)
+    _check_relaxation("relax_pressure", relax_pressure)
+    state = state if state is not None else model.initial_state()
+    alpha_u = float(relax_velocity)
+    alpha_p = 1.0 if variant == "simplec" else float(relax_pressure)
+    report = SolveReport(solver=variant, relaxation={"velocity": alpha_u, "pressure": alpha_p})
+    names = list(model.flow.residual_names) + [n for b in model.transported
+                                               for n in b.residual_names]
+    monitor = Monitor(tolerances=tolerances.for_residuals(names),
+                      growth_limit=tolerances.growth_limit,
+                      max_iterations=tolerances.max_iterations, label=variant,
+                      hint="lower relax_velocity (e.g. 0.7) and relax_pressure (e.g. 0.1)",
+                      progress=progress, stagnation_window=SWEEPS_PER_HALVING,
+                      history=report.history)
+    sweep = _Sweep(model, variant, alpha_u, alpha_p, report)
+    t_start = time.perf_counter()
+    residuals = {}
+    iteration = 0
+    for iteration in range(tolerances.max_iterations + 1):
+        residuals = sweep.residuals(state)
+        if monitor.check(iteration, residuals):
+            break
+        if iteration == tolerances.max_iterations:
+            monitor.not_converged(iteration, residuals, strict)
+            break
+        try:
+            star, dc_cell, dc_face = sweep.predictor(state)
+            sweep.correct(state, star, dc_cell, dc_face)
+        except LinearSolveError as exc:
+            raise SolverDivergedError("diverged-linear-solve", iteration, residuals,
+                                      "lower the relaxation factors", str(exc)) from exc
+        sweep.transport_update(state)
+    report.reason, report.iterations, report.residuals = monitor.reason, iteration, residuals
+    report.linear = sweep.momentum_solver.stats()
+    report.linear += sweep.correction.solver.stats()
+    report.timings.linear = report.linear.factor_time + report.linear.solve_time
+    report.linear += sweep.transport.stats()
+    report.timings.total = time.perf_counter() - t_start
+    return state, report

@@ -1,0 +1,179 @@
+"""Transient runs: implicit Euler in time, with an adaptive step.
+
+Each step solves the implicit-Euler equations of every balance at ``t + dt``
+(each balance with its ``TransientTerm``) by the block-Newton steps of the
+steady solver, to the scene's tolerance.  With ``adaptive_dt`` the step
+doubles per step (up to ``dt_max``) while a step converges in few iterations
+and shrinks by 4 on a failed step (``timestep.StepController``); it is cut
+to land exactly on each snapshot time, so reaching t = 105 from dt = 0.001
+takes tens of steps, not 10^5.
+
+Each snapshot's ``reason`` is computed from the steps that led to it:
+``converged`` only if every step so far ended with the monitor's
+``converged`` and every final residual within the tolerance; otherwise the
+first failing step's reason (the monitor's, or ``not-converged`` when a
+residual is above the tolerance) sticks to all later snapshots.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from fipymodel.balances.base import State, StepContext
+from fipymodel.laws.production import LawError
+from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
+                                           law_stop)
+from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.newton import apply_correction, transport_solver
+from fipymodel.solvers.newton_system import assemble
+from fipymodel.solvers.report import SnapshotRecord, TransientReport
+from fipymodel.solvers.timestep import StepController
+
+__all__ = ["march", "implicit_euler_step", "relative_state_change", "StepLog"]
+
+log = logging.getLogger("fipymodel")
+
+MIN_DT = 1e-9
+
+
+@dataclass
+class StepResult:
+    state: State
+    iterations: int
+    residuals: dict
+    reason: str
+
+
+def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
+                        max_iterations: int = 30, solver: DirectSolver | None = None) -> StepResult:
+    """One implicit-Euler step from ``old`` (raises the monitor's stop if it fails)."""
+    solver = solver or DirectSolver(backend="auto")
+    transport = transport_solver()
+    ctx = StepContext(dt, old)
+    state = old.copy()
+    names = list(model.flow.residual_names) + [n for b in model.transported
+                                               for n in b.residual_names]
+    # growth_floor=1: a step starts from the old state, whose residual can be
+    # 1e-17 (a filled crusher at rest), so any growth test would call the
+    # first Newton update a divergence; a bad step shows as NaN or as
+    # max_iterations, and the caller then shortens dt
+    monitor = Monitor(tolerances={n: tolerance for n in names}, label=f"step dt={dt:.3g}",
+                      log_every=1e9, growth_floor=1.0, hint="reduce dt (or keep adaptive_dt on)")
+    projected = 0
+    for it in range(max_iterations + 1):
+        system = assemble(model, state, ctx)
+        if monitor.check(it, system.residuals):
+            if not projected:
+                return StepResult(state, it, system.residuals, monitor.reason)
+            # small residuals of a field clipped onto its bounds are not a solution
+            monitor.veto(it, f"{projected} cells were projected onto their bounds")
+        if it == max_iterations:
+            monitor.not_converged(it, system.residuals)
+        projected = apply_correction(model, state, system, system.correction(solver, _NoTimings()),
+                                     ctx=ctx, solver=transport)
+    raise AssertionError("unreachable")
+
+
+class _NoTimings:
+    """Timings a time step does not keep."""
+
+    def add(self, phase: str, seconds: float) -> None:
+        pass
+
+
+def relative_state_change(a: State, b: State, names) -> float:
+    """Largest max-norm change of the fields ``names`` relative to each field's scale."""
+    num = 0.0
+    for name in names:
+        x, y = a[name], b[name]
+        scale = max(np.abs(x).max(), np.abs(y).max(), 1e-300)
+        num = max(num, np.abs(x - y).max() / scale)
+    return float(num)
+
+
+@dataclass
+class StepLog:
+    """What the steps so far did: counts, the worst final residual, the first failure."""
+
+    tolerance: float
+    steps: int = 0
+    iterations: int = 0
+    largest_dt: float = 0.0
+    worst_residual: float = 0.0
+    reason: str = "converged"
+
+    def add(self, dt: float, iterations: int, residuals: dict, monitor_reason: str) -> None:
+        """Count one accepted step; the first one that did not converge names the reason."""
+        self.steps += 1
+        self.iterations += iterations
+        self.largest_dt = max(self.largest_dt, dt)
+        worst = max(residuals.values(), default=0.0)
+        self.worst_residual = max(self.worst_residual, worst)
+        if self.reason == "converged":
+            if monitor_reason != "converged":
+                self.reason = monitor_reason
+            elif not worst <= self.tolerance:
+                self.reason = "not-converged"
+
+
+def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: bool,
+          tolerance: float, initial: str, linear_backend: str = "auto",
+          progress=None) -> tuple[list[State], TransientReport]:
+    """March from the ``initial`` state through the snapshot ``times``.
+
+    Returns the state at each time and the :class:`TransientReport` (one
+    :class:`SnapshotRecord` per time, the steps taken, the largest dt and the
+    relative change between the last two snapshots).
+    """
+    state = model.initial_state(initial)
+    names = [u.name for u in model.unknowns]
+    t = 0.0
+    control = StepController(dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
+    solver = DirectSolver(backend=linear_backend)
+    t0 = time.perf_counter()
+    steps_log = StepLog(tolerance=tolerance)
+    report = TransientReport(initial_state=initial)
+    states, last_residuals = [], {}
+    for target in times:
+        while t < target * (1 - 1e-12):
+            step = control.step_to(t, target)
+            try:
+                result = implicit_euler_step(model, state, step, tolerance=tolerance,
+                                             solver=solver)
+            except SolverStagnatedError:
+                raise                       # round-off: a smaller dt cannot help
+            except LawError as exc:
+                raise law_stop(exc, steps_log.steps, last_residuals) from exc
+            except (SolverDivergedError, LinearSolveError, FloatingPointError) as exc:  # noqa: PERF203
+                if not control.failed(step):
+                    raise SolverDivergedError(
+                        "diverged-time-step", steps_log.steps, getattr(exc, "residuals", {}),
+                        "use a smaller dt" + ("" if adaptive_dt else " or adaptive_dt=true"),
+                        f"the step from t={t:.6g} with dt={step:.3g} failed: {exc}") from exc
+                log.info("step from t=%.6g failed (dt=%.3g: %s); retrying with dt=%.3g", t, step,
+                         exc, control.dt)
+                continue
+            state, t, last_residuals = result.state, t + step, result.residuals
+            log.debug('t=%.4g dt=%.3g its=%d', t, step, result.iterations)
+            steps_log.add(step, result.iterations, last_residuals, result.reason)
+            if progress is not None:
+                progress(steps_log.steps, {"t": t, **last_residuals})
+            control.accepted(step, result.iterations)
+        if states:
+            report.relative_change_last_snapshots = relative_state_change(state, states[-1], names)
+            report.relative_change_times = (report.snapshots[-1].time, t)
+        states.append(state.copy())
+        wall = time.perf_counter() - t0
+        report.snapshots.append(SnapshotRecord(t, steps_log.reason, steps_log.worst_residual,
+                                               steps_log.steps, steps_log.iterations,
+                                               dict(last_residuals), wall))
+        log.info("snapshot t=%.6g after %d steps (%.1f s): %s", t, steps_log.steps, wall,
+                 steps_log.reason)
+    report.steps, report.largest_dt = steps_log.steps, steps_log.largest_dt
+    report.linear = solver.stats()
+    report.wall_time = time.perf_counter() - t0
+    return states, report

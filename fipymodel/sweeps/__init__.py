@@ -1,0 +1,1 @@
+"""Parametric studies: many scenes, one Dataset with the swept parameters as dimensions."""

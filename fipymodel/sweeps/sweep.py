@@ -1,0 +1,265 @@
+"""Parametric studies: many scenes, one Dataset with the swept parameters as dimensions.
+
+    ds = fm.sweep(fm.scene("paper", n=50), lam=[0.05, 0.125, 0.2], alpha=[1.0, 1.575])
+    ds["J"].sel(y=0.01, method="nearest").plot(col="alpha", hue="lam")
+
+Keyword axes form a Cartesian product; ``zipped={"eta0": [...], "eta_star": [...]}``
+adds one dimension (``zip_dim``, default ``"zip"``) along which the lists
+advance together.  Each case's solver statistics (``converged``,
+``iterations``, ``wall_time_s``, final residuals) are variables along the
+sweep dimensions.  A case that fails does not abort the study: its slice is
+NaN, its message is kept in ``error`` and counted in ``failed_cases``.  A
+variable that only some cases have (J when ``grinding`` is swept with
+``"none"``) is kept, NaN where absent.  Parameters that change the grid or
+the time axis (n, the geometry, ``domain``, ``transient``, ``snapshots``, and
+``t_end`` of a transient scene) cannot be swept into one Dataset; repeated
+values are solved once, with a warning.
+
+Execution (:mod:`fipymodel.sweeps.execution`): ``workers=N`` runs cases on N local
+processes, ``scheduler=ADDRESS`` (or a ``distributed.Client``) on a
+dask.distributed cluster, which stops with a message naming the scheduler
+when no worker is connected for ``dask_timeout`` seconds.  With ``store=DIR``
+every finished case is written to DIR as it completes (keyed by a hash of its
+scene, with a checksum, under a lock while it is solved: see
+:mod:`fipymodel.sweeps.casestore`), so a rerun of an interrupted study only solves
+the cases that are missing, and concurrent studies share the work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import itertools
+import logging
+import math
+import tempfile
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from fipymodel.sweeps.casestore import CaseStore
+from fipymodel.sweeps.execution import ClusterError, execute
+from fipymodel.scenes.parameters import PARAMETERS, ParameterError
+from fipymodel.scenes.scene import Scene
+
+__all__ = ["sweep", "plan_cases", "Case", "CaseStore", "ClusterError", "EXECUTION_ATTRS"]
+
+log = logging.getLogger("fipymodel")
+
+GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "mask", "transient", "domain", "snapshots")
+STATS = ("converged", "iterations", "wall_time_s", "residual_momentum", "residual_continuity",
+         "residual_microinertia", "outflow_rate", "max_p", "min_J", "max_J")
+#: attributes that describe how a study ran, not what it computed
+EXECUTION_ATTRS = ("study_wall_time_s", "cases_run", "cases_reused", "workers", "scheduler")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One point of a study: its position along the sweep dimensions and its scene."""
+
+    index: tuple
+    scene: Scene
+
+    @property
+    def key(self) -> str:
+        """Stable name of the case: a hash of every scene parameter."""
+        text = repr(sorted(self.scene.parameters().items()))
+        return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _check_axis(scene: Scene, name: str, values) -> None:
+    """Refuse what cannot be swept; warn about repeated values."""
+    if name in GRID_PARAMETERS or (name == "t_end" and scene.transient):
+        raise ParameterError(f"cannot sweep {name!r}: it changes the grid or the time axis, so "
+                             "the cases do not share dimensions; set it in the scene and run "
+                             "separate sweeps")
+    if name not in PARAMETERS:
+        raise ParameterError(f"unknown parameter {name!r} (not sweepable); sweepable: "
+                             f"{', '.join(sorted(set(PARAMETERS) - set(GRID_PARAMETERS)))}")
+    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__len__"):
+        raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
+    if len(values) == 0:
+        raise ParameterError(f"axis {name!r} has no values")
+
+
+def _warn_repeats(label: str, values: list) -> None:
+    repeats = [v for i, v in enumerate(values) if v in values[:i]]
+    if repeats:
+        log.warning("sweep %s has repeated values %s: each is solved once and appears more than "
+                    "once along the dimension", label, repeats)
+
+
+def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: str = "zip"):
+    """The study's dimensions, coordinates and cases (every scene validated first)."""
+    zipped = dict(zipped or {})
+    for name, values in {**axes, **zipped}.items():
+        _check_axis(scene, name, values)
+    both = set(axes) & set(zipped)
+    if both:
+        raise ParameterError(f"{sorted(both)[0]!r} is both a product axis and a zipped list")
+    if not axes and not zipped:
+        raise ParameterError("sweep needs at least one parameter axis, e.g. lam=[0.1, 0.2]")
+    lengths = {name: len(v) for name, v in zipped.items()}
+    if len(set(lengths.values())) > 1:
+        raise ParameterError(f"zipped lists must have the same length; got {lengths}")
+    if zip_dim in axes:
+        raise ParameterError(f"zip_dim={zip_dim!r} is also a product axis; choose another name")
+    for name, values in axes.items():
+        _warn_repeats(f"axis {name!r}", list(values))
+    if zipped:
+        _warn_repeats(f"zipped lists {sorted(zipped)}", list(zip(*zipped.values())))
+    dims = {name: list(values) for name, values in axes.items()}
+    coords = {name: (name, list(values)) for name, values in axes.items()}
+    per_dim = [[{name: v} for v in values] for name, values in axes.items()]
+    if zipped:
+        k = next(iter(lengths.values()))
+        dims[zip_dim] = list(range(k))
+        coords[zip_dim] = (zip_dim, np.arange(k))
+        coords.update({name: (zip_dim, list(values)) for name, values in zipped.items()})
+        per_dim.append([{name: values[i] for name, values in zipped.items()} for i in range(k)])
+    index_ranges = [range(len(values)) for values in dims.values()]
+    cases = []
+    for index in itertools.product(*index_ranges):
+        changes = {}
+        for d, i in enumerate(index):
+            changes.update(per_dim[d][i])
+        cases.append(Case(index, scene.replace(**changes)))
+    return dims, coords, cases
+
+
+def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", workers: int = 1,
+          scheduler=None, store=None, progress: bool = True, dask_timeout: float = 60.0,
+          **axes) -> xr.Dataset:
+    """Solve ``scene`` for every combination of the ``axes`` values (see the module docstring).
+
+    ``workers=1`` (the default) solves in this process; ``workers=N`` starts N
+    processes, which re-import the calling script: guard it with
+    ``if __name__ == "__main__":`` (``fipymodel study`` runs one per CPU).
+    ``store`` (a directory) keeps finished cases so that a rerun skips them;
+    without it a temporary directory is used and removed afterwards.
+    ``dask_timeout``: seconds without any dask worker before the study stops
+    with :class:`~fipymodel.sweeps.execution.ClusterError`.
+    """
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ParameterError(f"workers={workers!r} must be an integer >= 1")
+    if not isinstance(dask_timeout, (int, float)) or not (0 < dask_timeout < math.inf):
+        raise ParameterError(f"dask_timeout={dask_timeout!r} must be a positive number of seconds")
+    dims, coords, cases = plan_cases(scene, axes, zipped, zip_dim)
+    t0 = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        user_store = store is not None
+        if not user_store:
+            store = stack.enter_context(tempfile.TemporaryDirectory(prefix="fipymodel-study-"))
+        case_store = stack.enter_context(CaseStore(store))
+        results = {}
+        for case in cases:
+            if case.key not in results and (found := case_store.load(case)) is not None:
+                results[case.key] = found
+        pending = list({c.key: c for c in cases if c.key not in results}.values())
+        try:
+            run = _run_pending(pending, case_store, results, len(cases), progress,
+                               workers=workers, scheduler=scheduler, dask_timeout=dask_timeout)
+        except ClusterError as exc:
+            kept = len([p for p in case_store.dir.iterdir() if p.suffix in (".nc", ".failed")])
+            if user_store and kept:
+                raise ClusterError(f"{exc}; {kept} finished cases are kept in {store}: rerun "
+                                   "to resume") from None
+            raise
+        loaded = [_result(case_store, results, case) for case in cases]
+    ds = _assemble(dims, coords, loaded, swept=[*axes, *(zipped or {})])
+    ds.attrs.update({"study_wall_time_s": time.perf_counter() - t0, "cases_run": run,
+                     "cases_reused": len(cases) - run, "workers": workers,
+                     "scheduler": str(scheduler) if scheduler is not None else "none"})
+    return ds
+
+
+def _run_pending(pending, store: CaseStore, results: dict, total: int, progress: bool,
+                 **execution) -> int:
+    """Run the cases (saved as they finish); keep ``error`` messages; return how many ran here."""
+    bar = None
+    if progress and pending:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=total, initial=total - len(pending), desc="study", unit="case")
+    run = 0
+    try:
+        with contextlib.closing(execute(pending, store, **execution)) as events:
+            for case, status, payload in events:
+                run += status != "reused"
+                if status in ("failed", "error"):
+                    log.warning("case %s %s: %s", _label(case), status, payload)
+                if status == "error":
+                    results[case.key] = (None, payload)
+                if bar is not None:
+                    bar.update(1)
+                    if status == "ok":
+                        bar.set_postfix(last=f"{payload.attrs['wall_time_s']:.1f}s")
+    finally:
+        if bar is not None:
+            bar.close()
+    return run
+
+
+def _result(store: CaseStore, results: dict, case: Case):
+    """(Dataset or None, error message) of one case, read from the store once."""
+    if case.key not in results:
+        found = store.load(case)
+        results[case.key] = found if found is not None else (
+            None, "its store file is missing or damaged after solving; rerun the study")
+    return results[case.key]
+
+
+def _label(case: Case) -> str:
+    return f"#{case.index} ({case.scene.name})"
+
+
+def _same_in_all(key, present) -> bool:
+    values = [ds.attrs.get(key) for ds in present]
+    return all(np.array_equal(np.asarray(v), np.asarray(values[0])) for v in values)
+
+
+def _numeric(value) -> bool:
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, (bool, np.bool_))
+
+
+def _union(names_per_case) -> list:
+    """Names in order of first appearance over the cases."""
+    return list(dict.fromkeys(itertools.chain.from_iterable(names_per_case)))
+
+
+def _assemble(dims: dict, coords: dict, loaded, swept) -> xr.Dataset:
+    """Stack the cases' fields and statistics along the sweep dimensions (NaN where a case
+    failed or does not have the variable)."""
+    names = tuple(dims)
+    shape = tuple(len(v) for v in dims.values())
+    present = [ds for ds, _ in loaded if ds is not None]
+    data = {}
+    for var in _union(ds.data_vars for ds in present):
+        if var == "mask":
+            continue
+        example = next(ds[var] for ds in present if var in ds.data_vars)
+        blank = np.full(example.shape, np.nan)
+        stack = np.stack([ds[var].values if ds is not None and var in ds.data_vars else blank
+                          for ds, _ in loaded])
+        data[var] = ((*names, *example.dims), stack.reshape(shape + example.shape), example.attrs)
+    keys = _union(ds.attrs for ds in present)
+    varying = [k for k in keys if k not in coords and k not in STATS and not _same_in_all(k, present)
+               and _numeric(next(ds.attrs[k] for ds in present if k in ds.attrs))]
+    for stat in [s for s in STATS if s in keys] + varying:
+        vals = [float(ds.attrs[stat]) if ds is not None and stat in ds.attrs else np.nan
+                for ds, _ in loaded]
+        data[stat] = (names, np.array(vals).reshape(shape))
+    data["error"] = (names, np.array([msg for _, msg in loaded], dtype=object).reshape(shape),
+                     {"long_name": "error message of a failed case ('' if it ran)"})
+    template = present[0] if present else xr.Dataset()
+    ds = xr.Dataset(data, coords={**coords, **{c: template[c] for c in template.coords}})
+    if "mask" in template:
+        ds["mask"] = template["mask"]
+    attrs = {k: v for k, v in template.attrs.items()
+             if k not in swept and k not in STATS and k not in varying
+             and all(k in d.attrs for d in present) and _same_in_all(k, present)}
+    attrs.update({"swept": ", ".join(swept), "cases": len(loaded),
+                  "failed_cases": sum(bool(msg) for _, msg in loaded)})
+    ds.attrs = attrs
+    return ds

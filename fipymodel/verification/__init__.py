@@ -1,0 +1,1 @@
+"""Exact and manufactured solutions the tests and studies compare with."""

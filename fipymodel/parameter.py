@@ -1,16 +1,23 @@
 """A declared parameter: name, type, default, allowed range, unit, meaning, user.
 
 One :class:`Parameter` declares everything about a value a user may set, and
-is the only place that checks it.  The scene's table
-(``fipymodel.scenes.parameters.PARAMETERS``) is made of them, and so is the
-``parameters`` tuple of a balance written outside the package::
+is the only place that checks it.  Each module declares the parameters it
+uses (a balance in its ``parameters`` class attribute, the geometry and the
+solvers in module tuples such as ``GRID_PARAMETERS``) and checks values with
+them; the scene's table (``fipymodel.scenes.parameters.PARAMETERS``) collects
+those declarations.  A balance written outside the package declares its own::
 
-    from fipymodel.parameter import Parameter
+    from fipymodel.parameter import Parameter, number
 
     D = Parameter("D", float, default=0.1, low=0.0, low_open=True, unit="1",
                   doc="diffusivity", used_by="scalar")
     D.check(0.5)        # 0.5; D.check(0) raises ParameterError naming D
     D.parse("0.5")      # a ``--set D=0.5`` string, converted and checked
+    D = number("D", float, 0.1, 0.0, 1e3, "diffusivity", low_open=True,
+               used_by="scalar")          # the same with a finite upper bound
+
+:func:`number`, :func:`switch` and :func:`choice` are the short forms of the
+three kinds; :func:`used_by` names the user of a group of them.
 
 A foundation module: it imports nothing from fipymodel.
 """
@@ -18,6 +25,7 @@ A foundation module: it imports nothing from fipymodel.
 from __future__ import annotations
 
 import collections.abc
+import dataclasses
 import math
 import numbers
 import textwrap
@@ -26,7 +34,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["Parameter", "ParameterError", "FLOATS", "parameter_docs", "parameter_table"]
+__all__ = ["Parameter", "ParameterError", "FLOATS", "choice", "number", "parameter_docs",
+           "parameter_table", "switch", "used_by"]
 
 #: ``kind`` of a parameter holding a tuple of numbers (each within low, high)
 FLOATS = tuple[float, ...]
@@ -228,6 +237,35 @@ class Parameter:
                 + textwrap.fill(text + ".", width=75, initial_indent="    ",
                                 subsequent_indent="    ", break_on_hyphens=False,
                                 break_long_words=False))
+
+
+def number(name: str, kind: Any, default, low: float, high: float, doc: str,
+           **options) -> Parameter:
+    """A number in ``[low, high]``: ``kind`` is ``float``, ``int`` or :data:`FLOATS`.
+
+    ``options`` are the other :class:`Parameter` fields (``low_open``,
+    ``used_by``, ...); ``unit`` is "1" (dimensionless) unless given.
+    """
+    options.setdefault("unit", "1")
+    return Parameter(name, kind, default, low=low, high=high, doc=doc, **options)
+
+
+def switch(name: str, default: bool, doc: str, **options) -> Parameter:
+    """A true/false parameter (``options``: other :class:`Parameter` fields)."""
+    return Parameter(name, bool, default, doc=doc, **options)
+
+
+def choice(name: str, allowed: tuple[str, ...], default: str, doc: str, **options) -> Parameter:
+    """One of the strings ``allowed`` (``options``: other :class:`Parameter`
+    fields, e.g. ``callable_ok=True`` for a law that may be a Python callable)."""
+    return Parameter(name, tuple(allowed), default, doc=doc, **options)
+
+
+def used_by(user: str, *parameters: Parameter) -> tuple[Parameter, ...]:
+    """``parameters`` with ``used_by`` set to ``user`` (a group's declaration);
+    one that already names ``user`` is kept as it is (the same object)."""
+    return tuple(p if p.used_by == user else dataclasses.replace(p, used_by=user)
+                 for p in parameters)
 
 
 def parameter_docs(parameters: Iterable[Parameter]) -> str:

@@ -20,7 +20,7 @@ FORBIDDEN = {
     "laws": {"balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli"},
     "balances": {"solvers", "scenes", "output", "model", "runner", "sweeps", "cli"},
     "solvers": {"scenes", "output", "model", "runner", "sweeps", "cli"},
-    "scenes": {"solvers", "output", "model", "runner", "sweeps", "cli"},
+    "scenes": {"output", "model", "runner", "sweeps", "cli"},
     "model": {"solvers", "output", "runner", "sweeps", "cli"},
     "output": {"runner", "sweeps", "cli"},
     "sweeps": {"cli"},

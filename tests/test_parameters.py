@@ -1,6 +1,8 @@
 """Parameters are declared once: the table gives the Scene, its docs, the CLI and every check."""
 
 import ast
+import importlib
+import pkgutil
 import re
 import dataclasses
 import pathlib
@@ -9,8 +11,14 @@ import pytest
 
 import fipymodel as fm
 from fipymodel.cli import main
-from fipymodel.parameter import FLOATS, Parameter, ParameterError
+from fipymodel.balances.flow import FlowBalance
+from fipymodel.balances.microinertia import MicroinertiaBalance
+from fipymodel.laws.production import production_law
+from fipymodel.parameter import FLOATS, Parameter, ParameterError, choice, number, switch, used_by
 from fipymodel.scenes.parameters import CALLABLE_OK, PARAMETERS, parse_value
+from fipymodel.solvers.linear import DirectSolver, available_backends
+from fipymodel.solvers.simple import solve_simple
+from fipymodel.solvers.steady import SteadyStrategy
 
 PACKAGE = pathlib.Path(fm.__file__).parent
 #: Scene fields that are not parameters
@@ -182,3 +190,113 @@ def test_the_table_offers_exactly_the_laws_that_exist():
     from fipymodel.laws.viscosity import VISCOSITY_LAWS
     assert PARAMETERS["viscosity"].kind == tuple(VISCOSITY_LAWS)
     assert PARAMETERS["grinding"].kind == tuple(PRODUCTION_LAWS) + ("none",)
+
+
+def test_the_short_forms_make_the_same_parameters():
+    assert number("D", float, 0.1, 0.0, 1.0, "diffusivity", low_open=True) == Parameter(
+        "D", float, 0.1, low=0.0, high=1.0, low_open=True, unit="1", doc="diffusivity")
+    assert number("T", float, 1.0, 0.0, 9.0, "time", unit="s").unit == "s"
+    assert switch("on", True, "a switch") == Parameter("on", bool, True, doc="a switch")
+    assert choice("law", ["a", "b"], "a", "a law", callable_ok=True) == Parameter(
+        "law", ("a", "b"), "a", doc="a law", callable_ok=True)
+    group = used_by("scalar", switch("on", True, "a switch"), number("D", int, 1, 0, 9, "d"))
+    assert type(group) is tuple and [p.used_by for p in group] == ["scalar", "scalar"]
+    assert used_by("scalar", group[0])[0] is group[0]       # already its user: the same object
+
+
+@pytest.mark.parametrize("balance", [FlowBalance, MicroinertiaBalance], ids=lambda b: b.name)
+def test_a_balance_declares_its_parameters_and_the_table_holds_them(balance):
+    """The table's entry is the balance's own Parameter object, used by the balance."""
+    assert balance.parameters
+    for p in balance.parameters:
+        assert PARAMETERS[p.name] is p and p.used_by == balance.name, p.name
+    expected = {"flow": ["g", "p0", "inertia", "domain", "viscosity", "eta0", "eta_star", "lam"],
+                "microinertia": ["grinding", "alpha", "J0", "scheme"]}
+    assert [p.name for p in balance.parameters] == expected[balance.name]
+
+
+def _declarations() -> dict[int, tuple[str, Parameter]]:
+    """Every Parameter a module of the package declares (a module-level tuple of
+    Parameters, or a balance class's ``parameters``), by id, with its declarer;
+    the scenes package only collects, so it is left out."""
+    found = {}
+    for info in pkgutil.walk_packages(fm.__path__, "fipymodel."):
+        if info.name.startswith("fipymodel.scenes"):
+            continue
+        module = importlib.import_module(info.name)
+        for name, value in vars(module).items():
+            if (isinstance(value, type) and issubclass(value, fm.Balance)
+                    and value.__module__ == module.__name__):
+                name, value = f"{value.__name__}.parameters", value.parameters
+            if (isinstance(value, tuple) and value
+                    and all(isinstance(p, Parameter) for p in value)):
+                for p in value:
+                    found.setdefault(id(p), (f"{info.name}.{name}", p))
+    return found
+
+
+def test_the_table_is_exactly_the_union_of_the_declarations():
+    """No table entry that no module declares, no declaration missing from the table."""
+    declared = _declarations()
+    assert set(declared) == {id(p) for p in PARAMETERS.values()}
+    by_name = {p.name: where for where, p in declared.values()}
+    assert set(by_name) == set(PARAMETERS)
+    assert by_name["relax_velocity"] == "fipymodel.solvers.simple.SIMPLE_PARAMETERS"
+    assert by_name["linear_solver"].startswith("fipymodel.solvers.")
+    assert by_name["n"] == "fipymodel.geometry.gridcheck.GRID_PARAMETERS"
+    assert by_name["H"] == "fipymodel.geometry.shapes.GEOMETRY_PARAMETERS"
+    assert by_name["lam"] == "fipymodel.balances.flow.FlowBalance.parameters"
+    assert {p.used_by for p in PARAMETERS.values()} == {
+        "flow", "microinertia", "geometry", "grid", "solver", "newton", "simple", "transient"}
+
+
+def test_the_solvers_and_balances_check_with_the_table_entries_themselves():
+    from fipymodel.balances import microinertia
+    from fipymodel.solvers import linear, simple, steady
+    assert PARAMETERS["scheme"] is microinertia.SCHEME
+    assert PARAMETERS["relax_velocity"] is simple.RELAX_VELOCITY
+    assert PARAMETERS["relax_pressure"] is simple.RELAX_PRESSURE
+    assert PARAMETERS["linear_solver"] is linear.LINEAR_SOLVER
+    assert PARAMETERS["solver"] is steady.SOLVER
+    assert simple.VARIANT.kind == simple.VARIANTS == PARAMETERS["solver"].kind[1:]
+
+
+def _message(parameter: str, value) -> str:
+    with pytest.raises(ParameterError) as err:
+        PARAMETERS[parameter].check(value)
+    return str(err.value)
+
+
+@pytest.mark.parametrize("name, value", [("relax_velocity", 0.9995), ("relax_velocity", 0.0),
+                                         ("relax_pressure", 1.5), ("relax_pressure", True)])
+def test_solve_simple_checks_the_relaxation_with_the_table_entry(name, value):
+    """solve_simple used its own check, (0, 1) for relax_velocity, which let
+    0.9995 through that a Scene refuses; now one Parameter decides, one message."""
+    model = fm.Model(fm.scene("channel", n=10))
+    with pytest.raises(ParameterError) as err:
+        solve_simple(model, tolerances=fm.Tolerances(max_iterations=1), **{name: value})
+    assert str(err.value) == _message(name, value)
+    assert f"parameter {name}={value!r}" in str(err.value)
+    assert PARAMETERS[name].describe_range() in str(err.value)
+
+
+def test_the_solvers_check_their_choices_with_the_declared_parameters():
+    model = fm.Model(fm.scene("channel", n=10))
+    with pytest.raises(ParameterError, match=re.escape(
+            "parameter variant='coupled' is not allowed; allowed: one of simplec, simple")):
+        solve_simple(model, variant="coupled")
+    assert set(PARAMETERS["solver"].kind) == {"coupled", "simplec", "simple"}
+    with pytest.raises(ParameterError) as err:
+        SteadyStrategy(solver="magic")
+    assert str(err.value) == _message("solver", "magic")
+    with pytest.raises(ParameterError) as err:
+        DirectSolver(backend="magic")
+    assert str(err.value) == _message("linear_solver", "magic")
+    assert "allowed: one of auto, superlu, pardiso" in str(err.value)
+    if "pardiso" not in available_backends():
+        with pytest.raises(ValueError, match="linear backend 'pardiso' needs pypardiso"):
+            DirectSolver(backend="pardiso")
+    with pytest.raises(ParameterError) as err:
+        MicroinertiaBalance(model.disc, J0=20.0, law=production_law("literal", alpha=1.0),
+                            scheme="central")
+    assert str(err.value) == _message("scheme", "central")

@@ -168,10 +168,6 @@ class Balance:
                                  f"its parameters: {', '.join(declared) or 'none'}")
         return {name: p.check(values.get(name, p.default)) for name, p in declared.items()}
 
-    @property
-    def unknown_names(self) -> tuple[str, ...]:
-        return tuple(u.name for u in self.unknowns)
-
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         """First values of the unknowns: ``kind`` is ``"filled"`` or ``"empty"``."""
         raise NotImplementedError

@@ -26,7 +26,8 @@ import scipy.sparse as sp
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
 from fipymodel.balances.flow_discretization import FlowDiscretization
-from fipymodel.laws.viscosity import ViscosityLaw
+from fipymodel.laws.viscosity import VISCOSITY_LAWS, ViscosityLaw
+from fipymodel.parameter import choice, number, switch, used_by
 
 __all__ = ["FlowBalance", "FlowLinearization", "ViscosityError"]
 
@@ -59,6 +60,24 @@ class FlowBalance(Balance):
     owns_flux = True
     unknowns = (Unknown("vx", "horizontal velocity"), Unknown("vy", "vertical velocity"),
                 Unknown("p", "pressure"))
+    #: the flow (MODEL.md sections 2 and 4) and its viscosity law eta(J) (section 5)
+    parameters = used_by(
+        "flow",
+        number("g", float, 0.907, 0.0, 1e3, "gravity, acting in -y"),
+        number("p0", float, 0.0, 0.0, 1e3, "pressure on the inlet (outlet: 0)"),
+        switch("inertia", True, "include (v . grad) v (false: Stokes)"),
+        choice("domain", ("crusher", "cavity"), "crusher",
+               "crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, "
+               "lid moving +x"),
+        choice("viscosity", tuple(VISCOSITY_LAWS), "exponential", "viscosity law eta(J)",
+               callable_ok=True),
+        number("eta0", float, 0.01, 0.0, 1e6, "minimum viscosity (coarse grains)", low_open=True),
+        number("eta_star", float, 0.1, 0.0, 1e9,
+               "maximum viscosity (ground, J = 1); not in the paper: chosen by the calibration "
+               "study studies/calibrate_viscosity.py", low_open=True),
+        number("lam", float, 0.125, 0.0, 1e2,
+               "lambda of the viscosity law: decay rate (exponential) or J-width "
+               "(exponential-width)"))
 
     def __init__(self, disc: FlowDiscretization, viscosity: ViscosityLaw, *,
                  given: dict[str, float], varies: bool, transpose_term: bool,

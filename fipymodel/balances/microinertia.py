@@ -28,9 +28,10 @@ import fipy
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
 from fipymodel.fv.operators import term_matrix
-from fipymodel.laws.production import ProductionLaw
+from fipymodel.laws.production import PRODUCTION_LAWS, ProductionLaw
+from fipymodel.parameter import choice, number, used_by
 
-__all__ = ["MicroinertiaBalance", "J_BOUND_MARGIN", "bound_margin"]
+__all__ = ["MicroinertiaBalance", "J_BOUND_MARGIN", "SCHEME", "SCHEMES", "bound_margin"]
 
 #: J this far (absolute) beyond a bound counts as outside it: rounding of
 #: J near J0 = 20 is about 4e-15, so 1e-9 separates overshoot from rounding
@@ -42,6 +43,13 @@ def bound_margin(J0: float) -> float:
     return max(J_BOUND_MARGIN, 64 * float(np.finfo(float).eps) * J0)
 
 
+#: convection schemes of the J equation (``scheme``)
+SCHEMES = ("upwind", "tvd")
+#: the scheme parameter, which the balance checks its ``scheme`` with
+SCHEME = choice("scheme", SCHEMES, "upwind", "convection scheme of the J equation",
+                used_by="microinertia")
+
+
 def _van_leer(r):
     return (r + np.abs(r)) / (1.0 + np.abs(r))
 
@@ -51,14 +59,22 @@ class MicroinertiaBalance(Balance):
 
     name = "microinertia"
     residual_names = ("microinertia",)
+    #: the J equation's parameters (MODEL.md section 2)
+    parameters = used_by(
+        "microinertia",
+        choice("grinding", tuple(PRODUCTION_LAWS) + ("none",), "compression-only",
+               "production law of J ('none': no J equation)", callable_ok=True),
+        number("alpha", float, 1.575, 0.0, 1e8, "grinding rate in chi = -alpha p (J - 1)"),
+        number("J0", float, 20.0, 1.0, 1e8, "microinertia of the inflowing grains (J* = 1)"),
+        SCHEME)
 
-    def __init__(self, disc, *, J0: float, law: ProductionLaw, scheme: str = "upwind",
+    def __init__(self, disc, *, J0: float, law: ProductionLaw, scheme: str = SCHEME.default,
                  lower_bound: float = 1.0):
         """``lower_bound``: J* = 1, or 0 for a transient from the empty crusher."""
         self.bind(disc)
         self.J0 = float(J0)
         self.law = law
-        self.scheme = scheme
+        self.scheme = SCHEME.check(scheme)
         # bounds the discrete J of a built-in law keeps (the Newton driver
         # projects iterates onto them): >= min(1, initial J), and <= J0 for
         # compression-only grinding (the literal law grows J under tension);

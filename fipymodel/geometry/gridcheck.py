@@ -37,10 +37,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from fipymodel.geometry.shapes import Funnel, GeometryError
+from fipymodel.parameter import number, switch, used_by
 
 __all__ = ["GridRepresentation", "InexactGridWarning", "represent", "check_grid",
            "nearest_good_n", "search_range", "is_good_n", "check_outlet_cells", "full_grid_size", "OUTLET_TOLERANCE", "MIN_ROWS",
-           "MIN_OUTLET_CELLS", "N_MAX"]
+           "MIN_OUTLET_CELLS", "N_MAX", "GRID_PARAMETERS"]
 
 #: relative deviation of the represented outlet from the best the grid spacing allows
 OUTLET_TOLERANCE = 0.01
@@ -50,6 +51,15 @@ MIN_ROWS = 2
 MIN_OUTLET_CELLS = 4
 #: largest n searched for a good grid (the upper bound of the parameter n)
 N_MAX = 4000
+
+#: the grid's parameters
+GRID_PARAMETERS = used_by(
+    "grid",
+    number("n", int, 50, 4, N_MAX, "cells per unit length (h = 1/n; paper: 200)"),
+    switch("allow_inexact_grid", False,
+           "run a grid that misrepresents the funnel (outlet off by more than 1 % of 2 L0 "
+           "from the best at its spacing, or the funnel or channel under 2 cells high); "
+           "recorded in the result with outlet_width_represented"))
 
 
 class InexactGridWarning(UserWarning):

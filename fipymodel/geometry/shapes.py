@@ -14,7 +14,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Funnel", "GeometryError"]
+from fipymodel.parameter import number, used_by
+
+__all__ = ["Funnel", "GeometryError", "GEOMETRY_PARAMETERS"]
+
+#: the shape's parameters (MODEL.md section 3; the defaults have 45 degree walls)
+GEOMETRY_PARAMETERS = used_by(
+    "geometry",
+    number("H", float, 1.0, 0.0, 1e3, "total height", low_open=True),
+    number("L", float, 0.5, 0.0, 1e3, "half-width of the channel", low_open=True),
+    number("L0", float, 0.2, 0.0, 1e3, "outlet half-width (L0 = L: straight channel)",
+           low_open=True),
+    number("H1", float, 0.7, 0.0, 1e3, "height of the straight channel", low_open=True))
 
 
 class GeometryError(ValueError):

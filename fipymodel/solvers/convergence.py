@@ -217,9 +217,6 @@ class Monitor:
                 f"{self.max_iterations} iterations without reaching the tolerances "
                 f"{self.tolerances}{detail}")
 
-    @property
-    def elapsed(self) -> float:
-        return time.perf_counter() - self._t0
 
 
 def law_stop(error: Exception, iteration: int, residuals: dict) -> SolverDivergedError:

@@ -32,9 +32,16 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fipymodel.parameter import choice
 from fipymodel.solvers.report import LinearStats
 
-__all__ = ["DirectSolver", "LinearSolveError", "available_backends", "block_gauss_seidel_gmres"]
+__all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
+           "block_gauss_seidel_gmres"]
+
+#: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)
+LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso"), "auto",
+                       "sparse direct solver of the coupled solver (auto: pardiso if installed)",
+                       used_by="newton")
 
 
 #: unknowns above which ``auto`` prefers PARDISO
@@ -157,9 +164,7 @@ class DirectSolver:
     _lu: object = field(default=None, repr=False)
 
     def __post_init__(self):
-        if self.backend not in ("auto", "superlu", "pardiso"):
-            raise ValueError(f"linear backend {self.backend!r} must be 'auto', 'superlu' "
-                             "or 'pardiso'")
+        LINEAR_SOLVER.check(self.backend)
         if self.backend == "pardiso" and "pardiso" not in available_backends():
             raise ValueError("linear backend 'pardiso' needs pypardiso: "
                              "pip install 'fipymodel[fast]'")

@@ -14,6 +14,13 @@ __all__ = ["CoarseLevel", "ContinuationReport", "Counters", "LinearStats", "Solv
            "Timings", "TransientReport", "SnapshotRecord"]
 
 
+def _add_fields(into, other, names):
+    """``into`` with each field in ``names`` increased by ``other``'s."""
+    for name in names:
+        setattr(into, name, getattr(into, name) + getattr(other, name))
+    return into
+
+
 @dataclass
 class Timings:
     """Wall time by phase (s): assembly of the flow rows and the Jacobian, linear
@@ -52,9 +59,8 @@ class LinearStats:
 
     def __iadd__(self, other: "LinearStats") -> "LinearStats":
         self.backend = other.backend if self.backend == "none" else self.backend
-        for name in ("factorizations", "solves", "krylov_iterations", "factor_time", "solve_time"):
-            setattr(self, name, getattr(self, name) + getattr(other, name))
-        return self
+        return _add_fields(self, other, ("factorizations", "solves", "krylov_iterations",
+                                         "factor_time", "solve_time"))
 
 
 @dataclass
@@ -70,10 +76,9 @@ class Counters:
     projected_cells_total: int = 0
 
     def __iadd__(self, other: "Counters") -> "Counters":
-        for name in ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
-                     "projected_cells_total"):
-            setattr(self, name, getattr(self, name) + getattr(other, name))
-        return self
+        # the last iteration's projection is the finest level's own
+        return _add_fields(self, other, ("damped_steps", "gmres_fallbacks",
+                                         "nonfinite_trial_steps", "projected_cells_total"))
 
 
 @dataclass

@@ -28,12 +28,25 @@ import fipy
 
 from fipymodel.balances.base import State, StepContext
 from fipymodel.fv.operators import term_matrix
+from fipymodel.parameter import choice, number
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import segregated_update, transport_solver
 from fipymodel.solvers.report import SolveReport
 
-__all__ = ["solve_simple"]
+__all__ = ["solve_simple", "SIMPLE_PARAMETERS", "VARIANTS"]
+
+#: the values of the steady ``solver`` parameter that are SIMPLE sweeps
+VARIANTS = ("simplec", "simple")
+#: ``solve_simple``'s ``variant``: the ``solver`` parameter's SIMPLE values
+VARIANT = choice("variant", VARIANTS, "simplec", "SIMPLE or SIMPLEC correction",
+                 used_by="simple")
+RELAX_VELOCITY = number("relax_velocity", float, 0.9, 0.0, 0.999, "SIMPLE velocity relaxation",
+                        low_open=True, used_by="simple")
+RELAX_PRESSURE = number("relax_pressure", float, 0.2, 0.0, 1.0, "SIMPLE pressure relaxation",
+                        low_open=True, used_by="simple")
+#: the relaxation factors (scene parameters)
+SIMPLE_PARAMETERS = (RELAX_VELOCITY, RELAX_PRESSURE)
 
 #: sweeps within which a SIMPLE(C) residual not yet at round-off halves: the
 #: paper and funnel scenes at n = 20 (SIMPLEC, 0.9) lose a factor 0.64 per 4
@@ -141,16 +154,11 @@ class _Sweep:
             self.report.timings.add(self.model.transported[0].name, time.perf_counter() - t0)
 
 
-def _check_relaxation(name, value, allow_one=True):
-    upper_ok = value <= 1 if allow_one else value < 1
-    if not (isinstance(value, (int, float)) and 0 < value and upper_ok):
-        raise ValueError(f"{name}={value!r} must lie in (0, 1{']' if allow_one else ')'}")
-
-
 def solve_simple(model, state: State | None = None, *,
                  tolerances: Tolerances = Tolerances(max_iterations=20000),
-                 relax_velocity: float = 0.9, relax_pressure: float = 0.2,
-                 variant: str = "simplec", strict: bool = True,
+                 relax_velocity: float = RELAX_VELOCITY.default,
+                 relax_pressure: float = RELAX_PRESSURE.default,
+                 variant: str = VARIANT.default, strict: bool = True,
                  progress=None) -> tuple[State, SolveReport]:
     """Steady flow (and the other balances) by SIMPLE or SIMPLEC sweeps.
 
@@ -158,13 +166,11 @@ def solve_simple(model, state: State | None = None, *,
     and full pressure correction (``relax_pressure`` is then ignored: the
     report's ``relaxation`` holds the factors used).
     """
-    if variant not in ("simple", "simplec"):
-        raise ValueError(f"variant={variant!r} must be 'simple' or 'simplec'")
-    _check_relaxation("relax_velocity", relax_velocity, allow_one=False)
-    _check_relaxation("relax_pressure", relax_pressure)
+    variant = VARIANT.check(variant)
+    alpha_u = RELAX_VELOCITY.check(relax_velocity)
+    relax_pressure = RELAX_PRESSURE.check(relax_pressure)    # checked even when SIMPLEC ignores it
+    alpha_p = 1.0 if variant == "simplec" else relax_pressure
     state = state if state is not None else model.initial_state()
-    alpha_u = float(relax_velocity)
-    alpha_p = 1.0 if variant == "simplec" else float(relax_pressure)
     report = SolveReport(solver=variant, relaxation={"velocity": alpha_u, "pressure": alpha_p})
     names = list(model.flow.residual_names) + [n for b in model.transported
                                                for n in b.residual_names]

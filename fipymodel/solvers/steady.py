@@ -15,15 +15,40 @@ import logging
 import time
 from dataclasses import dataclass, field
 
+from fipymodel.parameter import choice, number, switch
 from fipymodel.solvers.continuation import pseudo_transient_start
 from fipymodel.solvers.convergence import (SolverDivergedError, SolverNotConvergedError,
                                            Tolerances)
+from fipymodel.solvers.linear import LINEAR_SOLVER
 from fipymodel.solvers.newton import solve_newton
-from fipymodel.solvers.report import CoarseLevel, SolveReport
+from fipymodel.solvers.report import CoarseLevel
 from fipymodel.solvers.sequencing import coarse_levels, interpolate_state
-from fipymodel.solvers.simple import solve_simple
+from fipymodel.solvers.simple import SIMPLE_PARAMETERS, VARIANTS, solve_simple
 
-__all__ = ["SteadyStrategy", "solve_steady"]
+__all__ = ["SteadyStrategy", "solve_steady", "STEADY_PARAMETERS"]
+
+#: the steady solver: the block-Newton solver or SIMPLE(C) sweeps
+SOLVER = choice("solver", ("coupled",) + VARIANTS, "coupled", "steady solver", used_by="solver")
+#: the steady solve's parameters: the solver and its stop, then the Newton
+#: solver's options (the backend is declared by ``linear.py``, which checks it)
+STEADY_PARAMETERS = (
+    SOLVER,
+    number("tolerance", float, 1e-8, 0.0, 0.1, "relative residual tolerance", low_open=True,
+           used_by="solver"),
+    number("max_iterations", int, 200, 1, 10**7, "iteration limit of the steady solver",
+           used_by="solver"),
+    LINEAR_SOLVER,
+    choice("jacobian", ("auto", "full", "compact"), "auto",
+           "Newton Jacobian of the coupled solver: full Rhie-Chow flux, or its 5-point "
+           "pressure part only (less LU memory, more iterations, same answer); auto: "
+           "compact above 300,000 flow unknowns (n > ~330)", used_by="newton"),
+    switch("continuation", True,
+           "retry a coupled steady solve that diverged from a cold start from a "
+           "pseudo-transient start (implicit-Euler steps of growing dt)", used_by="newton"),
+    switch("grid_sequencing", True, "start the coupled solver from coarser-grid solutions",
+           used_by="newton"))
+#: the declared defaults, which :class:`SteadyStrategy` starts from
+_DEFAULT = {p.name: p.default for p in STEADY_PARAMETERS + SIMPLE_PARAMETERS}
 
 log = logging.getLogger("fipymodel")
 
@@ -39,13 +64,16 @@ NOT_RETRIED = ("diverged-law", "diverged-bounds")
 class SteadyStrategy:
     """How to reach the steady state: the solver and its options."""
 
-    solver: str = "coupled"
+    solver: str = _DEFAULT["solver"]
     tolerances: Tolerances = field(default_factory=Tolerances)
-    linear_backend: str = "auto"
-    grid_sequencing: bool = True
-    continuation: bool = True
-    relax_velocity: float = 0.9
-    relax_pressure: float = 0.2
+    linear_backend: str = _DEFAULT["linear_solver"]
+    grid_sequencing: bool = _DEFAULT["grid_sequencing"]
+    continuation: bool = _DEFAULT["continuation"]
+    relax_velocity: float = _DEFAULT["relax_velocity"]
+    relax_pressure: float = _DEFAULT["relax_pressure"]
+
+    def __post_init__(self):
+        SOLVER.check(self.solver)
 
 
 def solve_steady(model, strategy: SteadyStrategy, state=None, progress=None):

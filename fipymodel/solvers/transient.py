@@ -25,19 +25,35 @@ import numpy as np
 
 from fipymodel.balances.base import State, StepContext
 from fipymodel.laws.production import LawError
+from fipymodel.parameter import FLOATS, choice, number, switch, used_by
 from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
                                            law_stop)
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import apply_correction, transport_solver
 from fipymodel.solvers.newton_system import assemble
-from fipymodel.solvers.report import SnapshotRecord, TransientReport
+from fipymodel.solvers.report import SnapshotRecord, Timings, TransientReport
 from fipymodel.solvers.timestep import StepController
 
-__all__ = ["march", "implicit_euler_step", "relative_state_change", "StepLog"]
+__all__ = ["march", "implicit_euler_step", "relative_state_change", "StepLog",
+           "TRANSIENT_PARAMETERS"]
 
 log = logging.getLogger("fipymodel")
 
 MIN_DT = 1e-9
+
+#: the time march's parameters
+TRANSIENT_PARAMETERS = used_by(
+    "transient",
+    switch("transient", False, "march in time instead of solving the steady state"),
+    number("dt", float, 0.001, 0.0, 1e6, "(initial) time step", low_open=True),
+    number("t_end", float, 105.0, 0.0, 1e9, "final time of a transient run", low_open=True),
+    switch("adaptive_dt", True, "grow dt while the fields settle"),
+    number("dt_max", float, 10.0, 0.0, 1e9, "largest adaptive time step (>= dt)", low_open=True),
+    choice("initial", ("empty", "filled"), "empty",
+           "initial state: v = 0 and J = 0 (empty) or J = J0"),
+    number("snapshots", FLOATS, (), 0.0, 1e9,
+           "times at which the fields are kept, each <= t_end (none: t_end only; "
+           "--set snapshots=0.1,1,105)", low_open=True))
 
 
 @dataclass
@@ -73,16 +89,9 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
             monitor.veto(it, f"{projected} cells were projected onto their bounds")
         if it == max_iterations:
             monitor.not_converged(it, system.residuals)
-        projected = apply_correction(model, state, system, system.correction(solver, _NoTimings()),
+        projected = apply_correction(model, state, system, system.correction(solver, Timings()),
                                      ctx=ctx, solver=transport)
     raise AssertionError("unreachable")
-
-
-class _NoTimings:
-    """Timings a time step does not keep."""
-
-    def add(self, phase: str, seconds: float) -> None:
-        pass
 
 
 def relative_state_change(a: State, b: State, names) -> float:

@@ -24,7 +24,7 @@ from fipymodel.solvers.convergence import (SolverDivergedError, SolverNotConverg
 from fipymodel.solvers.report import SolveReport, TransientReport
 from fipymodel.model import Model
 from fipymodel.scenes.parameters import PARAMETERS
-from fipymodel.scenes.scene import SCENES, Scene, scene
+from fipymodel.scenes.scene import SCENES, Scene, dimensional_scene, scene
 from fipymodel.scenes.files import scene_from_attrs, scene_from_toml, scene_to_toml
 from fipymodel.output.dataset import state_dataset
 from fipymodel.sweeps.sweep import sweep
@@ -34,7 +34,7 @@ from fipymodel.runner import solve, solve_steady
 __all__ = ["FLUX", "Balance", "Funnel", "GeometryError", "InexactGridWarning", "Linearization",
            "Model", "PARAMETERS", "Parameter", "ParameterError", "Rows", "SCENES", "Scene",
            "SolveReport", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
-           "State", "StepContext", "Tolerances", "TransientReport", "Unknown", "build_grid",
+           "State", "StepContext", "Tolerances", "TransientReport", "Unknown", "build_grid", "dimensional_scene",
            "plotting", "scale_free_norm", "scene", "scene_from_attrs", "scene_from_toml",
            "scene_to_toml", "solve", "solve_steady", "state_dataset", "sweep", "term_matrix",
            "__version__"]

@@ -40,6 +40,17 @@ def _set_once(changes: dict, sources: dict, name: str, value, source: str) -> No
     changes[name], sources[name] = value, source
 
 
+def _parsed(name: str, text: str):
+    """A --set value: a scene parameter by its table entry, any other name as a
+    number (a user parameter: the scene refuses it if it does not declare it)."""
+    if name in PARAMETERS or not name.isidentifier():
+        return parse_value(name, text)
+    try:
+        return float(text)
+    except ValueError:
+        return parse_value(name, text)          # the unknown-parameter message
+
+
 def _scene_from_args(args):
     changes, sources = {}, {}
     for item in args.set or []:
@@ -47,7 +58,7 @@ def _scene_from_args(args):
             raise ParameterError(f"--set {item!r} must look like NAME=VALUE")
         name, text = item.split("=", 1)
         name = name.strip()
-        _set_once(changes, sources, name, parse_value(name, text.strip()), f"--set {item}")
+        _set_once(changes, sources, name, _parsed(name, text.strip()), f"--set {item}")
     if args.n is not None:
         _set_once(changes, sources, "n", args.n, f"--n {args.n}")
     if args.scene in SCENES:

@@ -53,8 +53,8 @@ class Model:
         #: fields the scene fixes (a J_field without grinding)
         self.given = ({"J": np.asarray(scene.J_field(x, y), dtype=float) * np.ones_like(x)}
                       if scene.J_field is not None and not ground else {})
-        law = viscosity_law(scene.viscosity, eta0=scene.eta0, eta_star=scene.eta_star,
-                            lam=scene.lam)
+        values = scene.numbers()             # the symbols of expression laws (user ones too)
+        law = viscosity_law(scene.viscosity, parameters=values)
         J_varies = ground or "J" in self.given
         varies = (not law.constant) and J_varies
         self.flow = FlowBalance(disc, law, given={"J": scene.J0}, varies=J_varies,
@@ -66,7 +66,8 @@ class Model:
         if ground:
             low = 0.0 if (scene.transient and scene.initial == "empty") else 1.0
             self.balances.append(MicroinertiaBalance(
-                disc, J0=scene.J0, law=production_law(scene.grinding, alpha=scene.alpha),
+                disc, J0=scene.J0, law=production_law(scene.grinding, alpha=scene.alpha,
+                                                  parameters=values),
                 scheme=scene.scheme, lower_bound=low))
         else:
             self.absent.append("microinertia equation: nothing is ground (grinding = 'none')")

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import collections.abc
 import dataclasses
+import json
 import math
 import numbers
 import textwrap
@@ -34,11 +35,13 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["Parameter", "ParameterError", "FLOATS", "choice", "number", "parameter_docs",
-           "parameter_table", "switch", "used_by"]
+__all__ = ["Parameter", "ParameterError", "FLOATS", "VERTICES", "choice", "number",
+           "parameter_docs", "parameter_table", "switch", "used_by"]
 
 #: ``kind`` of a parameter holding a tuple of numbers (each within low, high)
 FLOATS = tuple[float, ...]
+#: ``kind`` of a parameter holding points ``((x, y), ...)`` (a polygon's vertices)
+VERTICES = tuple[tuple[float, float], ...]
 
 
 class ParameterError(ValueError):
@@ -58,10 +61,14 @@ class Parameter:
     name : str
         The name (a keyword of ``Scene``, a ``--set`` name, a result attribute).
     kind : type or tuple
-        ``float``, ``int``, ``bool``, a tuple of allowed strings, or
-        :data:`FLOATS` (a tuple of numbers, each within ``low``, ``high``).
+        ``float``, ``int``, ``bool``, a tuple of allowed strings,
+        :data:`FLOATS` (a tuple of numbers, each within ``low``, ``high``) or
+        :data:`VERTICES` (a tuple of ``(x, y)`` pairs of finite numbers).
     default
         The value when none is given (checked like any other value).
+    optional : bool
+        None is allowed: "not given" (the default of an alternative input,
+        e.g. ``wall_angle`` instead of ``H1``).
     low, high : float, optional
         Allowed range of a number (None: unbounded); ``low_open`` makes it
         ``value > low`` instead of ``value >= low``.
@@ -73,6 +80,10 @@ class Parameter:
         Its meaning, one line.
     callable_ok : bool
         A choice that also accepts a Python callable (a user law).
+    expression_ok : bool
+        A choice that also accepts any other non-empty string as an
+        expression (a law text); the law factory parses it, a built-in name
+        taking precedence over an expression of the same spelling.
     """
 
     name: str
@@ -86,14 +97,16 @@ class Parameter:
     used_by: str = ""
     doc: str = ""
     callable_ok: bool = False
+    optional: bool = False
+    expression_ok: bool = False
 
     def __post_init__(self):
         if not self.name.isidentifier():
             raise ParameterError(f"parameter name {self.name!r} must be a Python identifier")
-        numeric = self.kind in (float, int) or self.is_floats
+        numeric = self.kind in (float, int) or self.is_floats or self.is_vertices
         if not (numeric or self.kind is bool or self.is_choice):
             raise ParameterError(f"parameter {self.name}: kind={self.kind!r} must be float, int, "
-                                 "bool, FLOATS or a tuple of allowed strings")
+                                 "bool, FLOATS, VERTICES or a tuple of allowed strings")
         if numeric != bool(self.unit):
             raise ParameterError(f"parameter {self.name}: unit={self.unit!r}; a number declares "
                                  "its unit ('1' if dimensionless), a switch or a choice none")
@@ -112,6 +125,11 @@ class Parameter:
         return self.kind == FLOATS
 
     @property
+    def is_vertices(self) -> bool:
+        """True for a parameter that takes ``(x, y)`` pairs (:data:`VERTICES`)."""
+        return self.kind == VERTICES
+
+    @property
     def is_choice(self) -> bool:
         """True for a parameter that takes one of a tuple of strings."""
         kind = self.kind
@@ -120,40 +138,64 @@ class Parameter:
     @property
     def annotation(self):
         """The Python type of the value (the Scene field's annotation)."""
-        if self.is_floats:
-            return FLOATS
-        if self.is_choice:
-            return str | collections.abc.Callable if self.callable_ok else str
-        return self.kind
+        if self.is_floats or self.is_vertices:
+            kind = self.kind
+        elif self.is_choice:
+            kind = str | collections.abc.Callable if self.callable_ok else str
+        else:
+            kind = self.kind
+        return kind | None if self.optional else kind
 
     @property
     def type_name(self) -> str:
         """The type in words, numpydoc style (``float``, ``{'a', 'b'}``, ...)."""
         if self.is_floats:
-            return "tuple of float"
-        if self.is_choice:
+            text = "tuple of float"
+        elif self.is_vertices:
+            text = "tuple of (x, y)"
+        elif self.is_choice:
             text = "{" + ", ".join(repr(k) for k in self.kind) + "}"
-            return text + " or callable" if self.callable_ok else text
-        return self.kind.__name__
+            text += (" or expression" * self.expression_ok) + (" or callable" * self.callable_ok)
+        else:
+            text = self.kind.__name__
+        return text + " or None" if self.optional else text
 
     def describe_range(self) -> str:
         """What is allowed, in words (the text of every error message)."""
         if self.is_choice:
-            return "one of " + ", ".join(self.kind) + (" or a callable" * self.callable_ok)
-        if self.kind is bool:
-            return "true or false"
-        return "each in " + self._interval() if self.is_floats else self._interval()
+            text = ("one of " + ", ".join(self.kind) + (" or an expression" * self.expression_ok)
+                    + (" or a callable" * self.callable_ok))
+        elif self.kind is bool:
+            text = "true or false"
+        elif self.is_vertices:
+            text = "a list of [x, y] pairs of finite numbers"
+        else:
+            return "each in " + self._interval() if self.is_floats else self._range()
+        return text + self._none_text()
+
+    def _none_text(self) -> str:
+        return " or none (not given)" if self.optional else ""
 
     def _interval(self) -> str:
         lo = "-inf" if self.low is None else repr(self.low)
         hi = "inf" if self.high is None else repr(self.high)
         return f"{'(' if self.low_open else '['}{lo}, {hi}]"
 
+    def _range(self, element: bool = False) -> str:
+        """The interval of one number, with "or none" for an optional parameter."""
+        return self._interval() + ("" if element else self._none_text())
+
     def check(self, value):
         """``value`` converted to this parameter's type; ParameterError if not allowed."""
+        if value is None and self.optional:
+            return None
+        if self.is_vertices:
+            return self._check_vertices(value)
         if self.is_choice:
             if callable(value) and self.callable_ok:
                 return value
+            if self.expression_ok and isinstance(value, str) and value.strip():
+                return value if value in self.kind else value.strip()
             if not isinstance(value, str) or value not in self.kind:
                 raise ParameterError(f"parameter {self.name}={value!r} is not allowed; "
                                      f"allowed: {self.describe_range()}")
@@ -170,22 +212,42 @@ class Parameter:
             return tuple(self._check_number(v, float, element=True) for v in value)
         return self._check_number(value, self.kind)
 
+    def _check_vertices(self, value) -> tuple[tuple[float, float], ...]:
+        """``((x, y), ...)`` from a sequence of pairs of finite numbers."""
+        def is_sequence(v):
+            return (isinstance(v, (collections.abc.Sequence, np.ndarray))
+                    and not isinstance(v, (str, bytes)))
+
+        if not is_sequence(value):
+            raise ParameterError(f"parameter {self.name}={value!r} must be "
+                                 f"{self.describe_range()}")
+        points = []
+        for k, pair in enumerate(value):
+            if not (is_sequence(pair) and len(pair) == 2) or not all(
+                    isinstance(v, numbers.Real) and not _is_bool(v) and math.isfinite(v)
+                    for v in pair):
+                raise ParameterError(f"parameter {self.name} vertex {k} = {pair!r} must be a "
+                                     "pair [x, y] of finite numbers")
+            points.append((float(pair[0]), float(pair[1])))
+        return tuple(points)
+
     def _check_number(self, value, kind, element=False):
         """One number of kind ``kind`` in range (``element``: one of a tuple's numbers)."""
         def shown(v):
             return f"{self.name} element {v!r}" if element else f"{self.name}={v!r}"
 
+        allowed = self._range(element)
         if _is_bool(value) or not isinstance(value, numbers.Real):
             raise ParameterError(f"parameter {shown(value)} must be a number "
-                                 f"in {self._interval()}")
+                                 f"in {allowed}")
         value = int(value) if isinstance(value, numbers.Integral) else float(value)
         if isinstance(value, float) and not math.isfinite(value):
             raise ParameterError(f"parameter {shown(value)} must be finite; "
-                                 f"allowed range {self._interval()}")
+                                 f"allowed range {allowed}")
         if kind is int:
             if int(value) != value:
                 raise ParameterError(f"parameter {shown(value)} must be an integer "
-                                     f"in {self._interval()}")
+                                     f"in {allowed}")
             value = int(value)
         elif isinstance(value, int):
             value = float(value) if abs(value) < 1e300 else (math.inf if value > 0 else -math.inf)
@@ -194,12 +256,22 @@ class Parameter:
         too_high = high is not None and value > high
         if too_low or too_high:
             raise ParameterError(f"parameter {shown(value)} is out of range; "
-                                 f"allowed: {self._interval()}")
+                                 f"allowed: {allowed}")
         return value
 
     def parse(self, text: str):
         """A command-line string (``--set NAME=TEXT``) converted and checked."""
         text = text.strip()
+        if self.optional and text.lower() == "none":
+            return None
+        if self.is_vertices:
+            try:
+                points = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ParameterError(f"parameter {self.name}={text!r} must be "
+                                     f"{self.describe_range()}, written [[x, y], ...] "
+                                     f"({exc.msg} at character {exc.pos})") from None
+            return self.check(points)
         if self.kind is bool:
             word = text.lower()
             if word in ("true", "1", "yes", "on"):
@@ -257,7 +329,8 @@ def switch(name: str, default: bool, doc: str, **options) -> Parameter:
 
 def choice(name: str, allowed: tuple[str, ...], default: str, doc: str, **options) -> Parameter:
     """One of the strings ``allowed`` (``options``: other :class:`Parameter`
-    fields, e.g. ``callable_ok=True`` for a law that may be a Python callable)."""
+    fields, e.g. ``callable_ok=True`` for a law that may be a Python callable,
+    ``expression_ok=True`` for one that may be an expression text)."""
     return Parameter(name, tuple(allowed), default, doc=doc, **options)
 
 

@@ -91,3 +91,11 @@ def test_lid_driven_cavity(tmp_path):
     # measured at n = 32: max |u - u_Ghia| = 0.0232 (0.0111 at n = 64), min u = -0.1877
     assert r["cavity_max_deviation"] < 0.035
     assert -0.23 < r["cavity_min_u"] < -0.17
+
+
+def test_viscosity_laws(tmp_path):
+    """Power law against the paper's exponential law (measured at n = 20: outflow 0.350
+    against 0.261, outlet J 8.62 against 6.79): the thinner law flows more and grinds less."""
+    r = run_demo("viscosity_laws", tmp_path)
+    assert r["outflow_power"] > 1.2 * r["outflow_exponential"]
+    assert r["outlet_J_power"] > r["outlet_J_exponential"] + 1.0

@@ -22,12 +22,12 @@ from fipymodel.solvers.steady import SteadyStrategy
 
 PACKAGE = pathlib.Path(fm.__file__).parent
 #: Scene fields that are not parameters
-NOT_PARAMETERS = {"name", "description", "J_field", "mask"}
+NOT_PARAMETERS = {"name", "description", "user_parameters", "dimensional", "J_field", "mask"}
 #: the defaults as they were written in the Scene dataclass before the table held them
 #: (the paper's steady scene at n = 50)
 PAPER_DEFAULTS = dict(
     g=0.907, alpha=1.575, J0=20.0, eta0=0.01, eta_star=0.1, lam=0.125, p0=0.0,
-    H=1.0, L=0.5, L0=0.2, H1=0.7, n=50, allow_inexact_grid=False, domain="crusher",
+    H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
     solver="coupled", linear_solver="auto", jacobian="auto", continuation=True,
     grid_sequencing=True, tolerance=1e-8, max_iterations=200, relax_velocity=0.9,

@@ -26,7 +26,7 @@ import scipy.sparse as sp
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
 from fipymodel.balances.flow_discretization import FlowDiscretization
-from fipymodel.laws.viscosity import VISCOSITY_LAWS, ViscosityLaw
+from fipymodel.laws.viscosity import VISCOSITY_LAWS, ViscosityLaw, nonpositive_viscosity_message
 from fipymodel.parameter import choice, number, switch, used_by
 
 __all__ = ["FlowBalance", "FlowLinearization", "ViscosityError"]
@@ -69,8 +69,9 @@ class FlowBalance(Balance):
         choice("domain", ("crusher", "cavity"), "crusher",
                "crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, "
                "lid moving +x"),
-        choice("viscosity", tuple(VISCOSITY_LAWS), "exponential", "viscosity law eta(J)",
-               callable_ok=True),
+        choice("viscosity", tuple(VISCOSITY_LAWS), "exponential",
+               "viscosity law eta(J): a built-in name or an expression in J and the parameters",
+               callable_ok=True, expression_ok=True),
         number("eta0", float, 0.01, 0.0, 1e6, "minimum viscosity (coarse grains)", low_open=True),
         number("eta_star", float, 0.1, 0.0, 1e9,
                "maximum viscosity (ground, J = 1); not in the paper: chosen by the calibration "
@@ -116,10 +117,11 @@ class FlowBalance(Balance):
         if not self.varies:
             return self.constant_eta_face
         eta = self.eta_cell(state)
-        if not np.all(np.isfinite(eta)) or np.any(eta <= 0):
-            bad = eta[~(np.isfinite(eta) & (eta > 0))][:3]
-            raise ViscosityError(f"viscosity law {self.viscosity.name!r} gave non-positive "
-                                 f"or non-finite values {bad}")
+        bad = ~(np.isfinite(eta) & (eta > 0))
+        if bad.any():
+            raise ViscosityError(nonpositive_viscosity_message(
+                self.viscosity.name, eta, bad, np.asarray(self.disc.mesh.cellCenters),
+                self.law_arguments(state)))
         return self.disc.ops.interpolate_cell_field(eta)
 
     # -- the balance -------------------------------------------------------------

@@ -63,7 +63,8 @@ class MicroinertiaBalance(Balance):
     parameters = used_by(
         "microinertia",
         choice("grinding", tuple(PRODUCTION_LAWS) + ("none",), "compression-only",
-               "production law of J ('none': no J equation)", callable_ok=True),
+               "production law chi of J ('none': no J equation): a built-in name or an "
+               "expression in J, p and the parameters", callable_ok=True, expression_ok=True),
         number("alpha", float, 1.575, 0.0, 1e8, "grinding rate in chi = -alpha p (J - 1)"),
         number("J0", float, 20.0, 1.0, 1e8, "microinertia of the inflowing grains (J* = 1)"),
         SCHEME)

@@ -18,6 +18,11 @@ Two causes are told apart:
   wide at best.  No n nearby does better, so this is reported (a warning and
   the result's attributes), not refused.
 
+A polygon (``polygon.py``) has no nominal corners to compare with: its grid
+must fit the rectangle and resolve the outlet with ``MIN_OUTLET_CELLS``
+cells, and its result records the represented outlet against the length of
+its bottom edge (:class:`PolygonRepresentation`).
+
 ``OUTLET_TOLERANCE = 1 %``: the outflow through a slot grows faster than its
 width (n = 23: width +19.6 %, outflow up to +46 %, about 2.4x), so 1 % of
 width is at most about 2.5 % of outflow - below the discretisation error of
@@ -36,10 +41,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fipymodel.geometry.polygon import Polygon
 from fipymodel.geometry.shapes import Funnel, GeometryError
 from fipymodel.parameter import number, switch, used_by
 
-__all__ = ["GridRepresentation", "InexactGridWarning", "represent", "check_grid",
+__all__ = ["GridRepresentation", "PolygonRepresentation", "InexactGridWarning", "represent",
+           "check_grid",
            "nearest_good_n", "search_range", "is_good_n", "check_outlet_cells", "full_grid_size", "OUTLET_TOLERANCE", "MIN_ROWS",
            "MIN_OUTLET_CELLS", "N_MAX", "GRID_PARAMETERS"]
 
@@ -143,16 +150,77 @@ class GridRepresentation:
                 "outlet_width_error": self.outlet_error, "grid_note": self.note()}
 
 
-def _kept(geometry: Funnel, x, y: float) -> np.ndarray:
+@dataclass(frozen=True)
+class PolygonRepresentation:
+    """How the grid of ``n`` cells per unit length represents a polygon.
+
+    ``outlet_width`` and ``channel_width`` are the kept cells of the bottom
+    and top rows times h; ``outlet_cells`` the narrowest opening of the
+    bottom row in cells (at most the outlet edges' length times n).
+    """
+
+    geometry: Polygon
+    n: int
+    outlet_cells: int
+    outlet_width: float
+    channel_width: float
+
+    @property
+    def outlet_error(self) -> float:
+        """(represented - bottom edges' length) / bottom edges' length."""
+        return self.outlet_width / self.geometry.outlet_width - 1.0
+
+    def problems(self) -> list[str]:
+        """None: the funnel's comparisons (corners, rows) do not apply to a polygon."""
+        return []
+
+    def wall_rule_excess(self) -> bool:
+        return False
+
+    def note(self) -> str:
+        edges = ", ".join(map(str, self.geometry.outlet_edges()))
+        return (f"polygon: outlet represented {self.outlet_width:.4g} wide against "
+                f"{self.geometry.outlet_width:.4g} of its bottom edge {edges} "
+                f"({100 * self.outlet_error:+.1f} %); the funnel's grid check does not apply")
+
+    def attrs(self) -> dict:
+        """Result attributes: the represented widths, the outlet's error, the note, the shape."""
+        return {"outlet_width_represented": self.outlet_width,
+                "channel_width_represented": self.channel_width,
+                "outlet_width_error": self.outlet_error, "grid_note": self.note(),
+                "shape": self.geometry.to_text()}
+
+
+def _kept(geometry: Funnel | Polygon, x, y: float) -> np.ndarray:
     return np.asarray(geometry.contains(np.asarray(x, dtype=float), np.full(np.shape(x), y)))
 
 
-def represent(geometry: Funnel, n: int) -> GridRepresentation:
+def _narrowest_run(kept: np.ndarray) -> int:
+    """Length of the shortest run of True in ``kept`` (0 if none)."""
+    edges = np.diff(np.concatenate([[0], kept.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return int((ends - starts).min()) if starts.size else 0
+
+
+def _represent_polygon(geometry: Polygon, n: int, xc: np.ndarray) -> PolygonRepresentation:
+    h = 1.0 / n
+    bottom = _kept(geometry, xc, 0.5 * h)
+    top = _kept(geometry, xc, geometry.H - 0.5 * h)
+    nominal = int(math.floor(geometry.outlet_width * n + 1e-9))
+    return PolygonRepresentation(
+        geometry=geometry, n=int(n), outlet_cells=min(_narrowest_run(bottom), nominal),
+        outlet_width=float(np.count_nonzero(bottom) * h),
+        channel_width=float(np.count_nonzero(top) * h))
+
+
+def represent(geometry: Funnel | Polygon, n: int) -> GridRepresentation | PolygonRepresentation:
     """The widths and heights of ``geometry`` on the masked grid of spacing 1/n (no mesh built)."""
     h = 1.0 / n
     nx = full_grid_size(2 * geometry.L, n, "2L")
     full_grid_size(geometry.H, n, "H")
     xc = -geometry.L + (np.arange(nx) + 0.5) * h
+    if isinstance(geometry, Polygon):
+        return _represent_polygon(geometry, n, xc)
     bottom = int(np.count_nonzero(_kept(geometry, xc, 0.5 * h)))
     top = int(np.count_nonzero(_kept(geometry, xc, geometry.H - 0.5 * h)))
     if geometry.is_channel:
@@ -169,7 +237,7 @@ def represent(geometry: Funnel, n: int) -> GridRepresentation:
         funnel_rows=0.0 if geometry.is_channel else geometry.H2 * n, channel_rows=geometry.H1 * n)
 
 
-def is_good_n(geometry: Funnel, n: int) -> bool:
+def is_good_n(geometry: Funnel | Polygon, n: int) -> bool:
     """True when a grid of n cells per unit length can be built and represents the shape."""
     try:
         rep = represent(geometry, n)
@@ -183,7 +251,7 @@ def search_range(n: int) -> tuple[int, int]:
     return max(4, n // 4), min(N_MAX, 4 * n)
 
 
-def nearest_good_n(geometry: Funnel, n: int) -> tuple[int | None, int | None]:
+def nearest_good_n(geometry: Funnel | Polygon, n: int) -> tuple[int | None, int | None]:
     """The nearest good n below and above ``n`` (None where there is none in ``search_range``)."""
     low, high = search_range(n)
     lower = next((m for m in range(n - 1, low - 1, -1) if is_good_n(geometry, m)), None)
@@ -191,9 +259,20 @@ def nearest_good_n(geometry: Funnel, n: int) -> tuple[int | None, int | None]:
     return lower, upper
 
 
-def check_outlet_cells(geometry: Funnel, n: int) -> GridRepresentation:
+def check_outlet_cells(geometry: Funnel | Polygon, n: int
+                       ) -> GridRepresentation | PolygonRepresentation:
     """The representation, or GeometryError when the outlet has too few cells."""
     rep = represent(geometry, n)
+    if isinstance(geometry, Polygon):
+        if rep.outlet_cells < MIN_OUTLET_CELLS:
+            width = geometry.outlet_width
+            need = math.ceil(MIN_OUTLET_CELLS / width - 1e-9)
+            raise GeometryError(
+                f"grid n={n} (h={1 / n:.4g}) resolves the shape's outlet (bottom edge "
+                f"{', '.join(map(str, geometry.outlet_edges()))}, width {width:.4g}) with "
+                f"{rep.outlet_cells} cells; at least {MIN_OUTLET_CELLS} are needed: increase n "
+                f"(about n >= {need}) or widen the outlet")
+        return rep
     # both the nominal width 2 L0 n and the cells the strict-inside rule keeps in
     # the bottom row (fewer, or for walls flatter than 45 degrees more) must reach it
     if rep.outlet_cells < MIN_OUTLET_CELLS:
@@ -206,12 +285,14 @@ def check_outlet_cells(geometry: Funnel, n: int) -> GridRepresentation:
     return rep
 
 
-def check_grid(geometry: Funnel, n: int, *, allow_inexact: bool = False) -> GridRepresentation:
+def check_grid(geometry: Funnel | Polygon, n: int, *, allow_inexact: bool = False
+               ) -> GridRepresentation | PolygonRepresentation:
     """Refuse an n that misrepresents ``geometry``; warn when no n can represent it exactly.
 
     Raises GeometryError naming the nearest good n below and above (unless
     ``allow_inexact``); warns :class:`InexactGridWarning` for walls flatter
-    than 45 degrees, which are represented wider at every n.
+    than 45 degrees, which are represented wider at every n.  A polygon is
+    checked for its outlet cells only (``check_outlet_cells``).
     """
     rep = check_outlet_cells(geometry, n)
     problems = rep.problems()

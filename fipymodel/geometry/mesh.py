@@ -2,7 +2,8 @@
 
 A uniform grid of spacing ``h = 1 / n`` covers the rectangle
 ``[-L, L] x [0, H]``; a cell is kept when its centre lies strictly inside the
-medium (a predicate).  Only the kept cells become a FiPy ``Mesh2D`` (no
+medium (the shape's ``contains``: a ``Funnel`` or a ``Polygon``, or a user
+predicate).  Only the kept cells become a FiPy ``Mesh2D`` (no
 penalised full grid).  Its exterior faces are split into named sets:
 ``inlet`` (y = H), ``outlet`` (y = 0) and ``walls`` (everything else,
 stair-step faces included).
@@ -17,8 +18,11 @@ import numpy as np
 import fipy
 from fipy.meshes.mesh2D import Mesh2D
 
+from fipymodel.geometry.polygon import Polygon
 from fipymodel.geometry.shapes import Funnel, GeometryError
-from fipymodel.geometry.gridcheck import MIN_OUTLET_CELLS, GridRepresentation, check_outlet_cells, full_grid_size
+from fipymodel.geometry.gridcheck import (MIN_OUTLET_CELLS, GridRepresentation,
+                                          PolygonRepresentation, check_outlet_cells,
+                                          full_grid_size)
 from fipymodel.geometry.memory import check_memory
 
 __all__ = ["MaskedGrid", "build_grid", "MIN_OUTLET_CELLS"]
@@ -38,7 +42,8 @@ class MaskedGrid:
     cell_index : (ncells,) flat full-grid index ``j * nx + i`` of each kept cell.
     inlet, outlet, walls : FiPy face masks (exterior faces).
     representation : the represented widths and heights of the funnel
-        (``gridcheck.GridRepresentation``); None for a user mask.
+        (``gridcheck.GridRepresentation``) or the polygon's outlet
+        (``gridcheck.PolygonRepresentation``); None for a user mask.
     """
 
     mesh: Mesh2D
@@ -53,7 +58,7 @@ class MaskedGrid:
     inlet: object
     outlet: object
     walls: object
-    representation: GridRepresentation | None = None
+    representation: GridRepresentation | PolygonRepresentation | None = None
 
     @property
     def number_of_cells(self) -> int:
@@ -69,7 +74,8 @@ class MaskedGrid:
         return int(np.count_nonzero(np.asarray(faces)))
 
     def representation_attrs(self) -> dict:
-        """Result attributes: the represented outlet (bottom row) and channel (top row) widths."""
+        """Result attributes: the represented outlet (bottom row) and channel (top row) widths;
+        a polygon's against its bottom edge, with its vertices as JSON text (``shape``)."""
         if self.representation is not None:
             return self.representation.attrs()
         return {"outlet_width_represented": float(self.mask[0].sum() * self.h),
@@ -77,14 +83,15 @@ class MaskedGrid:
                 "grid_note": "user mask: not compared with the funnel"}
 
 
-def build_grid(geometry: Funnel, n: int,
+def build_grid(geometry: Funnel | Polygon, n: int,
                inside: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
                ) -> MaskedGrid:
     """Build the masked grid of ``geometry`` at ``n`` cells per unit length.
 
     Parameters
     ----------
-    geometry : the crusher shape; its rectangle ``[-L, L] x [0, H]`` is gridded.
+    geometry : the crusher shape (``Funnel`` or ``Polygon``); its rectangle
+        ``[-L, L] x [0, H]`` is gridded.
     n : cells per unit length (paper: n = 200, h = 0.005).
     inside : optional predicate ``inside(x, y) -> bool array`` replacing
         ``geometry.contains`` (any other mask of the rectangle).

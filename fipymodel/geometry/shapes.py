@@ -7,16 +7,24 @@ The medium occupies, in the rectangle ``-L < x < L, 0 < y < H``, the region
 
 The wall angle with the horizontal follows from the shape:
 ``tan(angle) = H2 / (L - L0)``.  ``L0 == L`` is the straight channel.
+``wall_angle`` is the alternative input: ``H1 = H - (L - L0) tan(angle)``
+(:func:`channel_height`).  Any other shape is a polygon (``polygon.py``).
+
+MODEL.md section 2: the paper's scalings give ``alpha g = H / H1``; a shape
+that sets H1 is checked against it (:func:`check_scaling`, a
+:class:`ScalingWarning`).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
-from fipymodel.parameter import number, used_by
+from fipymodel.parameter import VERTICES, Parameter, ParameterError, number, used_by
 
-__all__ = ["Funnel", "GeometryError", "GEOMETRY_PARAMETERS"]
+__all__ = ["Funnel", "GeometryError", "GEOMETRY_PARAMETERS", "ScalingWarning",
+           "SCALING_TOLERANCE", "channel_height", "check_scaling"]
 
 #: the shape's parameters (MODEL.md section 3; the defaults have 45 degree walls)
 GEOMETRY_PARAMETERS = used_by(
@@ -25,11 +33,67 @@ GEOMETRY_PARAMETERS = used_by(
     number("L", float, 0.5, 0.0, 1e3, "half-width of the channel", low_open=True),
     number("L0", float, 0.2, 0.0, 1e3, "outlet half-width (L0 = L: straight channel)",
            low_open=True),
-    number("H1", float, 0.7, 0.0, 1e3, "height of the straight channel", low_open=True))
+    number("H1", float, 0.7, 0.0, 1e3, "height of the straight channel", low_open=True),
+    number("wall_angle", float, None, 0.0, 90.0,
+           "funnel walls' angle to the horizontal in degrees, instead of H1: "
+           "H1 = H - (L - L0) tan(wall_angle)", low_open=True, unit="degree", optional=True),
+    Parameter("shape", VERTICES, None, unit="1", optional=True,
+              doc="polygon [[x, y], ...] in [-L, L] x [0, H] replacing the funnel (L0, H1): "
+                  "simple, with an edge on y = H (inlet) and one on y = 0 (outlet)"))
+
+#: relative difference of alpha g from H / H1 that warns: the paper gives alpha and g to
+#: 3-4 digits (g = 0.907: +-5.5e-4 relative), and its own set differs by 3.2e-5
+SCALING_TOLERANCE = 1e-3
 
 
 class GeometryError(ValueError):
     """A geometry that does not describe a closed crusher."""
+
+
+class ScalingWarning(UserWarning):
+    """alpha g differs from H / H1: the parameters do not follow the paper's scalings."""
+
+
+def channel_height(wall_angle: float, H: float, L: float, L0: float) -> float:
+    """H1 of the funnel whose walls meet the horizontal at ``wall_angle`` degrees.
+
+    ``H2 = (L - L0) tan(angle)``, ``H1 = H - H2`` (to 12 significant digits);
+    ParameterError naming the angle when there is no funnel (``L0 = L``) or
+    it does not fit (``H2 >= H``), with the largest angle that fits.
+    """
+    if not 0 < wall_angle < 90:
+        raise ParameterError(f"parameter wall_angle={wall_angle!r} must lie in (0, 90) degrees")
+    if L0 >= L:
+        raise ParameterError(f"wall_angle={wall_angle} needs a funnel, but L0={L0} = L={L} is a "
+                             "straight channel; allowed: L0 < L")
+    H2 = (L - L0) * math.tan(math.radians(wall_angle))
+    if H2 >= H:
+        largest = math.degrees(math.atan2(H, L - L0))
+        raise ParameterError(
+            f"wall_angle={wall_angle} degrees makes a funnel H2=(L - L0) tan(angle)={H2:.4g} "
+            f"high, which does not fit in H={H}; allowed: wall_angle < {largest:.4f} degrees "
+            f"for L={L}, L0={L0}")
+    # 12 digits: 45 degrees gives the paper's H1 = 0.7 exactly (tan(pi/4) = 1 - 1.1e-16)
+    return float(f"{H - H2:.12g}")
+
+
+def check_scaling(alpha: float, g: float, H: float, H1: float, source: str) -> bool:
+    """Warn (:class:`ScalingWarning`) when ``alpha g`` differs from ``H / H1``.
+
+    ``source`` names what set H1 (the warning's text).  True when consistent
+    to :data:`SCALING_TOLERANCE` (relative).
+    """
+    product, ratio = alpha * g, H / H1
+    if abs(product - ratio) <= SCALING_TOLERANCE * ratio:
+        return True
+    warnings.warn(
+        f"{source} sets H1={H1:.6g}, but alpha={alpha:g}, g={g:g} give alpha*g={product:.6g}, "
+        f"which differs from H/H1={H:g}/{H1:.6g}={ratio:.6g} by "
+        f"{100 * (product / ratio - 1):+.3g} %: the paper's scalings "
+        "(MODEL.md section 2) need alpha*g = H/H1; rescale alpha or g (e.g. g = H/(H1*alpha) = "
+        f"{ratio / alpha:.6g}) or accept parameters that are not the paper's scalings",
+        ScalingWarning, stacklevel=3)
+    return False
 
 
 @dataclass(frozen=True)
@@ -76,14 +140,11 @@ class Funnel:
     def from_angle(cls, angle_deg: float, L0: float = 0.2, H: float = 1.0,
                    L: float = 0.5) -> "Funnel":
         """Funnel with a given wall angle (degrees from the horizontal)."""
-        if not 0 < angle_deg < 90:
-            raise GeometryError(f"angle={angle_deg} degrees must lie in (0, 90)")
-        H2 = (L - L0) * math.tan(math.radians(angle_deg))
-        if not 0 < H2 < H:
-            raise GeometryError(
-                f"a {angle_deg} degree funnel from L={L} to L0={L0} is H2={H2:.4g} high, "
-                f"which does not fit in H={H}")
-        return cls(H=H, L=L, L0=L0, H1=H - H2)
+        try:
+            H1 = channel_height(angle_deg, H, L, L0)
+        except ParameterError as exc:
+            raise GeometryError(str(exc)) from None
+        return cls(H=H, L=L, L0=L0, H1=H1)
 
     @property
     def H2(self) -> float:

@@ -1,38 +1,49 @@
-"""Viscosity laws eta(J) (MODEL.md section 2, paper eq. 2.8).
+"""Viscosity laws eta(J) (MODEL.md sections 2 and 11, paper eq. 2.8).
 
-``exponential``:   eta = eta0 + (eta_star - eta0) exp(-lam (J - 1))
-``exponential-width``: eta = eta0 + (eta_star - eta0) exp(-(J - 1) / lam)
-                   (lam as the J-width of the transition: the reading under
-                   which the paper's "lam = 0" is constant eta0 and a larger
-                   lam raises eta and grinds more, as its Figs. 12-14 say)
-``constant``:      eta = eta0       (the paper's "constant viscosity" comparisons)
-``constant-star``: eta = eta_star   (literal lam = 0 in eq. 2.8)
+A law is a built-in name, an expression text in the fields the balance
+supplies (J; T once the energy balance exists) and the scene's parameters,
+or a Python callable ``law(J) -> eta`` on numpy arrays.  The built-in names
+are named expressions (:data:`VISCOSITY_LAWS`); a name takes precedence
+over an expression of the same spelling:
+
+``exponential``:       eta0 + (eta_star - eta0)*exp(-lam*(J - 1))   (paper eq. 2.8)
+``exponential-width``: eta0 + (eta_star - eta0)*exp(-(J - 1)/lam)
+                       (lam as the J-width of the transition: the reading under
+                       which the paper's "lam = 0" is constant eta0 and a larger
+                       lam raises eta and grinds more, as its Figs. 12-14 say)
+``constant``:          eta0       (the paper's "constant viscosity" comparisons)
+``constant-star``:     eta_star   (literal lam = 0 in eq. 2.8)
 
 eta0 is the minimum viscosity (coarse grains, large J), eta_star the maximum
-(fully ground, J = J* = 1).  A user law is any callable ``law(J) -> eta``
-working on numpy arrays.
+(fully ground, J = J* = 1).  An expression law's derivatives are symbolic
+(``laws/expression.py``); a callable's are central differences.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
-__all__ = ["ViscosityLaw", "viscosity_law", "VISCOSITY_LAWS"]
+from fipymodel.laws.expression import LawExpression
 
+__all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "VISCOSITY_LAWS",
+           "nonpositive_viscosity_message", "viscosity_law"]
+
+#: the built-in laws: name -> expression
 VISCOSITY_LAWS = {
-    "exponential": "eta0 + (eta_star - eta0) exp(-lam (J - 1)) (paper eq. 2.8)",
-    "exponential-width": "eta0 + (eta_star - eta0) exp(-(J - 1) / lam) (lam as a J-width)",
-    "constant": "eta0 everywhere (the paper's constant-viscosity comparison)",
-    "constant-star": "eta_star everywhere (literal lam = 0 in eq. 2.8)",
+    "exponential": "eta0 + (eta_star - eta0)*exp(-lam*(J - 1))",
+    "exponential-width": "eta0 + (eta_star - eta0)*exp(-(J - 1)/lam)",
+    "constant": "eta0",
+    "constant-star": "eta_star",
 }
+#: the fields the flow balance supplies to its viscosity law (T: with the energy balance)
+VISCOSITY_FIELDS = ("J",)
 
 
 class ViscosityLaw:
-    """A named or user-supplied eta(J) with its parameters bound: its value and
-    the derivative with respect to each of its ``arguments`` (the fields it
-    depends on) that the Newton Jacobian needs."""
+    """A Python callable eta(J) with the derivative that the Newton Jacobian
+    needs with respect to each of its ``arguments`` (the fields it depends on)."""
 
     #: the fields the law depends on
     arguments: tuple[str, ...] = ("J",)
@@ -49,7 +60,7 @@ class ViscosityLaw:
         return np.asarray(self.function(J), dtype=float)
 
     def derivative(self, name: str, J) -> np.ndarray:
-        """d eta / d name (analytic for the built-in laws, else central differences)."""
+        """d eta / d name (central differences of the callable)."""
         if name not in self.arguments:
             raise ValueError(f"viscosity law {self.name!r} does not depend on {name!r}")
         J = np.asarray(J, dtype=float)
@@ -64,28 +75,70 @@ class ViscosityLaw:
         return f"ViscosityLaw({self.name!r}: {self.formula})"
 
 
-def viscosity_law(law, *, eta0: float, eta_star: float, lam: float) -> ViscosityLaw:
-    """Bind a law (a name from ``VISCOSITY_LAWS`` or a callable) to its parameters."""
+class ExpressionViscosity(ViscosityLaw):
+    """A viscosity law given as an expression (a built-in name's or a user's).
+
+    ``text`` is the expression and ``formula`` the same (with its value if
+    constant, e.g. ``eta0 = 0.01``); ``arguments`` are the fields
+    it contains at these parameter values, and a law with none is
+    ``constant``.  A constant law keeps the balance's first field (J) as its
+    argument, so that the flow balance, which hands a law its arguments,
+    gives it the shape of the field (eta then has one value per cell).
+    """
+
+    def __init__(self, name: str, text: str, *, parameters: Mapping[str, float],
+                 fields: tuple[str, ...] = VISCOSITY_FIELDS):
+        self.expression = law = LawExpression(text, fields=fields, parameters=parameters,
+                                              what="viscosity law", names=tuple(VISCOSITY_LAWS))
+        shown = law.text if not law.constant else f"{law.text} = {law.constant_value:g}"
+        super().__init__(name, law.value, law.constant, shown)
+        self.text = law.text
+        self.fields = law.fields
+        self.arguments = law.arguments or law.fields[:1]
+
+    def __call__(self, *args, **fields) -> np.ndarray:
+        return self.expression.value(*args, **fields)
+
+    def derivative(self, name: str, *args, **fields) -> np.ndarray:
+        """d eta / d name, from the symbolic derivative (0 for a field not in the law)."""
+        if name not in self.fields:
+            raise ValueError(f"viscosity law {self.name!r} does not depend on {name!r}; "
+                             f"its fields: {', '.join(self.fields)}")
+        return self.expression.derivative(name, *args, **fields)
+
+    def __repr__(self):
+        return f"ExpressionViscosity({self.name!r}: {self.formula})"
+
+
+def viscosity_law(law, *, parameters: Mapping[str, float] | None = None,
+                  fields: tuple[str, ...] = VISCOSITY_FIELDS, **values: float) -> ViscosityLaw:
+    """Bind a law (a name from ``VISCOSITY_LAWS``, an expression text or a
+    callable) to its parameters: ``parameters`` (every numeric scene
+    parameter, by name) and ``values`` (e.g. ``eta0=0.01``, taking precedence).
+
+    ``fields`` are the fields the balance can supply; an expression that
+    names another field, or an unknown symbol, raises
+    :class:`~fipymodel.laws.expression.LawExpressionError` naming it.
+    """
     if callable(law):
         return ViscosityLaw(getattr(law, "__name__", "user"), law, False, "user law of J")
-    if law == "exponential":
-        if lam == 0 or eta_star == eta0:
-            return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta_star), True,
-                                f"{eta_star} (exponential law with lam*(eta_star-eta0) = 0)")
-        return ViscosityLaw(
-            law, lambda J: eta0 + (eta_star - eta0) * np.exp(-lam * (np.asarray(J) - 1.0)),
-            False, VISCOSITY_LAWS[law],
-            derivative=lambda J: -lam * (eta_star - eta0) * np.exp(-lam * (J - 1.0)))
-    if law == "exponential-width":      # lam > 0: checked by the scene
-        if eta_star == eta0:
-            return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta0), True, f"{eta0}")
-        return ViscosityLaw(
-            law, lambda J: eta0 + (eta_star - eta0) * np.exp(-(np.asarray(J) - 1.0) / lam),
-            False, VISCOSITY_LAWS[law],
-            derivative=lambda J: -(eta_star - eta0) / lam * np.exp(-(J - 1.0) / lam))
-    if law == "constant":
-        return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta0), True, f"eta0 = {eta0}")
-    if law == "constant-star":
-        return ViscosityLaw(law, lambda J: np.full(np.shape(J), eta_star), True,
-                            f"eta_star = {eta_star}")
-    raise KeyError(law)                 # names are checked by the scene
+    bound = {**(parameters or {}), **values}
+    text = VISCOSITY_LAWS.get(law, law)
+    return ExpressionViscosity(law, text, parameters=bound, fields=tuple(fields))
+
+
+def nonpositive_viscosity_message(law_name: str, eta: np.ndarray, bad: np.ndarray,
+                                  centres: np.ndarray, arguments: Mapping[str, np.ndarray],
+                                  shown: int = 3) -> str:
+    """What a ViscosityError says: the law, how many cells, the first few
+    (index, position (x, y), eta) and the range of the law's arguments there."""
+    where = np.flatnonzero(bad)
+    cells = "; ".join(f"cell {i} at (x, y) = ({centres[0][i]:.4g}, {centres[1][i]:.4g}): "
+                      f"eta = {eta[i]:.6g}" for i in where[:shown])
+    ranges = ", ".join(f"{name} in [{np.min(np.asarray(v)[where]):.6g}, "
+                       f"{np.max(np.asarray(v)[where]):.6g}]"
+                       for name, v in arguments.items() if np.size(v) == eta.size)
+    return (f"viscosity law {law_name!r} gave non-positive or non-finite eta in {where.size} of "
+            f"{eta.size} cells ({cells}{'; ...' if where.size > shown else ''})"
+            + (f" at {ranges}" if ranges else "")
+            + "; a viscosity law must be positive and finite on the fields it is given")

@@ -15,6 +15,7 @@ import numpy as np
 import xarray as xr
 
 from fipymodel.balances.microinertia import bound_margin
+from fipymodel.scenes.files import scene_attribute
 from fipymodel.solvers.report import SolveReport, TransientReport
 
 __all__ = ["state_dataset", "transient_dataset", "FIELD_META", "diagnostics", "report_attrs"]
@@ -132,6 +133,7 @@ def _dataset(model, state, solver_attrs: dict) -> xr.Dataset:
     coords = {"x": ("x", grid.x, {"long_name": "horizontal position (cell centre)", "units": "1"}),
               "y": ("y", grid.y, {"long_name": "height (cell centre)", "units": "1"})}
     attrs = {k: _attr(v) for k, v in model.scene.parameters().items()}
+    attrs["scene"] = scene_attribute(model.scene)          # the scene file that re-runs this
     attrs.update({k: _attr(v) for k, v in solver_attrs.items()})
     attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})
     attrs.update({"h": grid.h, "number_of_cells": grid.number_of_cells,

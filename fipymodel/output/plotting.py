@@ -131,9 +131,17 @@ def _axes(ax):
 # -- geometry --------------------------------------------------------------------
 
 def _outline(attrs) -> np.ndarray | None:
-    """Closed polygon of the scene's geometry, None for a user mask."""
+    """Closed polygon of the scene's geometry (the ``shape`` attribute's vertices, JSON
+    text, else the funnel of H, L, L0, H1), None for a user mask."""
+    from fipymodel.geometry.polygon import Polygon
     if str(attrs.get("mask", "none")) != "none":
         return None
+    try:
+        vertices = Polygon.vertices_from_text(str(attrs.get("shape", "none")))
+    except (TypeError, ValueError):
+        return None
+    if vertices is not None:
+        return np.array(vertices + vertices[:1], dtype=float)
     try:
         g = Funnel(H=float(attrs["H"]), L=float(attrs["L"]), L0=float(attrs["L0"]),
                    H1=float(attrs["H1"]))

@@ -1,19 +1,24 @@
 """Scene files (TOML): write a scene out, read it back, rebuild it from a result.
 
-A scene file is flat ``name = value`` TOML with the parameter names of
-``fipymodel parameters``; ``base = "paper"`` starts from a built-in scene::
+A scene file is ``name = value`` TOML with the parameter names of
+``fipymodel parameters``; ``base = "paper"`` starts from a built-in scene, and
+a ``[parameters]`` table declares the parameters a user law introduces::
 
     base = "paper"
     n = 100
-    lam = 0.2
+    viscosity = "eta0 + (eta_star - eta0) * J**(-n_exp)"
     grinding = "literal"
+
+    [parameters]
+    n_exp = 2.0
 
 Unknown keys, wrong types and out-of-range values raise
 :class:`~fipymodel.parameter.ParameterError` naming the key, the value and
 what is allowed; so do a file that is not UTF-8 text (a byte-order mark is
 accepted), a directory and an empty file.  ``scene_from_toml(path)`` reads a
 file, ``scene_from_toml(text=...)`` a string.  Every result's attributes hold
-the full scene, so ``scene_from_attrs(ds.attrs)`` re-runs any result made
+the full scene as this text (attribute ``scene``), so
+``scene_from_attrs(ds.attrs)`` re-runs exactly what made any result made
 without Python callables (it refuses, naming them, one made with any).
 """
 
@@ -27,6 +32,7 @@ import pathlib
 import numpy as np
 
 from fipymodel.parameter import Parameter
+from fipymodel.scenes.dimensional import check_consistent, nondimensional
 from fipymodel.scenes.parameters import CALLABLE_OK, PARAMETERS, ParameterError
 from fipymodel.scenes.scene import SCENES, USER_CALLABLE, Scene
 
@@ -35,10 +41,17 @@ try:
 except ModuleNotFoundError:          # Python 3.10
     import tomli as tomllib
 
-__all__ = ["scene_to_toml", "scene_from_toml", "scene_from_attrs", "scene_from_mapping"]
+__all__ = ["scene_to_toml", "scene_from_toml", "scene_from_attrs", "scene_from_mapping",
+           "scene_attribute"]
 
 #: scene fields that are not parameters but belong in a scene file
 _EXTRA = ("name", "description")
+#: the table of a scene file that declares user parameters
+USER_TABLE = "parameters"
+#: the table of a scene file that gives SI inputs (``scenes.dimensional``)
+DIMENSIONAL_TABLE = "dimensional"
+#: the result attribute holding the whole scene file
+SCENE_ATTR = "scene"
 
 
 def _toml_value(key, value) -> str:
@@ -50,7 +63,8 @@ def _toml_value(key, value) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(repr(float(v)) for v in value) + "]"
+        return "[" + ", ".join(_toml_value(key, v) if isinstance(v, (tuple, list))
+                               else repr(float(v)) for v in value) + "]"
     if isinstance(value, float) and not math.isfinite(value):
         raise ParameterError(f"{key}={value} is not finite")
     return repr(value)
@@ -62,7 +76,14 @@ def scene_to_toml(scene: Scene) -> str:
         raise ParameterError("J_field and mask are Python callables; a scene file cannot hold them")
     lines = ["# fipymodel scene file: fipymodel run THIS_FILE.toml"]
     for key in _EXTRA + tuple(PARAMETERS):
-        lines.append(f"{key} = {_toml_value(key, getattr(scene, key))}")
+        value = getattr(scene, key)
+        if value is not None:                  # an optional parameter not given
+            lines.append(f"{key} = {_toml_value(key, value)}")
+    for table, pairs in ((USER_TABLE, scene.user_parameters),
+                         (DIMENSIONAL_TABLE, scene.dimensional)):
+        if pairs:
+            lines.append(f"\n[{table}]")
+            lines.extend(f"{name} = {value!r}" for name, value in pairs)
     return "\n".join(lines) + "\n"
 
 
@@ -70,17 +91,35 @@ def scene_from_mapping(data: dict) -> Scene:
     """A Scene from a parsed scene table (``base`` + parameter keys), validated."""
     data = dict(data)
     base = data.pop("base", None)
+    user = data.pop(USER_TABLE, None)
+    dimensional = data.pop(DIMENSIONAL_TABLE, None)
+    for table, value in ((USER_TABLE, user), (DIMENSIONAL_TABLE, dimensional)):
+        if value is not None and not isinstance(value, dict):
+            raise ParameterError(f"[{table}] must be a table of name = number lines, "
+                                 f"got {value!r}")
     if base is not None and not (isinstance(base, str) and base in SCENES):
         raise ParameterError(f"base={base!r} is not a built-in scene; allowed: {', '.join(SCENES)}")
+    start = SCENES[base] if base else Scene()
+    declared = {**start.user, **(user or {})}
+    for key in [k for k in data if k in declared]:      # an override of a user parameter
+        declared[key] = data.pop(key)
     known = set(PARAMETERS) | set(_EXTRA)
     for key in data:
         if key not in known:
             raise ParameterError(f"unknown key {key!r} in the scene file; allowed keys: "
-                                 f"base, {', '.join(sorted(known))}")
+                                 f"base, {', '.join(sorted(known))}, a [{USER_TABLE}] table for "
+                                 f"the parameters a user law introduces and a "
+                                 f"[{DIMENSIONAL_TABLE}] table of SI inputs")
     for key in _EXTRA:
         if key in data and not isinstance(data[key], str):
             raise ParameterError(f"{key}={data[key]!r} must be a string")
-    start = SCENES[base] if base else Scene()
+    if declared:
+        data["user_parameters"] = tuple(declared.items())
+    if dimensional is not None:
+        derived = nondimensional(dimensional)
+        check_consistent(dimensional, {**derived, **{k: v for k, v in data.items()
+                                                     if k in derived}})
+        data.update(derived, dimensional=tuple(dimensional.items()))
     return dataclasses.replace(start, **data)
 
 
@@ -139,13 +178,29 @@ def _unrestorable(attrs: dict) -> list[str]:
     return out
 
 
+def scene_attribute(scene: Scene) -> str:
+    """The ``scene`` attribute of a result: the scene file, or why there is none."""
+    try:
+        return scene_to_toml(scene)
+    except ParameterError as exc:
+        return f"{UNSTORABLE}{exc}"
+
+
+#: start of a ``scene`` attribute that holds no scene file, and why
+UNSTORABLE = "not storable: "
+
+
 def scene_from_attrs(attrs: dict) -> Scene:
     """The Scene stored in a result's attributes (to re-run the result).
 
-    Raises ParameterError naming what cannot be restored when the result was
-    made with Python callables (a user mask, J_field, viscosity or grinding
-    law): only their names are stored.
+    Reads the scene file in the ``scene`` attribute (results of earlier
+    versions: the parameter attributes).  Raises ParameterError naming what
+    cannot be restored when the result was made with Python callables (a
+    user mask, J_field, viscosity or grinding law): only their names are stored.
     """
+    text = attrs.get(SCENE_ATTR)
+    if isinstance(text, str) and not text.startswith(UNSTORABLE):
+        return scene_from_toml(text=text)
     lost = _unrestorable(attrs)
     if lost:
         raise ParameterError(f"this result was made with Python callables that its attributes "
@@ -165,6 +220,9 @@ def scene_from_attrs(attrs: dict) -> Scene:
 
 def _from_attr(parameter: Parameter | None, value):
     """A result attribute back as a parameter value (netCDF holds bools as 0/1, no empty list)."""
+    if parameter is not None and isinstance(value, str) and (parameter.optional
+                                                             or parameter.is_vertices):
+        return parameter.parse(value)
     if parameter is not None and parameter.is_floats:
         return () if isinstance(value, str) else tuple(float(v) for v in np.atleast_1d(value))
     if parameter is not None and parameter.kind is bool:

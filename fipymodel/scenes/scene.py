@@ -17,15 +17,20 @@ from __future__ import annotations
 
 import collections.abc
 import dataclasses
+import json
+import math
+import numbers
 import textwrap
 from dataclasses import dataclass, field
 
-from fipymodel.geometry.shapes import Funnel
+from fipymodel.geometry.polygon import Polygon
+from fipymodel.geometry.shapes import Funnel, channel_height, check_scaling
 from fipymodel.geometry.gridcheck import check_grid
 from fipymodel.parameter import parameter_docs
+from fipymodel.scenes.dimensional import check_consistent, nondimensional
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 
-__all__ = ["Scene", "SCENES", "scene", "USER_CALLABLE"]
+__all__ = ["Scene", "SCENES", "dimensional_scene", "scene", "USER_CALLABLE"]
 
 #: prefix of a Python callable's name in ``Scene.parameters()`` (and result attributes)
 USER_CALLABLE = "user:"
@@ -38,6 +43,7 @@ _SceneFields = dataclasses.make_dataclass(
     "_SceneFields",
     [("name", str, field(default="custom")), ("description", str, field(default=""))]
     + [(p.name, p.annotation, field(default=p.default)) for p in PARAMETERS.values()]
+    + [("user_parameters", tuple, field(default=())), ("dimensional", tuple, field(default=()))]
     + [("J_field", _OPTIONAL_CALLABLE, field(default=None, compare=False)),
        ("mask", _OPTIONAL_CALLABLE, field(default=None, compare=False))],
     frozen=True,
@@ -55,7 +61,10 @@ class Scene(_SceneFields):
     parameters`` prints the same table.  Checks that relate several
     parameters are made here: a cavity has no grinding, the exponential-width
     law needs lam > 0, eta_star >= eta0 for the exponential laws, snapshots
-    <= t_end, dt_max >= dt, the shape (``L0 <= L``, ``H1 <= H``) and the grid:
+    <= t_end, dt_max >= dt, the shape (``L0 <= L``, ``H1 <= H``; ``wall_angle``
+    derives H1, ``shape`` replaces L0 and H1, each agreeing with a non-default
+    value given with it; a shape that sets H1 warns ``ScalingWarning`` when
+    alpha g differs from H/H1) and the grid:
     n must represent the funnel (``gridcheck.check_grid``), an n whose outlet
     is off by more than 1 % is refused with the nearest good n, unless
     ``allow_inexact_grid=True``; walls flatter than 45 degrees, wider at every
@@ -67,6 +76,14 @@ class Scene(_SceneFields):
         Name of the scene (built-in scenes: ``SCENES``).
     description : str, default ''
         One line on what the scene is.
+    user_parameters : dict or tuple of (name, value) pairs, default ()
+        Parameters a user law introduces (e.g. ``{"n_exp": 2.0}``): symbols of
+        expression laws, sweepable like the others; stored as sorted pairs.
+    dimensional : dict or tuple of (name, value) pairs, default ()
+        SI inputs (``scenes.dimensional.DIMENSIONAL_INPUTS``) the
+        non-dimensional H, L, L0, H1, g, alpha, eta0, eta_star were computed
+        from (``dimensional_scene``, a scene file's ``[dimensional]`` table);
+        the scene's values must agree with them.
     J_field : callable, optional
         ``J(x, y)``: fixes J when ``grinding='none'``.
     mask : callable, optional
@@ -76,6 +93,11 @@ class Scene(_SceneFields):
     def __post_init__(self):
         for name, parameter in PARAMETERS.items():
             object.__setattr__(self, name, parameter.check(getattr(self, name)))
+        object.__setattr__(self, "user_parameters", _checked_user_parameters(self.user_parameters))
+        if self.dimensional:
+            inputs = dict(self.dimensional)
+            check_consistent(inputs, {name: getattr(self, name) for name in nondimensional(inputs)})
+            object.__setattr__(self, "dimensional", tuple(sorted(inputs.items())))
         if self.domain == "cavity" and self.grinding != "none":
             raise ParameterError("a cavity has no inlet for fresh grains: use grinding='none' "
                                  f"(got grinding={self.grinding!r})")
@@ -93,21 +115,81 @@ class Scene(_SceneFields):
         if self.dt_max < self.dt:
             raise ParameterError(f"dt_max={self.dt_max} is below dt={self.dt}: the largest "
                                  "time step must be at least the initial one; allowed: dt_max >= dt")
+        self._check_shape()
         geometry = self.geometry  # validates the shape
         if self.mask is None:
             check_grid(geometry, self.n, allow_inexact=self.allow_inexact_grid)
 
+    def _check_shape(self):
+        """wall_angle derives H1; a polygon replaces L0 and H1 (a non-default value given
+        with either must agree); H1 from a shape is checked against alpha g = H/H1."""
+        given = [k for k in ("wall_angle", "shape", "mask") if getattr(self, k) is not None]
+        if len(given) > 1:
+            raise ParameterError(f"{' and '.join(given)} {'both' if len(given) == 2 else 'all'} "
+                                 "describe the shape; give only one")
+        if self.wall_angle is not None:
+            source = f"wall_angle={self.wall_angle}"
+            H1 = channel_height(self.wall_angle, self.H, self.L, self.L0)
+            self._agrees("H1", H1, source)
+            object.__setattr__(self, "H1", H1)
+        elif self.shape is not None:
+            source, polygon = "shape", Polygon(self.shape, H=self.H, L=self.L)
+            H1 = polygon.H1
+            self._agrees("L0", polygon.outlet_width / 2, source)
+            self._agrees("H1", H1, source)
+        else:
+            return
+        if H1 is not None:
+            check_scaling(self.alpha, self.g, self.H, H1, source)
+
+    def _agrees(self, name: str, value: float | None, source: str):
+        """ParameterError unless ``name`` is at its default or equals ``value`` (1e-9 relative)."""
+        given = getattr(self, name)
+        if given == PARAMETERS[name].default or (
+                value is not None and math.isclose(given, value, rel_tol=1e-9)):
+            return
+        gives = f"gives {name}={value:.12g}" if value is not None else f"has no {name}"
+        raise ParameterError(f"{name}={given} disagrees with {source}, which {gives}; give one "
+                             "of them, or equal values (to 1e-9 relative)")
+
     @property
-    def geometry(self) -> Funnel:
+    def geometry(self) -> Funnel | Polygon:
+        """The shape: the polygon ``shape`` when given, else the funnel of H, L, L0, H1."""
+        if self.shape is not None:
+            return Polygon(self.shape, H=self.H, L=self.L)
         return Funnel(H=self.H, L=self.L, L0=self.L0, H1=self.H1)
 
+    @property
+    def user(self) -> dict[str, float]:
+        """The user parameters as a dict."""
+        return dict(self.user_parameters)
+
     def replace(self, **changes) -> "Scene":
-        """A copy with some values changed (validated)."""
+        """A copy with some values changed (validated); a user parameter's name
+        changes that user parameter."""
+        user = self.user
+        for name in [k for k in changes if k in user]:
+            user[name] = changes.pop(name)
         unknown = [k for k in changes if k not in {f.name for f in dataclasses.fields(self)}]
         if unknown:
             raise ParameterError(f"unknown parameter {unknown[0]!r}; known: "
-                                 f"{', '.join(sorted(PARAMETERS))}")
+                                 f"{', '.join(sorted(PARAMETERS))}"
+                                 + (f"; user parameters: {', '.join(user)}" if user else "")
+                                 + " (a law's own parameter is declared in user_parameters, "
+                                   "or in a scene file's [parameters] table)")
+        if "user_parameters" not in changes:
+            changes["user_parameters"] = tuple(sorted(user.items()))
+        if "H1" not in changes and changes.get("wall_angle", self.wall_angle) is not None:
+            changes["H1"] = PARAMETERS["H1"].default      # derived again from wall_angle
         return dataclasses.replace(self, **changes)
+
+    def numbers(self) -> dict[str, float]:
+        """Every numeric parameter by name, the user parameters included (the
+        symbols an expression law may use)."""
+        out = {name: float(getattr(self, name)) for name, p in PARAMETERS.items()
+               if p.kind in (float, int) and getattr(self, name) is not None}
+        out.update(self.user)
+        return out
 
     def parameters(self) -> dict:
         """Every parameter by name, for attributes; a Python callable as ``user:NAME``."""
@@ -118,8 +200,41 @@ class Scene(_SceneFields):
                 value = "none"
             elif callable(value):
                 value = USER_CALLABLE + getattr(value, "__name__", "anonymous")
+            elif f.name in ("user_parameters", "dimensional"):
+                value = json.dumps(dict(value)) if value else "none"
+            elif f.name == "shape" and value is not None:
+                value = json.dumps([list(v) for v in value])
             out[f.name] = value
         return out
+
+
+#: names a user parameter may not take: the fields a law depends on, and coordinates
+RESERVED_SYMBOLS = ("vx", "vy", "p", "J", "T", "omega", "x", "y", "t")
+
+
+def _checked_user_parameters(value) -> tuple:
+    """``value`` (a dict or pairs) as sorted (name, float) pairs, or ParameterError."""
+    pairs = value.items() if isinstance(value, dict) else value
+    try:
+        pairs = [(name, number) for name, number in pairs]
+    except (TypeError, ValueError):
+        raise ParameterError(f"user_parameters={value!r} must be a mapping name -> number, "
+                             "e.g. {'n_exp': 2.0}") from None
+    out = {}
+    for name, number in pairs:
+        if not (isinstance(name, str) and name.isidentifier()) or name.startswith("_"):
+            raise ParameterError(f"user parameter name {name!r} must be a Python identifier "
+                                 "not starting with '_' (a symbol of a law)")
+        if name in PARAMETERS or name in RESERVED_SYMBOLS or name in ("name", "description"):
+            raise ParameterError(f"user parameter {name!r} clashes with "
+                                 + ("the scene parameter of that name" if name in PARAMETERS
+                                    else "a field or coordinate symbol of the laws")
+                                 + "; choose another name")
+        if isinstance(number, bool) or not isinstance(number, numbers.Real) \
+                or not math.isfinite(number):
+            raise ParameterError(f"user parameter {name}={number!r} must be a finite number")
+        out[name] = float(number)
+    return tuple(sorted(out.items()))
 
 
 Scene.__doc__ = (Scene.__doc__.rstrip() + "\n"
@@ -149,6 +264,12 @@ SCENES: dict[str, Scene] = {
               description="lid-driven unit square, lid speed 1 in +x, Re = 1/eta0 = 100"),
     ]
 }
+
+
+def dimensional_scene(base: str = "paper", *, inputs: dict, **changes) -> Scene:
+    """A built-in scene with H, L, L0, H1, g, alpha, eta0, eta_star computed from
+    SI ``inputs`` (``scenes.dimensional``); the scene keeps the inputs."""
+    return scene(base, **nondimensional(inputs), dimensional=tuple(inputs.items()), **changes)
 
 
 def scene(name: str = "paper", **changes) -> Scene:

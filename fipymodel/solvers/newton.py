@@ -211,6 +211,11 @@ def _first_system(search: _LineSearch, state: State) -> NewtonSystem:
         return search.assemble(state)
     except LawError as exc:
         raise law_stop(exc, 0, {}) from exc
+    except ViscosityError as exc:
+        # the law itself is wrong at the first guess: no other start can help
+        raise SolverDivergedError("diverged-law", 0, {}, "fix the viscosity law: it must be "
+                                  "positive and finite for every J the scene reaches",
+                                  str(exc)) from exc
     except FloatingPointError as exc:
         raise SolverDivergedError("diverged-nan", 0, {},
                                   "the first guess is outside the range where the laws "

@@ -41,6 +41,7 @@ import xarray as xr
 
 from fipymodel.sweeps.casestore import CaseStore
 from fipymodel.sweeps.execution import ClusterError, execute
+from fipymodel.scenes.files import scene_attribute
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 from fipymodel.scenes.scene import Scene
 
@@ -48,7 +49,8 @@ __all__ = ["sweep", "plan_cases", "Case", "CaseStore", "ClusterError", "EXECUTIO
 
 log = logging.getLogger("fipymodel")
 
-GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "mask", "transient", "domain", "snapshots")
+GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "wall_angle", "shape", "mask", "transient", "domain",
+                   "snapshots")
 STATS = ("converged", "iterations", "wall_time_s", "residual_momentum", "residual_continuity",
          "residual_microinertia", "outflow_rate", "max_p", "min_J", "max_J")
 #: attributes that describe how a study ran, not what it computed
@@ -75,9 +77,12 @@ def _check_axis(scene: Scene, name: str, values) -> None:
         raise ParameterError(f"cannot sweep {name!r}: it changes the grid or the time axis, so "
                              "the cases do not share dimensions; set it in the scene and run "
                              "separate sweeps")
-    if name not in PARAMETERS:
+    if name not in PARAMETERS and name not in scene.user:
         raise ParameterError(f"unknown parameter {name!r} (not sweepable); sweepable: "
-                             f"{', '.join(sorted(set(PARAMETERS) - set(GRID_PARAMETERS)))}")
+                             f"{', '.join(sorted(set(PARAMETERS) - set(GRID_PARAMETERS)))}"
+                             + (f"; user parameters: {', '.join(scene.user)}" if scene.user else
+                                "; a law's own parameter must first be declared in the scene's "
+                                "user_parameters ([parameters] in a study file's scene)"))
     if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__len__"):
         raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
     if len(values) == 0:
@@ -168,7 +173,8 @@ def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", wor
                                    "to resume") from None
             raise
         loaded = [_result(case_store, results, case) for case in cases]
-    ds = _assemble(dims, coords, loaded, swept=[*axes, *(zipped or {})])
+    ds = _assemble(dims, coords, loaded, swept=[*axes, *(zipped or {})],
+                   scenes=[scene_attribute(case.scene) for case in cases])
     ds.attrs.update({"study_wall_time_s": time.perf_counter() - t0, "cases_run": run,
                      "cases_reused": len(cases) - run, "workers": workers,
                      "scheduler": str(scheduler) if scheduler is not None else "none"})
@@ -228,9 +234,9 @@ def _union(names_per_case) -> list:
     return list(dict.fromkeys(itertools.chain.from_iterable(names_per_case)))
 
 
-def _assemble(dims: dict, coords: dict, loaded, swept) -> xr.Dataset:
+def _assemble(dims: dict, coords: dict, loaded, swept, scenes) -> xr.Dataset:
     """Stack the cases' fields and statistics along the sweep dimensions (NaN where a case
-    failed or does not have the variable)."""
+    failed or does not have the variable); ``scenes``: each case's scene file text."""
     names = tuple(dims)
     shape = tuple(len(v) for v in dims.values())
     present = [ds for ds, _ in loaded if ds is not None]
@@ -252,6 +258,10 @@ def _assemble(dims: dict, coords: dict, loaded, swept) -> xr.Dataset:
         data[stat] = (names, np.array(vals).reshape(shape))
     data["error"] = (names, np.array([msg for _, msg in loaded], dtype=object).reshape(shape),
                      {"long_name": "error message of a failed case ('' if it ran)"})
+    data["case_scene"] = (names, np.array([case_scene for case_scene in scenes],
+                                          dtype=object).reshape(shape),
+                          {"long_name": "the scene file of each case (scene_from_toml(text=...) "
+                                        "re-runs it)"})
     template = present[0] if present else xr.Dataset()
     ds = xr.Dataset(data, coords={**coords, **{c: template[c] for c in template.coords}})
     if "mask" in template:

@@ -102,3 +102,17 @@ def test_an_expression_law_is_a_sweep_axis():
     assert laws == ["exponential", POWER_LAW]
     # the demo's finding at n = 20: the power law flows about a third more
     assert study["outflow_rate"].values[1] > 1.2 * study["outflow_rate"].values[0]
+
+
+def test_cli_takes_a_law_expression_with_set(tmp_path, capsys):
+    """--set 'grinding=...' gives the expression; the result stores its text, and a
+    syntax error is reported with its column (exit 2, before solving)."""
+    out = tmp_path / "expr.nc"
+    law = "-alpha*Max(p, 0)*(J - 1)"
+    assert main(["run", "paper", "--n", "20", "--set", f"grinding={law}", "--out", str(out),
+                 "--quiet"]) == 0
+    import xarray as xr
+    with xr.open_dataset(out) as ds:
+        assert ds.attrs["grinding"] == law and ds.attrs["converged"] == 1
+    assert main(["run", "paper", "--n", "20", "--set", "grinding=-alpha*(J - 1", "--quiet"]) == 2
+    assert "column" in capsys.readouterr().err

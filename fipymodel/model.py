@@ -16,6 +16,7 @@ from fipymodel.balances.base import Balance, State, Unknown
 from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.balances.microinertia import MicroinertiaBalance
+from fipymodel.balances.spin import SpinBalance, SpinCoupling
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.laws.production import production_law
@@ -57,9 +58,11 @@ class Model:
         law = viscosity_law(scene.viscosity, parameters=values)
         J_varies = ground or "J" in self.given
         varies = (not law.constant) and J_varies
+        coupling = (SpinCoupling(disc, kappa=scene.kappa, inlet=scene.spin_inlet)
+                    if scene.kappa > 0 else None)
         self.flow = FlowBalance(disc, law, given={"J": scene.J0}, varies=J_varies,
                                 transpose_term=varies if transpose_term is None else transpose_term,
-                                compact_jacobian=self._compact(scene, grid))
+                                compact_jacobian=self._compact(scene, grid), spin=coupling)
         self.balances: list[Balance] = [self.flow]
         #: what assembly by need left out, and why
         self.absent = []
@@ -71,6 +74,11 @@ class Model:
                 scheme=scene.scheme, lower_bound=low))
         else:
             self.absent.append("microinertia equation: nothing is ground (grinding = 'none')")
+        if coupling is not None:
+            self.balances.append(SpinBalance(disc, coupling, gamma=scene.gamma, s=scene.s))
+        else:
+            self.absent.append("spin balance: kappa = 0 (no vortex viscosity), so omega does "
+                               "not act on the flow and is not solved")
         self.extra_balances = list(extra_balances)
         for balance in self.extra_balances:
             balance.bind(disc)

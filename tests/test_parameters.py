@@ -13,6 +13,7 @@ import fipymodel as fm
 from fipymodel.cli import main
 from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.microinertia import MicroinertiaBalance
+from fipymodel.balances.spin import SpinBalance
 from fipymodel.laws.production import production_law
 from fipymodel.parameter import FLOATS, Parameter, ParameterError, choice, number, switch, used_by
 from fipymodel.scenes.parameters import CALLABLE_OK, PARAMETERS, parse_value
@@ -29,6 +30,7 @@ PAPER_DEFAULTS = dict(
     g=0.907, alpha=1.575, J0=20.0, eta0=0.01, eta_star=0.1, lam=0.125, p0=0.0,
     H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
+    kappa=0.0, gamma=0.0, s=0.0, spin_walls="zero", spin_inlet="zero",
     solver="coupled", linear_solver="auto", jacobian="auto", continuation=True,
     grid_sequencing=True, tolerance=1e-8, max_iterations=200, relax_velocity=0.9,
     relax_pressure=0.2, transient=False, dt=0.001, t_end=105.0, adaptive_dt=True, dt_max=10.0,
@@ -204,14 +206,16 @@ def test_the_short_forms_make_the_same_parameters():
     assert used_by("scalar", group[0])[0] is group[0]       # already its user: the same object
 
 
-@pytest.mark.parametrize("balance", [FlowBalance, MicroinertiaBalance], ids=lambda b: b.name)
+@pytest.mark.parametrize("balance", [FlowBalance, MicroinertiaBalance, SpinBalance],
+                         ids=lambda b: b.name)
 def test_a_balance_declares_its_parameters_and_the_table_holds_them(balance):
     """The table's entry is the balance's own Parameter object, used by the balance."""
     assert balance.parameters
     for p in balance.parameters:
         assert PARAMETERS[p.name] is p and p.used_by == balance.name, p.name
     expected = {"flow": ["g", "p0", "inertia", "domain", "viscosity", "eta0", "eta_star", "lam"],
-                "microinertia": ["grinding", "alpha", "J0", "scheme"]}
+                "microinertia": ["grinding", "alpha", "J0", "scheme"],
+                "spin": ["kappa", "gamma", "s", "spin_walls", "spin_inlet"]}
     assert [p.name for p in balance.parameters] == expected[balance.name]
 
 
@@ -247,7 +251,8 @@ def test_the_table_is_exactly_the_union_of_the_declarations():
     assert by_name["H"] == "fipymodel.geometry.shapes.GEOMETRY_PARAMETERS"
     assert by_name["lam"] == "fipymodel.balances.flow.FlowBalance.parameters"
     assert {p.used_by for p in PARAMETERS.values()} == {
-        "flow", "microinertia", "geometry", "grid", "solver", "newton", "simple", "transient"}
+        "flow", "microinertia", "spin", "geometry", "grid", "solver", "newton", "simple",
+        "transient"}
 
 
 def test_the_solvers_and_balances_check_with_the_table_entries_themselves():

@@ -82,12 +82,14 @@ class FlowBalance(Balance):
 
     def __init__(self, disc: FlowDiscretization, viscosity: ViscosityLaw, *,
                  given: dict[str, float], varies: bool, transpose_term: bool,
-                 compact_jacobian: bool = False):
+                 compact_jacobian: bool = False, spin=None):
         """``given``: values of the law's arguments where no field supplies them
         (J = J0 without grinding); ``varies``: whether eta varies in space;
         ``compact_jacobian``: the Rhie-Chow flux Jacobian without its averaged
-        cell-gradient part (less LU fill, same converged answer)."""
+        cell-gradient part (less LU fill, same converged answer); ``spin``: the
+        micropolar terms (``spin.SpinCoupling``: kappa lap v + kappa rot omega)."""
         self.bind(disc)
+        self.spin = spin
         self.viscosity = viscosity
         self.given = dict(given)
         self.varies = bool(varies)
@@ -142,7 +144,9 @@ class FlowBalance(Balance):
         """Assemble at ``state`` and set ``state.flux`` to its Rhie-Chow fluxes."""
         disc = self.disc
         eta_face = self.eta_face(state)
-        mom = disc.momentum(state, eta_face, dt=ctx.dt, old=ctx.old)
+        # the vortex viscosity joins the momentum DiffusionTerm (kappa lap v)
+        diffusion = eta_face if self.spin is None else eta_face + self.spin.kappa
+        mom = disc.momentum(state, diffusion, dt=ctx.dt, old=ctx.old)
         D = disc.face_D(mom.a_p)
         state.flux = disc.face_flux(state, D)
         (rx, ry, rc), residuals = self._residuals(state, mom, eta_face)
@@ -158,6 +162,9 @@ class FlowBalance(Balance):
 
     def _residuals(self, state, mom, eta_face):
         (rx, ry, rc), (sx, sy, sc) = self.disc.residuals(state, mom, eta_face, self.transpose_term)
+        if self.spin is not None:
+            tx, ty = self.spin.rot(state["omega"])
+            rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
         norms = {"momentum": scale_free_norm(np.concatenate([rx, ry]), np.concatenate([sx, sy])),
                  "continuity": scale_free_norm(rc, sc)}
         return (rx, ry, rc), norms
@@ -188,6 +195,8 @@ class FlowBalance(Balance):
         for name in self.viscosity.arguments:
             if name in columns and self.varies:
                 blocks[("vx", name)], blocks[("vy", name)] = self._viscous_derivative(state, name)
+        if self.spin is not None and "omega" in columns:
+            blocks[("vx", "omega")], blocks[("vy", "omega")] = self.spin.momentum_blocks()
         Fu, Fw, Fp, _ = disc.flux_operator(D)
         if self.compact_jacobian:
             # the Rhie-Chow flux without its averaged cell-gradient part: a

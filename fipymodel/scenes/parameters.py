@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.microinertia import MicroinertiaBalance
+from fipymodel.balances.spin import SpinBalance
 from fipymodel.geometry.gridcheck import GRID_PARAMETERS
 from fipymodel.geometry.shapes import GEOMETRY_PARAMETERS
 from fipymodel.parameter import Parameter, ParameterError
@@ -37,7 +38,8 @@ __all__ = ["Parameter", "PARAMETERS", "ParameterError", "CALLABLE_OK", "DECLARAT
 
 #: the declarations the table collects, in the order of the Scene's fields
 DECLARATIONS: tuple[tuple[Parameter, ...], ...] = (
-    FlowBalance.parameters, MicroinertiaBalance.parameters, GEOMETRY_PARAMETERS,
+    FlowBalance.parameters, MicroinertiaBalance.parameters, SpinBalance.parameters,
+    GEOMETRY_PARAMETERS,
     GRID_PARAMETERS, STEADY_PARAMETERS, SIMPLE_PARAMETERS, TRANSIENT_PARAMETERS)
 
 

@@ -80,3 +80,17 @@ def test_calibration_quick(tmp_path):
         assert f"law={law}" in text
     table = (tmp_path / "calibration.md").read_text()
     assert table.count("| exponential") == 6 and (tmp_path / "calibration.png").stat().st_size > 0
+
+
+def test_micropolar_kappa_quick(tmp_path):
+    """kappa / eta0 = 0 ... 3 at a fixed micropolar length (n = 20; measured outflow
+    0.2606 -> 0.2096, outlet J 6.79 -> 5.59): micro-rotation slows the flow and the
+    slower medium leaves more ground."""
+    text = run("micropolar_kappa.py", "--quick", "--out-dir", str(tmp_path))
+    rows = [dict(item.split("=") for item in line.split()[1:])
+            for line in text.splitlines() if line.startswith("RESULT ")]
+    outflow = [float(r["outflow"]) for r in rows]
+    J = [float(r["outlet_J"]) for r in rows]
+    assert len(rows) == 5 and all(np.diff(outflow) < 0) and all(np.diff(J) < 0)
+    assert outflow[-1] < 0.85 * outflow[0]
+    assert (tmp_path / "kappa_n20.nc").is_file() and (tmp_path / "kappa_n20.png").is_file()

@@ -35,6 +35,7 @@ def test_work_precision_quick(tmp_path):
     assert abs(simplec - coupled) < 1e-4 * coupled
 
 
+@pytest.mark.slow      # 111 s: the default run must stay under 10 minutes (--runslow)
 def test_stability_quick(tmp_path):
     out = tmp_path / "stability.md"
     text = run("stability_extremes.py", "--quick", "--out", str(out))

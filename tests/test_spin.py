@@ -102,3 +102,14 @@ def test_paper_micropolar_flows_less_and_spins_antisymmetrically():
     assert ds.attrs["outflow_rate"] < 0.95 * paper.attrs["outflow_rate"]
     omega = ds["omega"].values
     assert np.nanmax(np.abs(omega + omega[:, ::-1])) <= 1e-10 * np.nanmax(np.abs(omega))
+
+
+def test_omega_map_is_diverging_and_centred_on_zero():
+    from fipymodel import plotting
+    ds = fm.solve(fm.scene("channel-micropolar", n=10))
+    ax = plotting.field_map(ds, "omega")
+    mesh = ax.collections[0]
+    low, high = mesh.norm.vmin, mesh.norm.vmax
+    assert low == -high == -float(np.nanmax(np.abs(ds["omega"].values)))
+    assert mesh.get_cmap().name == "RdBu_r"
+    assert plotting.field_map(ds, "vy").collections[0].get_cmap().name == "viridis"

@@ -186,19 +186,30 @@ def draw_geometry(ds: xr.Dataset, ax=None, color="k"):
 
 # -- maps ------------------------------------------------------------------------
 
+#: fields whose sign is their meaning: drawn on a diverging map centred on 0
+SIGNED_FIELDS = ("omega",)
+
+
 def field_map(ds: xr.Dataset, field: str, ax=None, time=None, streamlines: bool = False,
-              cmap: str = "viridis", log: bool = False, title: str | None = None):
+              cmap: str | None = None, log: bool = False, title: str | None = None):
     """Colour map of ``field`` on the masked grid with the walls and a colorbar.
 
     ``time``: the snapshot nearest this time (default: the last) of a
     transient; ``log``: logarithmic colours (non-positive values left blank);
-    ``streamlines``: streamlines of (vx, vy) on top.
+    ``streamlines``: streamlines of (vx, vy) on top; ``cmap``: default
+    ``viridis``, and for the signed fields (``SIGNED_FIELDS``: omega) ``RdBu_r``
+    with limits symmetric about 0.
     """
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import LogNorm, Normalize
     da = _plane(field_array(ds, field), time)
     ax = _axes(ax)
     values = np.ma.masked_invalid(da.values)
     norm = None
+    if field in SIGNED_FIELDS and not log and values.count():
+        cmap = cmap or "RdBu_r"
+        limit = float(np.abs(values).max()) or 1.0
+        norm = Normalize(vmin=-limit, vmax=limit)
+    cmap = cmap or "viridis"
     if log:
         values = np.ma.masked_less_equal(values, 0.0)
         if values.count() == 0:

@@ -34,8 +34,9 @@ AUTO_COMPACT_SIZE = 300_000
 class Model:
     """The grid and the balances of a scene: the flow first, then the others.
 
-    ``body_force`` and ``wall_velocity`` (arrays, or callables of the grid)
-    and ``open_faces`` serve verification (manufactured solutions);
+    ``body_force`` and ``wall_velocity`` (arrays, or callables of the grid),
+    ``open_faces``, and the spin balance's ``spin_source`` (per cell) and
+    ``spin_wall_value`` (per face) serve verification (manufactured solutions);
     ``transpose_term=False`` drops div(eta (grad v)^T) to show that it
     matters; ``extra_balances`` are :class:`~fipymodel.balances.base.Balance`
     instances solved coupled with the others (each is handed the flow
@@ -43,10 +44,12 @@ class Model:
     """
 
     def __init__(self, scene: Scene, *, body_force=None, wall_velocity=None, open_faces=None,
-                 transpose_term: bool | None = None, extra_balances: list[Balance] = ()):
+                 transpose_term: bool | None = None, extra_balances: list[Balance] = (),
+                 spin_source=None, spin_wall_value=None):
         self.scene = scene
         self._extras = dict(body_force=body_force, wall_velocity=wall_velocity,
-                            open_faces=open_faces, transpose_term=transpose_term)
+                            open_faces=open_faces, transpose_term=transpose_term,
+                            spin_source=spin_source, spin_wall_value=spin_wall_value)
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
         self.disc = disc = self._discretisation(grid, body_force, wall_velocity, open_faces)
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
@@ -58,7 +61,10 @@ class Model:
         law = viscosity_law(scene.viscosity, parameters=values)
         J_varies = ground or "J" in self.given
         varies = (not law.constant) and J_varies
-        coupling = (SpinCoupling(disc, kappa=scene.kappa, inlet=scene.spin_inlet)
+        spin_source, spin_wall_value = (f(grid) if callable(f) else f
+                                        for f in (spin_source, spin_wall_value))
+        coupling = (SpinCoupling(disc, kappa=scene.kappa, inlet=scene.spin_inlet,
+                                 walls=scene.spin_walls, wall_value=spin_wall_value)
                     if scene.kappa > 0 else None)
         self.flow = FlowBalance(disc, law, given={"J": scene.J0}, varies=J_varies,
                                 transpose_term=varies if transpose_term is None else transpose_term,
@@ -75,7 +81,8 @@ class Model:
         else:
             self.absent.append("microinertia equation: nothing is ground (grinding = 'none')")
         if coupling is not None:
-            self.balances.append(SpinBalance(disc, coupling, gamma=scene.gamma, s=scene.s))
+            self.balances.append(SpinBalance(disc, coupling, gamma=scene.gamma, s=scene.s,
+                                             J0=scene.J0, source=spin_source))
         else:
             self.absent.append("spin balance: kappa = 0 (no vortex viscosity), so omega does "
                                "not act on the flow and is not solved")
@@ -86,9 +93,10 @@ class Model:
         names = [u.name for b in self.balances for u in b.unknowns]
         if len(set(names)) != len(names):
             raise ValueError(f"two balances declare the same unknown: {names}")
-        if disc.closed and len(self.balances) > 1:
+        inflow = [b.name for b in self.balances[1:] if b.needs_inflow]
+        if disc.closed and inflow:
             raise GeometryError("a closed domain has no inflow for a transported field: "
-                                f"drop the balances {[b.name for b in self.balances[1:]]}")
+                                f"drop the balances {inflow}")
 
     def _discretisation(self, grid, body_force, wall_velocity, open_faces) -> FlowDiscretization:
         scene = self.scene

@@ -20,6 +20,11 @@ max|new - old| / max|old| over vx, vy, p, J), the time split old/new, one
 issue 11 (speed on every case, memory on every case; the criterion asks memory
 at n = 400). ``--solver simplec`` times plain SIMPLEC old against new.
 
+``--pair A B [--n N]`` times two scenes of the new code against each other
+(alternately, ``--repeat`` times, minimum kept; no baseline): issue 13 asks
+``paper-micropolar`` n = 200 within 2x of ``paper`` n = 200
+(``python studies/benchmark_steady.py --pair paper-micropolar paper --n 200``).
+
 ``--simple-n N ...`` adds, for the new code alone, the coupled path against
 plain SIMPLEC on the same scenes and grids (a row per solver and the speed-up
 ``ratio Nx`` of SIMPLEC's time over the coupled one's).
@@ -176,6 +181,32 @@ def solver_comparison(scenes: list[str], ns: list[int], linear: str, root: str) 
                   f"  coupled {c['wall_s']:7.2f} s  ratio {s['wall_s'] / c['wall_s']:6.1f}x")
 
 
+#: issue 13: the micropolar scene within this factor of its kappa = 0 scene
+PAIR_LIMIT = 2.0
+
+
+def scene_pair(scenes: list[str], ns: list[int], repeat: int, linear: str, root: str) -> None:
+    """Two scenes of the new code, alternately: wall time, memory and their ratio."""
+    first, second = scenes
+    print(f"{'scene':<17}{'n':>5}{'cells':>7}{'its':>5}{'wall s':>9}{'asm s':>7}{'lin s':>8}"
+          f"{'peak MB':>9}  reason")
+    for n in ns:
+        runs: dict[str, list[dict]] = {first: [], second: []}
+        for _ in range(repeat):
+            for scene in scenes:
+                runs[scene].append(run_case(scene, n, "coupled", linear, root, False))
+        kept = {scene: best(r) for scene, r in runs.items()}
+        for scene, r in kept.items():
+            print(f"{scene:<17}{n:>5}{r['cells']:>7}{r['iterations']:>5}{r['wall_s']:>9.3f}"
+                  f"{r['assembly_s']:>7.2f}{r['linear_s']:>8.2f}{r['peak_MB']:>9.0f}  "
+                  f"{r['reason']}", flush=True)
+        ratio = kept[first]["wall_s"] / kept[second]["wall_s"]
+        mem = kept[first]["peak_MB"] / kept[second]["peak_MB"]
+        within = "within" if ratio <= PAIR_LIMIT else "NOT within"
+        print(f"RESULT pair {first}/{second} n={n} wall_ratio={ratio:.3f} mem_ratio={mem:.3f} "
+              f"| {within} {PAIR_LIMIT:g}x", flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the old/new comparison given on the command line (see the module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -192,8 +223,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--linear", default="auto", help="linear_solver of the scene")
     ap.add_argument("--simple-n", type=int, nargs="*", default=[], metavar="N",
                     help="also time the new code's coupled path against SIMPLEC on these grids")
+    ap.add_argument("--pair", nargs=2, metavar=("A", "B"),
+                    help="time scene A against scene B (new code only; --n, default 200)")
     args = ap.parse_args(argv)
     root = Path(git(Path(__file__).resolve().parent, "rev-parse", "--show-toplevel"))
+    if args.pair:
+        scene_pair(args.pair, args.n or [200], args.repeat, args.linear, str(root))
+        return
     rev = git(root, "rev-parse", "--short", args.baseline)
     dirty = " + uncommitted changes" if git(root, "status", "--porcelain", "fipymodel") else ""
     print(f"old: {args.baseline} ({rev})   new: {root} at {git(root, 'rev-parse', '--short', 'HEAD')}"

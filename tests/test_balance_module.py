@@ -159,3 +159,11 @@ def test_the_scalar_field_is_in_the_dataset():
     x, y = np.meshgrid(ds.x, ds.y)
     c = exact(x, y)
     assert float(np.nanmax(np.abs(ds["c"] - c)) / np.max(c)) < 5e-3
+
+
+def test_a_closed_domain_refuses_a_balance_that_needs_inflow():
+    """``needs_inflow`` (default True) keeps a user's transported field out of a
+    cavity; the spin balance declares False and is accepted (tests/test_spin.py)."""
+    _, balance, _ = channel_scalar(10)
+    with pytest.raises(fm.GeometryError, match=r"no inflow .* drop the balances \['scalar'\]"):
+        fm.Model(fm.scene("cavity", n=10), extra_balances=[balance])

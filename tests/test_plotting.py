@@ -145,7 +145,7 @@ def test_transient_map_picks_the_snapshot(startup):
 
 def test_map_errors_name_the_problem(paper, swept):
     with pytest.raises(fm.ParameterError, match=r"field 'nope' is not in this dataset; "
-                                                r"available: vx, vy, p, J, eta, speed"):
+                                                r"available: vx, vy, p, J, eta, half_vorticity, speed"):
         plotting.field_map(paper, "nope")
     with pytest.raises(fm.ParameterError, match=r"isel\(eta0=0\)"):
         plotting.field_map(swept, "p")

@@ -154,6 +154,8 @@ class Balance:
     residual_names: tuple[str, ...] = ()
     #: True for the balance that owns the face fluxes (the flow)
     owns_flux: bool = False
+    #: False for a balance that a closed domain (no inlet) can hold
+    needs_inflow: bool = True
 
     def bind(self, disc) -> None:
         """Attach the flow discretisation (mesh, face operators, boundaries)."""

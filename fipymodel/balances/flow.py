@@ -144,9 +144,7 @@ class FlowBalance(Balance):
         """Assemble at ``state`` and set ``state.flux`` to its Rhie-Chow fluxes."""
         disc = self.disc
         eta_face = self.eta_face(state)
-        # the vortex viscosity joins the momentum DiffusionTerm (kappa lap v)
-        diffusion = eta_face if self.spin is None else eta_face + self.spin.kappa
-        mom = disc.momentum(state, diffusion, dt=ctx.dt, old=ctx.old)
+        mom = disc.momentum(state, self.diffusion_face(eta_face), dt=ctx.dt, old=ctx.old)
         D = disc.face_D(mom.a_p)
         state.flux = disc.face_flux(state, D)
         (rx, ry, rc), residuals = self._residuals(state, mom, eta_face)
@@ -156,6 +154,15 @@ class FlowBalance(Balance):
             return self._newton_rows(frozen, mom, eta_face, D, (rx, ry, rc), columns)
         return FlowLinearization(residuals, rows, D, disc)
 
+    def diffusion_face(self, eta_face: np.ndarray) -> np.ndarray:
+        """The momentum ``DiffusionTerm``'s coefficient: eta, plus the vortex
+        viscosity kappa of a micropolar medium (kappa lap v)."""
+        return eta_face if self.spin is None else eta_face + self.spin.kappa
+
+    def spin_force(self, state: State) -> tuple[np.ndarray, np.ndarray] | None:
+        """``V kappa rot omega`` per cell (x, y), or None without the spin balance."""
+        return None if self.spin is None else self.spin.rot(state)
+
     def residuals_of(self, state: State, mom, eta_face: np.ndarray) -> dict[str, float]:
         """The scale-free residuals of an assembled momentum system ``mom`` (SIMPLE)."""
         return self._residuals(state, mom, eta_face)[1]
@@ -163,7 +170,7 @@ class FlowBalance(Balance):
     def _residuals(self, state, mom, eta_face):
         (rx, ry, rc), (sx, sy, sc) = self.disc.residuals(state, mom, eta_face, self.transpose_term)
         if self.spin is not None:
-            tx, ty = self.spin.rot(state["omega"])
+            tx, ty = self.spin_force(state)
             rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
         norms = {"momentum": scale_free_norm(np.concatenate([rx, ry]), np.concatenate([sx, sy])),
                  "continuity": scale_free_norm(rc, sc)}
@@ -195,8 +202,9 @@ class FlowBalance(Balance):
         for name in self.viscosity.arguments:
             if name in columns and self.varies:
                 blocks[("vx", name)], blocks[("vy", name)] = self._viscous_derivative(state, name)
-        if self.spin is not None and "omega" in columns:
-            blocks[("vx", "omega")], blocks[("vy", "omega")] = self.spin.momentum_blocks()
+        if self.spin is not None:
+            for key, block in self.spin.momentum_blocks(columns).items():
+                blocks[key] = block if blocks.get(key) is None else (blocks[key] + block).tocsr()
         Fu, Fw, Fp, _ = disc.flux_operator(D)
         if self.compact_jacobian:
             # the Rhie-Chow flux without its averaged cell-gradient part: a

@@ -118,6 +118,7 @@ class FlowDiscretization:
         self.flux_vx = Affine(sp.diags(A * n[0]) @ self.v_face[0].M, A * n[0] * self.v_face[0].c)
         self.flux_vy = Affine(sp.diags(A * n[1]) @ self.v_face[1].M, A * n[1] * self.v_face[1].c)
         self._face_grad = None
+        self._curl = None
 
     # -- state -------------------------------------------------------------
     def velocity_flux(self, vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
@@ -203,6 +204,20 @@ class FlowDiscretization:
             blocks.append(row)
             consts.append(c)
         return blocks, consts
+
+    # -- vorticity -------------------------------------------------------------
+    def curl_operators(self) -> tuple[Affine, Affine]:
+        """Gauss cell gradients ``d vy/dx`` (of vy) and ``d vx/dy`` (of vx) with
+        the velocity's face values: curl v = d vy/dx - d vx/dy."""
+        if self._curl is None:
+            self._curl = (self.ops.cell_gradient(self.v_face[1], 0),
+                          self.ops.cell_gradient(self.v_face[0], 1))
+        return self._curl
+
+    def half_vorticity(self, state: State) -> np.ndarray:
+        """curl(v)/2 per cell: the medium's local rotation rate (MODEL.md section 9)."""
+        dvy_dx, dvx_dy = self.curl_operators()
+        return 0.5 * (dvy_dx(state["vy"]) - dvx_dy(state["vx"]))
 
     # -- Rhie-Chow fluxes ---------------------------------------------------
     def face_D(self, a_p: np.ndarray) -> np.ndarray:

@@ -8,14 +8,19 @@ inertia s J.  The momentum balance gains ``kappa lap v + kappa rot omega``,
 two terms for the flow balance (the vortex viscosity joins the momentum
 ``DiffusionTerm``; rot omega is a Gauss gradient of omega's face values).
 
-FiPy terms of the omega rows: ``-DiffusionTerm(gamma) + ImplicitSourceTerm(2
-kappa)`` (plus ``s J`` times ``UpwindConvectionTerm`` when s > 0), and the
-source ``kappa curl v`` with curl v = d vy/dx - d vx/dy from Gauss gradients
-of the velocity face values.  Boundary conditions: walls omega = 0
-(``spin_walls = "zero"``), inlet omega = 0 (``spin_inlet = "zero"``) or zero
-normal gradient (``"zero-gradient"``: fully developed inflow), outlet zero
-normal gradient.  Steady Newton path; SIMPLE and transients with the spin
-balance are not built yet (the scene refuses them, naming why).
+FiPy terms of the omega rows: ``s J [TransientTerm + UpwindConvectionTerm(F)]
+- DiffusionTerm(gamma) + ImplicitSourceTerm(2 kappa)`` (the inertia terms only
+when s > 0; each cell's row scaled by its s J) and the source ``kappa curl v``
+with curl v = d vy/dx - d vx/dy from Gauss gradients of the velocity face
+values.  Boundary conditions: walls omega = 0 (``spin_walls = "zero"``) or
+omega = curl(v)/2 (``"half-vorticity"``: the wall's normal derivative of the
+tangential velocity, as the viscous wall flux takes it), inlet omega = 0
+(``spin_inlet = "zero"``) or zero normal gradient (``"zero-gradient"``: fully
+developed inflow), outlet zero normal gradient.
+
+Newton blocks: ``d/d omega`` (the operator), ``d/d(vx, vy)`` (curl source and
+half-vorticity wall values), ``d/dF`` (convection, ``s J S diag(omega_up)``)
+and ``d/dJ`` (``s (C omega + V (omega - omega_old)/dt)``).
 """
 
 from __future__ import annotations
@@ -29,35 +34,93 @@ from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, 
 from fipymodel.fv.operators import Affine, term_matrix
 from fipymodel.parameter import choice, number, used_by
 
-__all__ = ["SpinBalance", "SpinCoupling"]
+__all__ = ["SpinBalance", "SpinCoupling", "SPIN_WALLS"]
+
+#: wall conditions of omega (``spin_walls``)
+SPIN_WALLS = ("zero", "half-vorticity")
+
+
+def _half_vorticity(disc):
+    """omega on the wall faces, ``curl(v)/2 = Wx vx + Wy vy + w0``, as (Wx, Wy, w0).
+
+    On a wall v is uniform along the face, so curl v is the outward normal
+    derivative of the tangential component, ``n_x dvy/dn - n_y dvx/dn``, taken
+    as the momentum's viscous wall flux takes it, ``(v_b - v_P)/d``: the
+    discrete wall shear balances the load exactly, so plane Poiseuille flow
+    keeps omega = curl(v)/2 to round-off (a second-order one-sided derivative
+    of the discrete velocity made omega first order).
+    """
+    ops = disc.ops
+    on = ops.wall.astype(float)
+    gx, gy = disc.v_normal_grad
+    Wx = (sp.diags(-0.5 * on * ops.normals[1]) @ gx.M).tocsr()
+    Wy = (sp.diags(0.5 * on * ops.normals[0]) @ gy.M).tocsr()
+    return Wx, Wy, 0.5 * on * (ops.normals[0] * gy.c - ops.normals[1] * gx.c)
 
 
 class SpinCoupling:
     """The micropolar terms of the momentum rows: kappa lap v (in the diffusion
     coefficient) and kappa rot omega, and omega's face values (its boundary conditions)."""
 
-    def __init__(self, disc, *, kappa: float, inlet: str):
+    def __init__(self, disc, *, kappa: float, inlet: str, walls: str = "zero",
+                 wall_value: np.ndarray | None = None):
+        """``wall_value``: omega prescribed on the wall faces (default 0; a
+        manufactured solution's exact values); half-vorticity walls add curl(v)/2."""
         self.disc = disc
         self.kappa = float(kappa)
+        self.walls = walls
         ops = disc.ops
         inlet_faces = np.asarray(disc.grid.inlet, dtype=bool)
-        #: faces where omega has zero normal gradient (the rest: omega = 0)
+        #: faces where omega has zero normal gradient (the rest: a prescribed value)
         self.zero_gradient = np.asarray(disc.grid.outlet, dtype=bool) | (
             inlet_faces if inlet == "zero-gradient" else np.zeros_like(inlet_faces))
+        #: faces where omega = 0 is prescribed as inflow value (the zero inlet)
+        self.inflow = np.where(inlet_faces & ~self.zero_gradient, 0.0, np.nan)
         zero_grad_pick = sp.diags(self.zero_gradient.astype(float)) @ ops.first
         face = Affine((ops.average + zero_grad_pick).tocsr(), np.zeros(ops.nf))
         V = sp.diags(ops.volumes)
-        #: V d omega / dx and V d omega / dy (Gauss)
+        #: V d omega / dx and V d omega / dy (Gauss, omega's face values)
         self.v_grad = [Affine((V @ ops.cell_gradient(face, k).M).tocsr(), np.zeros(ops.nc))
                        for k in (0, 1)]
+        #: omega prescribed on the wall faces, and the half-vorticity walls'
+        #: dependence on the velocity (or None)
+        self.wall_value = (np.zeros(ops.nf) if wall_value is None
+                           else np.where(ops.wall, np.asarray(wall_value, dtype=float), 0.0))
+        self.wall_rate = _half_vorticity(disc) if walls == "half-vorticity" else None
+        #: whether omega on the walls is anything but zero
+        self.walls_nonzero = self.wall_rate is not None or bool(self.wall_value.any())
+        #: V d(wall omega)/d(x, y): S diag(A n_k) on the wall faces
+        self.wall_gauss = [(ops.S @ sp.diags(ops.areas * ops.normals[k])).tocsr()
+                           for k in (0, 1)]
 
-    def rot(self, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def wall_omega(self, state: State) -> np.ndarray:
+        """omega on the faces from the wall condition (zero off the walls)."""
+        if self.wall_rate is None:
+            return self.wall_value
+        Wx, Wy, w0 = self.wall_rate
+        return self.wall_value + Wx @ state["vx"] + Wy @ state["vy"] + w0
+
+    def rot(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """V kappa rot omega = V kappa (d omega/dy, -d omega/dx)."""
-        return (self.kappa * self.v_grad[1](omega), -self.kappa * self.v_grad[0](omega))
+        omega = state["omega"]
+        gx, gy = self.v_grad[0](omega), self.v_grad[1](omega)
+        if self.walls_nonzero:
+            wall = self.wall_omega(state)
+            gx, gy = gx + self.wall_gauss[0] @ wall, gy + self.wall_gauss[1] @ wall
+        return self.kappa * gy, -self.kappa * gx
 
-    def momentum_blocks(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """d(R_x, R_y)/d omega: the residual carries -V kappa rot omega."""
-        return (-self.kappa * self.v_grad[1].M, self.kappa * self.v_grad[0].M)
+    def momentum_blocks(self, columns) -> dict[tuple[str, str], sp.spmatrix]:
+        """d(R_x, R_y)/d(omega, vx, vy): the residual carries -V kappa rot omega
+        (omega's blocks when omega is in the system's ``columns``)."""
+        k = self.kappa
+        blocks = ({("vx", "omega"): -k * self.v_grad[1].M, ("vy", "omega"): k * self.v_grad[0].M}
+                  if "omega" in columns else {})
+        if self.wall_rate is not None:
+            Gx, Gy = self.wall_gauss
+            for name, W in (("vx", self.wall_rate[0]), ("vy", self.wall_rate[1])):
+                blocks[("vx", name)] = (-k * Gy @ W).tocsr()
+                blocks[("vy", name)] = (k * Gx @ W).tocsr()
+        return blocks
 
 
 class SpinBalance(Balance):
@@ -65,6 +128,8 @@ class SpinBalance(Balance):
 
     name = "spin"
     residual_names = ("spin",)
+    #: a closed domain is fine: omega needs no inflow
+    needs_inflow = False
     unknowns = (Unknown("omega", "microrotation rate", "1"),)
     parameters = used_by(
         "spin",
@@ -74,17 +139,23 @@ class SpinBalance(Balance):
                "spin-gradient viscosity (required > 0 when kappa > 0)"),
         number("s", float, 0.0, 0.0, 1e6,
                "spin inertia factor J*/H^2 (squared radius of gyration over H^2)"),
-        choice("spin_walls", ("zero",), "zero", "omega on the walls: zero (strict adherence)"),
+        choice("spin_walls", SPIN_WALLS, "zero",
+               "omega on the walls: zero (strict adherence) or half-vorticity (curl(v)/2)"),
         choice("spin_inlet", ("zero", "zero-gradient"), "zero",
                "omega on the inlet: zero (fresh grains without spin) or zero-gradient "
                "(fully developed inflow)"))
 
-    def __init__(self, disc, coupling: SpinCoupling, *, gamma: float, s: float):
+    def __init__(self, disc, coupling: SpinCoupling, *, gamma: float, s: float,
+                 J0: float = 1.0, source: np.ndarray | None = None):
+        """``J0``: the microinertia where the state has no J field (no grinding);
+        ``source``: an extra couple per unit volume on the right-hand side
+        (manufactured solutions)."""
         self.bind(disc)
         self.coupling = coupling
         self.kappa, self.gamma, self.s = coupling.kappa, float(gamma), float(s)
+        self.J0 = float(J0)
         mesh = disc.mesh
-        self.var = fipy.CellVariable(mesh=mesh, name="omega")
+        self.var = fipy.CellVariable(mesh=mesh, name="omega", hasOld=True)
         fixed = np.asarray(mesh.exteriorFaces, dtype=bool) & ~coupling.zero_gradient
         self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
         self.var.faceGrad.constrain(
@@ -95,45 +166,110 @@ class SpinBalance(Balance):
         #: the steady, field-independent part of the omega rows
         self.operator = A
         V = sp.diags(ops.volumes)
+        dvy_dx, dvx_dy = disc.curl_operators()
         #: V d vx/dy and V d vy/dx (Gauss, with the velocity's face values)
-        self.v_dvx_dy = (V @ ops.cell_gradient(disc.v_face[0], 1).M).tocsr()
-        self.v_dvy_dx = (V @ ops.cell_gradient(disc.v_face[1], 0).M).tocsr()
-        if self.s:
-            raise NotImplementedError("spin inertia s > 0 is not built yet")
+        self.v_dvx_dy = (V @ dvx_dy.M).tocsr()
+        self.v_dvy_dx = (V @ dvy_dx.M).tocsr()
+        # the diffusion's wall part with omega_b: -S diag(gamma A_f / d_f) omega_b
+        on = ops.wall.astype(float)
+        self.wall_diffusion = (-ops.S @ sp.diags(on * self.gamma * ops.areas / ops.dist)).tocsr()
+        self.source = (np.zeros(ops.nc) if source is None
+                       else ops.volumes * np.asarray(source, dtype=float))
+        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="omega face velocity")
 
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return {"omega": np.zeros(self.disc.nc)}
 
     def curl_source(self, state: State) -> np.ndarray:
-        """V kappa curl v = V kappa (d vy/dx - d vx/dy)."""
-        return self.kappa * (self.v_dvy_dx @ state["vy"] - self.v_dvx_dy @ state["vx"])
+        """V kappa curl v = V kappa (d vy/dx - d vx/dy) (with a moving wall's part)."""
+        return 2 * self.kappa * self.disc.ops.volumes * self.disc.half_vorticity(state)
+
+    def _inertia(self, state: State, ctx: StepContext):
+        """``(C, m)``: the upwind convection matrix ``C`` of ``F omega`` and the
+        per-cell transient weight ``m = V / dt`` (0: steady); None if s = 0."""
+        if not self.s:
+            return None
+        ops = self.disc.ops
+        self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
+        C, _ = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
+        m = ops.volumes / ctx.dt if ctx.transient else np.zeros(ops.nc)
+        return C, m
+
+    def _system(self, state: State, ctx: StepContext):
+        """``(A, b, inertia)``: omega's rows ``A omega = b`` with the velocity,
+        fluxes and J held fixed, and ``_inertia``'s parts."""
+        b = self.curl_source(state) + self.source
+        if self.coupling.walls_nonzero:
+            b = b - self.wall_diffusion @ self.coupling.wall_omega(state)
+        A = self.operator
+        inertia = self._inertia(state, ctx)
+        if inertia is not None:
+            C, m = inertia
+            sJ = self.s * state.get("J", np.full(self.disc.nc, self.J0))
+            A = (A + sp.diags(sJ) @ (C + sp.diags(m))).tocsr()
+            if ctx.transient:
+                old = ctx.old if ctx.old is not None else state
+                b = b + sJ * m * old["omega"]
+        return A, b, inertia
 
     def linearize(self, state: State, ctx: StepContext) -> Linearization:
         omega = state["omega"]
-        source = self.curl_source(state)
-        r = self.operator @ omega - source
-        residuals = {"spin": scale_free_norm(r, abs(self.operator) @ np.abs(omega)
-                                             + np.abs(source))}
+        A, b, inertia = self._system(state, ctx)
+        r = A @ omega - b
+        residuals = {"spin": scale_free_norm(r, abs(A) @ np.abs(omega) + np.abs(b))}
+        frozen = state.copy()
 
         def rows(columns) -> Rows:
-            return Rows({"omega": -r}, {("omega", "omega"): self.operator,
-                                        ("omega", "vx"): self.kappa * self.v_dvx_dy,
-                                        ("omega", "vy"): -self.kappa * self.v_dvy_dx})
+            k = self.kappa
+            blocks = {("omega", "omega"): A, ("omega", "vx"): k * self.v_dvx_dy,
+                      ("omega", "vy"): -k * self.v_dvy_dx}
+            coupling = self.coupling
+            if coupling.wall_rate is not None:
+                Wx, Wy, _ = coupling.wall_rate
+                blocks[("omega", "vx")] = (blocks[("omega", "vx")]
+                                           + self.wall_diffusion @ Wx).tocsr()
+                blocks[("omega", "vy")] = (blocks[("omega", "vy")]
+                                           + self.wall_diffusion @ Wy).tocsr()
+            if inertia is not None:
+                C, m = inertia
+                ops = self.disc.ops
+                J = frozen.get("J", np.full(self.disc.nc, self.J0))
+                up = ops.upwind_face_values(frozen["omega"], frozen.flux, coupling.inflow)
+                blocks[("omega", FLUX)] = sp.diags(self.s * J) @ ops.S @ sp.diags(up)
+                if "J" in columns:
+                    old = ctx.old["omega"] if ctx.old is not None else frozen["omega"]
+                    blocks[("omega", "J")] = sp.diags(
+                        self.s * (C @ frozen["omega"] + m * (frozen["omega"] - old)))
+            return Rows({"omega": -r}, blocks)
         return Linearization(residuals, rows)
 
     def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
         return self.linearize(state, ctx).residuals
 
     def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
-        return {"omega": (self.operator, self.curl_source(state))}
+        A, b, _ = self._system(state, ctx)
+        return {"omega": (A, b)}
 
     def terms(self, transient: bool) -> dict[str, list[str]]:
-        return {"spin": [f"DiffusionTerm: gamma lap omega, gamma = {self.gamma:g}",
-                         f"ImplicitSourceTerm: 2 kappa omega, kappa = {self.kappa:g}",
-                         "source: kappa curl v (Gauss gradients of the velocity)"]}
+        lines = []
+        if self.s:
+            if transient:
+                lines.append(f"TransientTerm: s J d omega/dt, s = {self.s:g}")
+            lines.append("UpwindConvectionTerm: s J v . grad omega (Rhie-Chow fluxes)")
+        lines += [f"DiffusionTerm: gamma lap omega, gamma = {self.gamma:g}",
+                  f"ImplicitSourceTerm: 2 kappa omega, kappa = {self.kappa:g}",
+                  "source: kappa curl v (Gauss gradients of the velocity)"]
+        return {"spin": lines}
+
+    def left_out(self, transient: bool) -> list[str]:
+        if not self.s:
+            return ["spin inertia s J (d omega/dt + v . grad omega): s = 0"]
+        return [] if transient else ["TransientTerm of the spin balance: steady scene"]
 
     def boundary_conditions(self) -> list[str]:
-        inlet = "zero normal gradient" if self.coupling.zero_gradient[
-            np.asarray(self.disc.grid.inlet, dtype=bool)].any() else "omega = 0"
-        return ["walls: omega = 0", f"inlet: {inlet} of omega" if "gradient" in inlet
+        inlet_zero_gradient = self.coupling.zero_gradient[
+            np.asarray(self.disc.grid.inlet, dtype=bool)].any()
+        walls = ("walls: omega = curl(v)/2 (half the vorticity)"
+                 if self.coupling.wall_rate is not None else "walls: omega = 0")
+        return [walls, "inlet: zero normal gradient of omega" if inlet_zero_gradient
                 else "inlet: omega = 0", "outlet: zero normal gradient of omega"]

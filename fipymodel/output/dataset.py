@@ -27,6 +27,7 @@ FIELD_META = {
     "p": ("pressure", "1"),
     "J": ("microinertia", "1"),
     "eta": ("viscosity", "1"),
+    "half_vorticity": ("half the vorticity, curl(v)/2 (compare with omega)", "1"),
 }
 
 
@@ -116,6 +117,7 @@ def _fields(model, state) -> dict:
     names += [n for n in state.fields if n not in names]
     fields = {name: state[name] for name in names}
     fields["eta"] = model.eta_cell(state)
+    fields["half_vorticity"] = model.disc.half_vorticity(state)
     return {name: (("y", "x"), model.grid.to_full(values),
                    {"long_name": meta.get(name, (name, "1"))[0],
                     "units": meta.get(name, (name, "1"))[1]})

@@ -187,7 +187,7 @@ def draw_geometry(ds: xr.Dataset, ax=None, color="k"):
 # -- maps ------------------------------------------------------------------------
 
 #: fields whose sign is their meaning: drawn on a diverging map centred on 0
-SIGNED_FIELDS = ("omega",)
+SIGNED_FIELDS = ("omega", "half_vorticity")
 
 
 def field_map(ds: xr.Dataset, field: str, ax=None, time=None, streamlines: bool = False,
@@ -197,7 +197,7 @@ def field_map(ds: xr.Dataset, field: str, ax=None, time=None, streamlines: bool 
     ``time``: the snapshot nearest this time (default: the last) of a
     transient; ``log``: logarithmic colours (non-positive values left blank);
     ``streamlines``: streamlines of (vx, vy) on top; ``cmap``: default
-    ``viridis``, and for the signed fields (``SIGNED_FIELDS``: omega) ``RdBu_r``
+    ``viridis``, and for the signed fields (``SIGNED_FIELDS``: omega, half_vorticity) ``RdBu_r``
     with limits symmetric about 0.
     """
     from matplotlib.colors import LogNorm, Normalize

@@ -112,10 +112,6 @@ class Scene(_SceneFields):
         if self.kappa > 0 and self.gamma <= 0:
             raise ParameterError(f"gamma={self.gamma} must be > 0 when kappa={self.kappa} > 0: "
                                  "the spin balance needs a spin-gradient viscosity")
-        if self.kappa > 0 and (self.transient or self.solver != "coupled" or self.s > 0):
-            raise ParameterError("the spin balance (kappa > 0) is built for the steady coupled "
-                                 "solver without spin inertia so far: use transient=false, "
-                                 "solver='coupled', s=0")
         if any(t > self.t_end for t in self.snapshots):
             raise ParameterError(f"snapshots={self.snapshots} must lie in (0, t_end={self.t_end}]")
         object.__setattr__(self, "snapshots", tuple(sorted(self.snapshots)))
@@ -268,10 +264,11 @@ SCENES: dict[str, Scene] = {
               inertia=False, eta0=1.0, kappa=1.0, gamma=1.0 / 24.0, spin_inlet="zero-gradient",
               description="straight channel, constant eta0 = 1, Stokes, micropolar with "
                           "kappa = 1, gamma = 1/24 (N L = 3): Eringen's exact channel solution"),
-        Scene(name="paper-micropolar", kappa=0.01, gamma=9e-6,
+        Scene(name="paper-micropolar", kappa=0.01, gamma=9e-6, s=4e-6,
               description="paper scene as a micropolar medium: vortex viscosity kappa = eta0 = "
                           "0.01, micropolar length sqrt(gamma/kappa) = 0.03 H (six 5 mm grains "
-                          "in a 1 m crusher), spin inertia s = 0 (s J <= 1e-4: negligible)"),
+                          "in a 1 m crusher), spin inertia s = J*/H^2 = 4e-6 (a 2 mm radius of "
+                          "gyration in a 1 m crusher)"),
         Scene(name="funnel-newtonian", viscosity="constant", grinding="none", inertia=False,
               eta0=1.0, description="funnel, constant viscosity eta0 = 1, Stokes, no grinding"),
         Scene(name="cavity", domain="cavity", L0=0.5, H1=1.0, g=0.0, viscosity="constant",

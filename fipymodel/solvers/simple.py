@@ -4,8 +4,9 @@ One sweep, with under-relaxation alpha_u of the momentum and alpha_p of the
 pressure:
 
 1. momentum predictor: ``(A + (1 - alpha_u)/alpha_u a_P) v* = b - V grad p + T(v)
-   + (1 - alpha_u)/alpha_u a_P v`` for both components with one factorisation
-   (the transpose viscous term T is lagged);
+   [+ V kappa rot omega] + (1 - alpha_u)/alpha_u a_P v`` for both components with
+   one factorisation (the transpose viscous term T and a micropolar medium's
+   rot omega are lagged; its vortex viscosity kappa joins the diffusion in A);
 2. Rhie-Chow fluxes F* of (v*, p) with the unrelaxed D = V / a_P;
 3. pressure correction, a FiPy ``DiffusionTerm(coeff=Dc_f)`` for p' with
    p' = 0 on open faces: ``div(Dc grad p') = sum_f F*``; ``Dc = alpha_u V / a_P``
@@ -91,8 +92,9 @@ class _Sweep:
         self.momentum_solver = DirectSolver()
         self.correction = _PressureCorrection(self.disc)
         self.transport = transport_solver()
-        #: coefficients frozen: constant viscosity, no inertia, nothing transported
-        self.frozen = not self.disc.inertia and not self.flow.varies and not model.transported
+        #: momentum coefficients frozen: constant viscosity, no inertia (the
+        #: other balances change only the momentum's right-hand side)
+        self.frozen = not self.disc.inertia and not self.flow.varies
         self.mom = None
 
     def residuals(self, state: State) -> dict[str, float]:
@@ -100,7 +102,7 @@ class _Sweep:
         t0 = time.perf_counter()
         self.eta_face = self.flow.eta_face(state)
         if not (self.frozen and self.mom is not None):
-            self.mom = self.disc.momentum(state, self.eta_face)
+            self.mom = self.disc.momentum(state, self.flow.diffusion_face(self.eta_face))
         self.D = self.disc.face_D(self.mom.a_p)
         state.flux = self.disc.face_flux(state, self.D)
         lin = self.flow.residuals_of(state, self.mom, self.eta_face)
@@ -120,6 +122,9 @@ class _Sweep:
             ((Txu, Txw), (Tyu, Tyw)), (cx, cy) = disc.transpose_operator(self.eta_face)
             bx += Txu @ state["vx"] + Txw @ state["vy"] + cx
             by += Tyu @ state["vx"] + Tyw @ state["vy"] + cy
+        spin = self.flow.spin_force(state)
+        if spin is not None:           # kappa rot omega, lagged like the transpose term
+            bx, by = bx + spin[0], by + spin[1]
         if self.variant == "simplec":
             neighbours = -(np.asarray(mom.A.sum(axis=1)).ravel() - mom.A.diagonal())
             dc_cell = disc.ops.volumes / (mom.a_p / alpha_u - neighbours)

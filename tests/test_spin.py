@@ -269,3 +269,6 @@ def test_a_closed_cavity_holds_the_spin_balance():
     omega, half = ds["omega"].values, ds["half_vorticity"].values
     assert np.nanmean(omega) < 0 and np.nanmean(half) < 0
     assert np.nanmin(half[-1]) < 2 * np.nanmin(half[:-1])       # the lid's shear layer
+    bcs = fm.Model(fm.scene("cavity", n=16, kappa=0.01, gamma=1e-3)).describe()
+    assert "walls: omega = 0 (a closed domain: every boundary face is a wall)" in bcs[
+        "boundary conditions"]

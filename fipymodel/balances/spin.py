@@ -70,9 +70,10 @@ class SpinCoupling:
         self.kappa = float(kappa)
         self.walls = walls
         ops = disc.ops
-        inlet_faces = np.asarray(disc.grid.inlet, dtype=bool)
+        # only open faces are inlet or outlet: in a closed box they are walls
+        inlet_faces = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
         #: faces where omega has zero normal gradient (the rest: a prescribed value)
-        self.zero_gradient = np.asarray(disc.grid.outlet, dtype=bool) | (
+        self.zero_gradient = (np.asarray(disc.grid.outlet, dtype=bool) & ops.open) | (
             inlet_faces if inlet == "zero-gradient" else np.zeros_like(inlet_faces))
         #: faces where omega = 0 is prescribed as inflow value (the zero inlet)
         self.inflow = np.where(inlet_faces & ~self.zero_gradient, 0.0, np.nan)
@@ -271,5 +272,7 @@ class SpinBalance(Balance):
             np.asarray(self.disc.grid.inlet, dtype=bool)].any()
         walls = ("walls: omega = curl(v)/2 (half the vorticity)"
                  if self.coupling.wall_rate is not None else "walls: omega = 0")
+        if self.disc.closed:
+            return [walls + " (a closed domain: every boundary face is a wall)"]
         return [walls, "inlet: zero normal gradient of omega" if inlet_zero_gradient
                 else "inlet: omega = 0", "outlet: zero normal gradient of omega"]

@@ -17,25 +17,38 @@ import time
 
 import numpy as np
 
-__all__ = ["manufactured_errors", "manufactured_model"]
+__all__ = ["closed_box_model", "flow_errors", "flow_fields", "manufactured_errors",
+           "manufactured_model", "stress_divergence"]
 
 
-@functools.lru_cache(maxsize=4)
-def _fields(inertia: bool):
+def flow_fields():
+    """The symbols ``(x, y)`` and the exact fields ``(vx, vy, p, J)`` as sympy expressions."""
     import sympy as sp
     X, Y = sp.symbols("x y")
     U = sp.sin(sp.pi * X) * sp.cos(sp.pi * Y)
     W = -sp.cos(sp.pi * X) * sp.sin(sp.pi * Y)
     P = sp.cos(sp.pi * X) * Y
     J = 1 + sp.Rational(1, 2) * (1 + sp.sin(2 * X)) * (1 + Y ** 2)
-    eta = J
+    return (X, Y), (U, W, P, J)
+
+
+def stress_divergence(eta, velocity, xs) -> list:
+    """``div(eta (grad v + grad v^T))`` as two sympy expressions."""
+    import sympy as sp
+    return [sum(sp.diff(eta * (sp.diff(velocity[i], xs[j]) + sp.diff(velocity[j], xs[i])),
+                        xs[j]) for j in range(2)) for i in range(2)]
+
+
+@functools.lru_cache(maxsize=4)
+def _fields(inertia: bool):
+    import sympy as sp
+    (X, Y), (U, W, P, J) = flow_fields()
     vel, xs = (U, W), (X, Y)
+    stress = stress_divergence(J, vel, xs)         # eta(J) = J
     force = []
     for i in range(2):
-        stress = sum(sp.diff(eta * (sp.diff(vel[i], xs[j]) + sp.diff(vel[j], xs[i])), xs[j])
-                     for j in range(2))
         conv = U * sp.diff(vel[i], X) + W * sp.diff(vel[i], Y) if inertia else 0
-        force.append(sp.lambdify((X, Y), conv - stress + sp.diff(P, xs[i]), "numpy"))
+        force.append(sp.lambdify((X, Y), conv - stress[i] + sp.diff(P, xs[i]), "numpy"))
     exact = [sp.lambdify((X, Y), e, "numpy") for e in (U, W, P, J)]
     return exact, force
 
@@ -45,17 +58,18 @@ def identity_law(J):
     return J
 
 
-def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True,
-                       solver: str = "coupled"):
-    """The model of the manufactured problem on the paper's funnel mask, and
-    the exact (vx, vy, p, J) as functions of (x, y)."""
+def closed_box_model(n: int, velocity, force, J, *, scene_changes: dict | None = None,
+                     **model_extras):
+    """The funnel mask as a closed box with eta(J) = J: the exact ``velocity``
+    (vx, vy) on every exterior face, the body ``force`` (fx, fy) and the
+    prescribed ``J`` (callables of x, y); ``scene_changes`` go to the scene,
+    ``model_extras`` to :class:`fipymodel.Model`."""
     import fipymodel as fm
-    exact, (fx, fy) = _fields(bool(inertia))
-    fu, fw, fp, fJ = exact
+    (fu, fw), (fx, fy) = velocity, force
     # a closed box with exact wall values: any mask will do, so any n (allow_inexact_grid)
-    sc = fm.scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0, inertia=inertia,
-                  allow_inexact_grid=True,
-                  J_field=lambda x, y: fJ(x, y) + 0 * x, solver=solver, max_iterations=100000)
+    sc = fm.scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0,
+                  allow_inexact_grid=True, J_field=lambda x, y: J(x, y) + 0 * x,
+                  max_iterations=100000, **(scene_changes or {}))
 
     def body(grid):
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
@@ -65,10 +79,34 @@ def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True,
         x, y = (np.asarray(c) for c in grid.mesh.faceCenters)
         return np.array([fu(x, y), fw(x, y)])
 
-    model = fm.Model(sc, body_force=body, wall_velocity=wall_velocity,
-                     open_faces=lambda grid: np.zeros(grid.mesh.numberOfFaces, bool),
-                     transpose_term=transpose)
+    return fm.Model(sc, body_force=body, wall_velocity=wall_velocity,
+                    open_faces=lambda grid: np.zeros(grid.mesh.numberOfFaces, bool),
+                    **model_extras)
+
+
+def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True,
+                       solver: str = "coupled"):
+    """The model of the manufactured problem on the paper's funnel mask, and
+    the exact (vx, vy, p, J) as functions of (x, y)."""
+    exact, force = _fields(bool(inertia))
+    fu, fw, fp, fJ = exact
+    model = closed_box_model(n, (fu, fw), force, fJ,
+                             scene_changes=dict(inertia=inertia, solver=solver),
+                             transpose_term=transpose)
     return model, exact
+
+
+def flow_errors(model, state, exact) -> tuple[float, float]:
+    """Relative L2 errors of velocity and of the mean-free pressure against
+    the exact ``(vx, vy, p)`` (callables of x, y) at the cell centres."""
+    fu, fw, fp = exact
+    x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
+    ue, we, pe = fu(x, y), fw(x, y), fp(x, y)
+    ev = np.sqrt(np.sum((state["vx"] - ue) ** 2 + (state["vy"] - we) ** 2)
+                 / np.sum(ue ** 2 + we ** 2))
+    dp = (state["p"] - state["p"].mean()) - (pe - pe.mean())
+    ep = np.sqrt(np.sum(dp ** 2) / np.sum((pe - pe.mean()) ** 2))
+    return float(ev), float(ep)
 
 
 def manufactured_errors(n: int, *, inertia: bool = False, transpose: bool = True,
@@ -80,12 +118,7 @@ def manufactured_errors(n: int, *, inertia: bool = False, transpose: bool = True
                                                 solver=solver)
     state, info = fm.solve_steady(model)
     wall = time.perf_counter() - t0
-    x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
-    ue, we, pe = fu(x, y), fw(x, y), fp(x, y)
-    ev = np.sqrt(np.sum((state["vx"] - ue) ** 2 + (state["vy"] - we) ** 2)
-                 / np.sum(ue ** 2 + we ** 2))
-    dp = (state["p"] - state["p"].mean()) - (pe - pe.mean())
-    ep = np.sqrt(np.sum(dp ** 2) / np.sum((pe - pe.mean()) ** 2))
-    return {"velocity": float(ev), "pressure": float(ep), "wall_time_s": wall,
+    ev, ep = flow_errors(model, state, (fu, fw, fp))
+    return {"velocity": ev, "pressure": ep, "wall_time_s": wall,
             "reason": info.reason, "variable_viscosity": model.flow.variable_viscosity,
             "closed": model.disc.closed}

@@ -2,17 +2,25 @@
 
     python studies/stability_extremes.py            # n = 50, writes studies/output/stability.md
     python studies/stability_extremes.py --quick    # n = 20 where the geometry allows
+    python studies/stability_extremes.py --cases micropolar --merge
+                        # only the cases whose label contains "micropolar"; their rows
+                        # replace (or join) those of the existing table, the others stay
 
 For each case the table records: converged?, the solver's reason,
 iterations (steps for transients), wall time, min/max J, the fraction of
 cells with J outside [1, J0], mass balance error, cells with p < 0, the
 solver's events (Newton steps damped, block-GMRES fallbacks to a Picard J
 step, trial steps rejected as non-finite, cells of J projected onto its
-bounds) and the message of the error that stopped it.  A converged case must
-also pass the checks (no NaN, mass balance to 1e-6, 1 <= J <= J0 with
-compression-only grinding; 0 <= J <= J0 for a transient from the empty
-crusher, which starts at J = 0; no J projected in a steady solve's last
-step); a case that fails a check is marked FAILED-CHECK.
+bounds) and the message of the error that stopped it.  The micropolar cases
+run on ``paper-micropolar`` (eta0 = 0.01): vortex viscosity kappa / eta0 =
+1e3 at micropolar length sqrt(gamma / kappa) = 0.03, a thin spin layer
+(gamma tiny: N L = 200 with eta = eta0, L = 0.5), and short transients with
+spin inertia s = 0 and s = 1 (from the empty crusher, and s = 1 filled).  A
+converged case must also pass the checks (no NaN in vx, vy, p, J and omega,
+mass balance to 1e-6, 1 <= J <= J0 with compression-only grinding; 0 <= J <=
+J0 for a transient from the empty crusher, which starts at J = 0; no J
+projected in a steady solve's last step); a case that fails a check is
+marked FAILED-CHECK.
 """
 
 from __future__ import annotations
@@ -32,6 +40,32 @@ OUT = pathlib.Path(__file__).parent / "output"
 def angle_geometry(deg: float, L0: float) -> dict:
     g = fm.Funnel.from_angle(deg, L0=L0)
     return {"L0": g.L0, "H1": g.H1}
+
+
+#: paper-micropolar's micropolar length sqrt(gamma / kappa) and eta0
+MICROPOLAR_LENGTH, MICROPOLAR_ETA0 = 0.03, 0.01
+
+
+def gamma_for_NL(NL: float, *, kappa: float, eta: float = MICROPOLAR_ETA0, L: float = 0.5) -> float:
+    """gamma giving N L = ``NL``, N^2 = kappa (2 eta + kappa) / (gamma (eta + kappa))."""
+    return kappa * (2 * eta + kappa) * L ** 2 / (NL ** 2 * (eta + kappa))
+
+
+def micropolar_cases() -> list[tuple[str, dict]]:
+    """Stiff spin coupling, a thin spin layer and spin inertia on paper-micropolar."""
+    mp = {"scene": "paper-micropolar"}
+    short = {"transient": True, "dt": 0.01, "adaptive_dt": False, "t_end": 0.05}
+    return [
+        ("micropolar kappa/eta0=1e3", {**mp, "kappa": 1e3 * MICROPOLAR_ETA0,
+                                       "gamma": 1e3 * MICROPOLAR_ETA0 * MICROPOLAR_LENGTH ** 2}),
+        ("micropolar gamma tiny (N L=200)", {**mp, "gamma": gamma_for_NL(200.0, kappa=0.01)}),
+        ("micropolar transient s=0 dt=0.01", {**mp, **short, "s": 0.0}),
+        ("micropolar transient s=1 dt=0.01", {**mp, **short, "s": 1.0}),
+        # from the empty crusher s J <= 0.4 by t = 0.05; filled, s J = 20 and omega
+        # relaxes on s J / (2 kappa) = 1000 time units: inertia dominates
+        ("micropolar transient s=1 dt=0.01 filled", {**mp, **short, "s": 1.0,
+                                                    "initial": "filled"}),
+    ]
 
 
 def cases(n: int) -> list[tuple[str, dict]]:
@@ -72,16 +106,18 @@ def cases(n: int) -> list[tuple[str, dict]]:
         ("bad input: eta0=-1", {"eta0": -1.0}),
         ("bad input: eta_star < eta0", {"eta0": 0.1, "eta_star": 0.01}),
     ]
-    return steady + transient + bad
+    return steady + transient + micropolar_cases() + bad
 
 
 def run_case(label: str, changes: dict, n: int) -> dict:
     row = {"case": label, "converged": "no", "reason": "", "iterations": "", "time_s": "",
            "J_range": "", "J_outside": "", "mass_error": "", "p_negative": "", "events": "",
            "message": ""}
+    changes = dict(changes)
+    name = changes.pop("scene", "paper")
     t0 = time.perf_counter()
     try:
-        sc = fm.scene("paper", **{"n": n, **changes})
+        sc = fm.scene(name, **{"n": n, **changes})
         ds = fm.solve(sc)
     except (fm.ParameterError, fm.GeometryError) as exc:
         row.update(converged="rejected", message=str(exc))
@@ -93,7 +129,7 @@ def run_case(label: str, changes: dict, n: int) -> dict:
     a = ds.attrs
     last = ds.isel(time=-1) if "time" in ds.dims else ds
     fields_ok = all(np.all(np.isfinite(last[v].values[last["mask"].values == 1]))
-                    for v in ("vx", "vy", "p", "J"))
+                    for v in ("vx", "vy", "p", "J", "omega") if v in last)
     J0 = a["J0"]
     low = 0.0 if (a["transient"] and a["initial"] == "empty") else 1.0   # the empty crusher starts at J = 0
     bounded = a["grinding"] != "compression-only" or (a["min_J"] >= low - 1e-9 and a["max_J"] <= J0 + 1e-9)
@@ -128,22 +164,51 @@ def table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def read_rows(text: str) -> list[dict]:
+    """The rows of a table written by ``table`` (the inverse of it)."""
+    lines = [ln for ln in text.splitlines() if ln.startswith("| ")]
+    cols = [c.strip() for c in lines[0].strip("|").split("|")]
+    return [dict(zip(cols, (c.strip() for c in ln[2:-2].split(" | ")))) for ln in lines[1:]]
+
+
+def merge_rows(old: list[dict], new: list[dict]) -> list[dict]:
+    """``old`` with the rows of ``new`` replacing those of the same case; new cases
+    go in ``cases()`` order (before the bad-input rows)."""
+    by_case = {r["case"]: r for r in old} | {r["case"]: r for r in new}
+    order = [label for label, _ in cases(50)]
+    known = [c for c in order if c in by_case]
+    return [by_case[c] for c in known] + [r for c, r in by_case.items() if c not in order]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="n = 20 instead of 50")
     ap.add_argument("--out", default=str(OUT / "stability.md"))
+    ap.add_argument("--cases", default="", help="run only the cases whose label contains this")
+    ap.add_argument("--merge", action="store_true",
+                    help="merge the rows into the existing table at --out (same n)")
     args = ap.parse_args(argv)
     n = 20 if args.quick else 50
     rows = []
     for label, changes in cases(n):
+        if args.cases not in label:
+            continue
         row = run_case(label, changes, n)
         rows.append(row)
         print(f"{label:<40} {row['converged']:<13} {row['iterations']:>5} {row['time_s']:>7}  "
               f"{row['message'][:90]}", flush=True)
-    text = (f"# Stability on stiff and extreme cases (paper scene, n = {n})\n\n"
-            f"Generated by `python studies/stability_extremes.py{' --quick' if args.quick else ''}`.\n\n"
-            + table(rows) + "\n")
+    title = (f"# Stability on stiff and extreme cases (paper scene; micropolar cases on "
+             f"paper-micropolar; n = {n})\n\n")
     path = pathlib.Path(args.out)
+    note = ""
+    if args.merge and path.is_file():
+        old = path.read_text()
+        if f"n = {n})" not in old.splitlines()[0]:
+            raise SystemExit(f"{path} is not a table at n = {n}: merge only the same grid")
+        rows = merge_rows(read_rows(old), rows)
+        note = f" Rows of `--cases {args.cases!r}` rerun and merged (`--merge`)."
+    text = (title + f"Generated by `python studies/stability_extremes.py"
+            f"{' --quick' if args.quick else ''}`.{note}\n\n" + table(rows) + "\n")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     print(f"written {path}")

@@ -2,6 +2,8 @@
 
     python studies/work_precision.py            # grids 25 ... 200
     python studies/work_precision.py --quick    # grids 25, 50 (a test runs this)
+    python studies/work_precision.py --problems micropolar-channel --merge
+                                                # one problem, merged into the tracked netCDF
 
 Problems, each on grid levels n and on the solver paths that make sense:
 
@@ -15,7 +17,14 @@ Problems, each on grid levels n and on the solver paths that make sense:
 * ``paper``: the paper scene against Richardson extrapolation of its three
   finest grids: the observed order p of the outflow rate and max pressure and
   the estimated error of each grid (coupled; SIMPLEC at n = 25, 50 against
-  the same reference: 27 s at n = 50, hours at the paper's grid).
+  the same reference: 27 s at n = 50, hours at the paper's grid);
+* ``micropolar-channel``: the micropolar channel (N L = 3), relative L2
+  errors of vy and omega against Eringen's exact solution
+  (fipymodel.verification.exact.micropolar_channel); coupled, and SIMPLEC up
+  to n = 50 (quick: n = 25; sweeps grow like n^2: ~900 at n = 40).
+
+``--problems`` picks some of them; ``--merge`` replaces (or adds) their rows
+in an existing ``work_precision.nc`` of the same mode and keeps the others.
 
 Writes ``studies/output/work_precision.nc`` (dims: problem/config x n) and a
 log-log plot ``work_precision.png``; prints the table.
@@ -31,7 +40,7 @@ import numpy as np
 import xarray as xr
 
 import fipymodel as fm
-from fipymodel.verification.exact import characteristic_J, poiseuille_vy
+from fipymodel.verification.exact import characteristic_J, micropolar_channel, poiseuille_vy
 from fipymodel.verification.manufactured import manufactured_errors
 
 OUT = pathlib.Path(__file__).parent / "output"
@@ -61,6 +70,22 @@ def characteristic(n, scheme):
     return np.abs(state["J"] - exact).sum() / np.abs(exact).sum(), wall
 
 
+def relative_l2(value, exact) -> float:
+    """||value - exact||_2 / ||exact||_2 over the cells."""
+    return float(np.linalg.norm(value - exact) / np.linalg.norm(exact))
+
+
+def micropolar_channel_errors(n, solver):
+    """Relative L2 errors of vy and omega on ``channel-micropolar`` (N L = 3)
+    against Eringen's solution with S = p0 / H + g, and the wall time."""
+    sc = fm.scene("channel-micropolar", n=n, solver=solver, max_iterations=5000)
+    model, state, wall = timed(sc)
+    x = np.asarray(model.grid.mesh.cellCenters[0])
+    vy, omega = micropolar_channel(x, S=sc.g + sc.p0 / sc.H, eta=sc.eta0, kappa=sc.kappa,
+                                   gamma=sc.gamma, L=sc.L0)
+    return {"vy": relative_l2(state["vy"], vy), "omega": relative_l2(state["omega"], omega)}, wall
+
+
 def paper_quantities(n, solver="coupled"):
     model, state, wall = timed(fm.scene("paper", n=n, solver=solver, max_iterations=100000,
                                         allow_inexact_grid=True))   # n = 25: outlet 0.44
@@ -78,25 +103,19 @@ def richardson(ns, values):
     return order, f3 + (f3 - f2) / (2 ** order - 1)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out-dir", default=str(OUT))
-    args = ap.parse_args(argv)
-    out = pathlib.Path(args.out_dir)
-    ns = [25, 50] if args.quick else [25, 50, 100, 200]
-    simplec_max = 25 if args.quick else 50     # SIMPLEC's sweeps grow like n^2
+def poiseuille_rows(ns, simplec_max):
+    return [("poiseuille", solver, n, *poiseuille(n, solver))
+            for solver in ("coupled", "simplec") for n in ns
+            if solver == "coupled" or n <= 100]
+
+
+def characteristic_rows(ns, simplec_max):
+    return [("characteristic", scheme, n, *characteristic(n, scheme))
+            for scheme in ("upwind", "tvd") for n in ns]
+
+
+def manufactured_rows(ns, simplec_max):
     rows = []
-    for solver in ("coupled", "simplec"):
-        for n in ns:
-            if solver == "simplec" and n > 100:
-                continue
-            err, wall = poiseuille(n, solver)
-            rows.append(("poiseuille", solver, n, err, wall))
-    for scheme in ("upwind", "tvd"):
-        for n in ns:
-            err, wall = characteristic(n, scheme)
-            rows.append(("characteristic", scheme, n, err, wall))
     for inertia, solver in ((False, "coupled"), (True, "coupled"), (False, "simplec")):
         for n in ns:
             if n > (simplec_max if solver == "simplec" else 100):
@@ -104,6 +123,11 @@ def main(argv=None):
             e = manufactured_errors(n, inertia=inertia, solver=solver)
             label = ("navier-stokes" if inertia else "stokes") + ("-simplec" if solver == "simplec" else "")
             rows.append(("manufactured-velocity", label, n, e["velocity"], e["wall_time_s"]))
+    return rows
+
+
+def paper_rows(ns, simplec_max):
+    rows = []
     paper = [paper_quantities(n) for n in ns]
     paper_simplec = [paper_quantities(n, "simplec") for n in ns if n <= simplec_max]
     if len(ns) >= 3:
@@ -117,6 +141,73 @@ def main(argv=None):
                 rows.append((f"paper-{key}", "coupled", n, abs(q[key] - ref) / abs(ref), wall))
             for n, (q, wall) in zip(ns, paper_simplec):
                 rows.append((f"paper-{key}", "simplec", n, abs(q[key] - ref) / abs(ref), wall))
+    return rows
+
+
+def micropolar_channel_rows(ns, simplec_max):
+    rows = []
+    for solver in ("coupled", "simplec"):
+        for n in ns:
+            if solver == "simplec" and n > simplec_max:
+                continue
+            errors, wall = micropolar_channel_errors(n, solver)
+            rows += [(f"micropolar-channel-{field}", solver, n, e, wall)
+                     for field, e in errors.items()]
+    return rows
+
+
+#: problem name -> rows (problem, config, n, error, wall time) on grids ns
+PROBLEMS = {"poiseuille": poiseuille_rows, "characteristic": characteristic_rows,
+            "manufactured": manufactured_rows, "paper": paper_rows,
+            "micropolar-channel": micropolar_channel_rows}
+
+
+def merged(ds: xr.Dataset, path: pathlib.Path) -> xr.Dataset:
+    """``ds``'s cases replace (or join) those of the netCDF at ``path``; the others stay."""
+    old = xr.load_dataset(path)
+    if int(old.attrs.get("quick", 0)) != int(ds.attrs["quick"]):
+        raise SystemExit(f"{path} has quick={old.attrs.get('quick')}: merge only the same mode")
+    keep = old.drop_sel(case=[c for c in ds["case"].values if c in old["case"].values])
+    out = xr.concat([keep, ds], dim="case", join="outer", combine_attrs="override")
+    entries = [h for h in old.attrs.get("history", "").split("; ") if h]
+    entry = f"cases {', '.join(ds['case'].values)} merged (fipymodel {fm.__version__})"
+    out.attrs["history"] = "; ".join(entries + [entry] * (entry not in entries))
+    return out.sortby("case")
+
+
+def plot(ds: xr.Dataset, path: pathlib.Path) -> None:
+    """Log-log error against wall time, one line per case with any finite error."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.set_prop_cycle(color=plt.cm.tab20(np.linspace(0, 1, 20)))
+    for label in ds["case"].values:
+        err, wall = ds["error"].sel(case=label).values, ds["wall_time"].sel(case=label).values
+        ok = np.isfinite(err)
+        if ok.any():
+            ax.loglog(wall[ok], err[ok], "o-", label=label)
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("relative error")
+    ax.set_title("work-precision")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--out-dir", default=str(OUT))
+    ap.add_argument("--problems", nargs="+", choices=list(PROBLEMS), default=list(PROBLEMS))
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the other cases of an existing work_precision.nc in --out-dir")
+    args = ap.parse_args(argv)
+    out = pathlib.Path(args.out_dir)
+    ns = [25, 50] if args.quick else [25, 50, 100, 200]
+    simplec_max = 25 if args.quick else 50     # SIMPLEC's sweeps grow like n^2
+    rows = [row for name in args.problems for row in PROBLEMS[name](ns, simplec_max)]
     configs = sorted({(r[0], r[1]) for r in rows})
     err = np.full((len(configs), len(ns)), np.nan)
     wall = np.full_like(err, np.nan)
@@ -131,25 +222,17 @@ def main(argv=None):
         coords={"case": labels, "n": ("n", ns, {"long_name": "cells per unit length"})},
         attrs={"fipymodel_version": fm.__version__, "quick": int(args.quick)})
     out.mkdir(parents=True, exist_ok=True)
+    if args.merge and (out / "work_precision.nc").is_file():
+        ds = merged(ds, out / "work_precision.nc")
+        labels, ns = list(ds["case"].values), list(ds["n"].values)
+        err, wall = ds["error"].values, ds["wall_time"].values
     ds.to_netcdf(out / "work_precision.nc")
-    print(f"{'case':<32}{'n':>5}{'error':>12}{'wall s':>9}")
+    print(f"{'case':<36}{'n':>5}{'error':>12}{'wall s':>9}")
     for i, label in enumerate(labels):
         for j, n in enumerate(ns):
             if np.isfinite(err[i, j]):
-                print(f"{label:<32}{n:>5}{err[i, j]:>12.3e}{wall[i, j]:>9.2f}")
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for i, label in enumerate(labels):
-        ok = np.isfinite(err[i])
-        ax.loglog(wall[i, ok], err[i, ok], "o-", label=label)
-    ax.set_xlabel("wall time [s]")
-    ax.set_ylabel("relative error")
-    ax.set_title("work-precision")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "work_precision.png", dpi=120)
+                print(f"{label:<36}{n:>5}{err[i, j]:>12.3e}{wall[i, j]:>9.2f}")
+    plot(ds, out / "work_precision.png")
     print(f"written {out / 'work_precision.nc'} and work_precision.png")
     return ds
 

@@ -21,9 +21,31 @@ def run(script, *args, timeout=600):
 
 
 def test_work_precision_quick(tmp_path):
-    run("work_precision.py", "--quick", "--out-dir", str(tmp_path))
+    """The micropolar rows are run on their own and merged into the others' netCDF
+    (--problems, --merge): the file then holds every quick case."""
+    run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
+        "--problems", "poiseuille", "characteristic", "manufactured", "paper")
+    run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
+        "--problems", "micropolar-channel", "--merge")
     assert (tmp_path / "work_precision.png").stat().st_size > 0
     ds = xr.load_dataset(tmp_path / "work_precision.nc")
+    assert len(ds["case"]) == 11 and "poiseuille/simplec" in ds["case"].values
+    # channel-micropolar (N L = 3) against Eringen's solution, second order: 4x per
+    # halving (measured n = 25 -> 50: vy 6.28e-4 -> 1.55e-4, omega 9.69e-3 -> 2.48e-3);
+    # the issue's accuracy (vy < 0.5 %, omega < 1 % at n = 40) holds at n = 50
+    vy = ds["error"].sel(case="micropolar-channel-vy/coupled").values
+    omega = ds["error"].sel(case="micropolar-channel-omega/coupled").values
+    assert vy[0] / vy[1] >= 3.4 and omega[0] / omega[1] >= 3.4
+    assert vy[1] < 5e-3 and omega[1] < 1e-2
+    # SIMPLEC stops at residual 1e-8 with the discrete answer 5.5e-6 (relative) away from
+    # the coupled one: the vy errors differ by 0.7 %, omega's by 0.03 % (margin ~3x)
+    vy_s = ds["error"].sel(case="micropolar-channel-vy/simplec").values[0]
+    omega_s = ds["error"].sel(case="micropolar-channel-omega/simplec").values[0]
+    assert abs(vy_s - vy[0]) < 0.02 * vy[0] and abs(omega_s - omega[0]) < 1e-3 * omega[0]
+    # the wall time of each solve: SIMPLEC's 383 sweeps against one Newton step (measured 13x)
+    wall = ds["wall_time"].sel(n=25)
+    assert wall.sel(case="micropolar-channel-vy/simplec") > wall.sel(
+        case="micropolar-channel-vy/coupled")
     err = ds["error"].sel(case="poiseuille/coupled").values
     assert np.all(np.isfinite(err)) and err[1] < err[0] / 3      # second order: 4x per halving
     up = ds["error"].sel(case="characteristic/upwind").values
@@ -35,7 +57,7 @@ def test_work_precision_quick(tmp_path):
     assert abs(simplec - coupled) < 1e-4 * coupled
 
 
-@pytest.mark.slow      # 111 s: the default run must stay under 10 minutes (--runslow)
+@pytest.mark.slow      # 124 s (micropolar rows 13 s): keeps the default run < 10 min (--runslow)
 def test_stability_quick(tmp_path):
     out = tmp_path / "stability.md"
     text = run("stability_extremes.py", "--quick", "--out", str(out))
@@ -43,6 +65,22 @@ def test_stability_quick(tmp_path):
     assert "FAILED-CHECK" not in table
     assert table.count("| yes |") >= 15 and table.count("| rejected |") == 4
     assert "paper (reference)" in text
+    # the micropolar cases on paper-micropolar (kappa/eta0 = 1e3, N L = 200, transients
+    # with s = 0 and s = 1) all converge and pass the checks (measured at n = 20 and 50)
+    micropolar = [ln for ln in table.splitlines() if ln.startswith("| micropolar ")]
+    assert len(micropolar) == 5 and all("| yes | converged |" in ln for ln in micropolar)
+
+
+def test_stability_merge_keeps_other_rows(tmp_path):
+    """--cases reruns some rows and --merge puts them into the tracked n = 50 table,
+    the other rows unchanged (a bad-input case: rejected before any solve)."""
+    tracked = (STUDIES / "output" / "stability.md").read_text()
+    out = tmp_path / "stability.md"
+    out.write_text(tracked.replace("parameter eta0=nan must be finite", "stale message"))
+    run("stability_extremes.py", "--cases", "bad input: eta0=nan", "--merge", "--out", str(out))
+    rows, old = out.read_text().splitlines(), tracked.splitlines()
+    assert len(rows) == len(old) and "stale message" not in out.read_text()
+    assert [r for r in rows if r.startswith("| ")] == [r for r in old if r.startswith("| ")]
 
 
 def test_benchmark_smoke():

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from fipymodel.balances.base import Balance, State, Unknown
+from fipymodel.balances.energy import EnergyBalance
 from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.balances.microinertia import MicroinertiaBalance
@@ -20,7 +21,8 @@ from fipymodel.balances.spin import SpinBalance, SpinCoupling
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.laws.production import production_law
-from fipymodel.laws.viscosity import viscosity_law
+from fipymodel.laws.viscosity import (THERMAL_FIELDS, VISCOSITY_FIELDS, viscosity_law,
+                                      with_temperature)
 from fipymodel.scenes.scene import Scene
 
 __all__ = ["Model"]
@@ -36,7 +38,8 @@ class Model:
 
     ``body_force`` and ``wall_velocity`` (arrays, or callables of the grid),
     ``open_faces``, and the spin balance's ``spin_source`` (per cell) and
-    ``spin_wall_value`` (per face) serve verification (manufactured solutions);
+    ``spin_wall_value`` (per face) and the energy balance's ``heat_source``
+    (per cell) serve verification (manufactured solutions);
     ``transpose_term=False`` drops div(eta (grad v)^T) to show that it
     matters; ``extra_balances`` are :class:`~fipymodel.balances.base.Balance`
     instances solved coupled with the others (each is handed the flow
@@ -45,11 +48,12 @@ class Model:
 
     def __init__(self, scene: Scene, *, body_force=None, wall_velocity=None, open_faces=None,
                  transpose_term: bool | None = None, extra_balances: list[Balance] = (),
-                 spin_source=None, spin_wall_value=None):
+                 spin_source=None, spin_wall_value=None, heat_source=None):
         self.scene = scene
         self._extras = dict(body_force=body_force, wall_velocity=wall_velocity,
                             open_faces=open_faces, transpose_term=transpose_term,
-                            spin_source=spin_source, spin_wall_value=spin_wall_value)
+                            spin_source=spin_source, spin_wall_value=spin_wall_value,
+                            heat_source=heat_source)
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
         self.disc = disc = self._discretisation(grid, body_force, wall_velocity, open_faces)
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
@@ -58,11 +62,14 @@ class Model:
         self.given = ({"J": np.asarray(scene.J_field(x, y), dtype=float) * np.ones_like(x)}
                       if scene.J_field is not None and not ground else {})
         values = scene.numbers()             # the symbols of expression laws (user ones too)
-        law = viscosity_law(scene.viscosity, parameters=values)
-        J_varies = ground or "J" in self.given
+        law = viscosity_law(scene.viscosity, parameters=values,
+                            fields=THERMAL_FIELDS if scene.energy else VISCOSITY_FIELDS)
+        if scene.energy:                  # eta(J) exp(-beta T), or a law of T as written
+            law = with_temperature(law, scene.beta, values)
+        J_varies = (ground or "J" in self.given) or "T" in law.arguments
         varies = (not law.constant) and J_varies
-        spin_source, spin_wall_value = (f(grid) if callable(f) else f
-                                        for f in (spin_source, spin_wall_value))
+        spin_source, spin_wall_value, heat_source = (
+            f(grid) if callable(f) else f for f in (spin_source, spin_wall_value, heat_source))
         coupling = (SpinCoupling(disc, kappa=scene.kappa, inlet=scene.spin_inlet,
                                  walls=scene.spin_walls, wall_value=spin_wall_value)
                     if scene.kappa > 0 else None)
@@ -86,6 +93,13 @@ class Model:
         else:
             self.absent.append("spin balance: kappa = 0 (no vortex viscosity), so omega does "
                                "not act on the flow and is not solved")
+        if scene.energy:
+            self.balances.append(EnergyBalance(
+                disc, self.flow, Pe=scene.Pe, Ec=scene.Ec, inlet=scene.thermal_inlet,
+                walls=scene.thermal_walls, scheme=scene.thermal_scheme, spin=coupling,
+                gamma=scene.gamma, source=heat_source))
+        else:
+            self.absent.append("energy balance: energy = false (no temperature)")
         self.extra_balances = list(extra_balances)
         for balance in self.extra_balances:
             balance.bind(disc)

@@ -13,6 +13,7 @@ import fipymodel as fm
 from fipymodel.cli import main
 from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.microinertia import MicroinertiaBalance
+from fipymodel.balances.energy import EnergyBalance
 from fipymodel.balances.spin import SpinBalance
 from fipymodel.laws.production import production_law
 from fipymodel.parameter import FLOATS, Parameter, ParameterError, choice, number, switch, used_by
@@ -31,6 +32,8 @@ PAPER_DEFAULTS = dict(
     H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
     kappa=0.0, gamma=0.0, s=0.0, spin_walls="zero", spin_inlet="zero",
+    energy=False, Pe=100.0, Ec=1.0, beta=0.0, thermal_inlet="fixed", thermal_walls="isothermal",
+    thermal_scheme="upwind",
     solver="coupled", linear_solver="auto", jacobian="auto", continuation=True,
     grid_sequencing=True, tolerance=1e-8, max_iterations=200, relax_velocity=0.9,
     relax_pressure=0.2, transient=False, dt=0.001, t_end=105.0, adaptive_dt=True, dt_max=10.0,
@@ -206,7 +209,7 @@ def test_the_short_forms_make_the_same_parameters():
     assert used_by("scalar", group[0])[0] is group[0]       # already its user: the same object
 
 
-@pytest.mark.parametrize("balance", [FlowBalance, MicroinertiaBalance, SpinBalance],
+@pytest.mark.parametrize("balance", [FlowBalance, MicroinertiaBalance, SpinBalance, EnergyBalance],
                          ids=lambda b: b.name)
 def test_a_balance_declares_its_parameters_and_the_table_holds_them(balance):
     """The table's entry is the balance's own Parameter object, used by the balance."""
@@ -215,7 +218,9 @@ def test_a_balance_declares_its_parameters_and_the_table_holds_them(balance):
         assert PARAMETERS[p.name] is p and p.used_by == balance.name, p.name
     expected = {"flow": ["g", "p0", "inertia", "domain", "viscosity", "eta0", "eta_star", "lam"],
                 "microinertia": ["grinding", "alpha", "J0", "scheme"],
-                "spin": ["kappa", "gamma", "s", "spin_walls", "spin_inlet"]}
+                "spin": ["kappa", "gamma", "s", "spin_walls", "spin_inlet"],
+                "energy": ["energy", "Pe", "Ec", "beta", "thermal_inlet", "thermal_walls",
+                           "thermal_scheme"]}
     assert [p.name for p in balance.parameters] == expected[balance.name]
 
 
@@ -251,7 +256,7 @@ def test_the_table_is_exactly_the_union_of_the_declarations():
     assert by_name["H"] == "fipymodel.geometry.shapes.GEOMETRY_PARAMETERS"
     assert by_name["lam"] == "fipymodel.balances.flow.FlowBalance.parameters"
     assert {p.used_by for p in PARAMETERS.values()} == {
-        "flow", "microinertia", "spin", "geometry", "grid", "solver", "newton", "simple",
+        "flow", "microinertia", "spin", "energy", "geometry", "grid", "solver", "newton", "simple",
         "transient"}
 
 

@@ -197,3 +197,12 @@ class Balance:
     def left_out(self, transient: bool) -> list[str]:
         """Terms of the full balance that this scene does not need, with the reason."""
         return []
+
+    def derived_fields(self, state: State) -> dict[str, tuple]:
+        """``{name: (cell values, long name, units)}``: fields a result holds
+        besides the unknowns (e.g. the energy balance's dissipation Phi)."""
+        return {}
+
+    def diagnostics(self, state: State) -> dict[str, float]:
+        """Numbers a result reports as attributes (e.g. the outlet mean temperature)."""
+        return {}

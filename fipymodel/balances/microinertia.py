@@ -27,7 +27,7 @@ import fipy
 
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
-from fipymodel.fv.operators import term_matrix
+from fipymodel.fv.operators import term_matrix, tvd_correction
 from fipymodel.laws.production import PRODUCTION_LAWS, ProductionLaw
 from fipymodel.parameter import choice, number, used_by
 
@@ -48,10 +48,6 @@ SCHEMES = ("upwind", "tvd")
 #: the scheme parameter, which the balance checks its ``scheme`` with
 SCHEME = choice("scheme", SCHEMES, "upwind", "convection scheme of the J equation",
                 used_by="microinertia")
-
-
-def _van_leer(r):
-    return (r + np.abs(r)) / (1.0 + np.abs(r))
 
 
 class MicroinertiaBalance(Balance):
@@ -151,29 +147,11 @@ class MicroinertiaBalance(Balance):
         return A, b, idle
 
     def _tvd_correction(self, J: np.ndarray, flux: np.ndarray) -> np.ndarray:
-        """Per-volume source -(1/V) sum_f F_f (J_f^TVD - J_f^upwind) on interior faces."""
+        """Per-volume van Leer deferred correction (``fv.operators.tvd_correction``)."""
         if self.scheme == "upwind":
             return np.zeros_like(J)
-        ops = self.disc.ops
-        fi = ops.interior_faces
-        i0, i1 = ops.id0[fi], ops.id1[fi]
-        F = flux[fi]
-        up = np.where(F >= 0, i0, i1)
-        down = np.where(F >= 0, i1, i0)
-        # gradient of J with J0 on the inlet and the cell value elsewhere on the boundary
-        Jf = ops.interpolate_cell_field(J)
-        Jf = np.where(np.asarray(self.disc.grid.inlet), self.J0, Jf)
-        grad = np.array([(ops.S @ (Jf * ops.areas * ops.normals[k])) / ops.volumes for k in (0, 1)])
-        centres = np.asarray(self.disc.mesh.cellCenters)
-        d = centres[:, down] - centres[:, up]
-        jump = J[down] - J[up]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(np.abs(jump) > 1e-300, 2.0 * (grad[:, up] * d).sum(0) / jump - 1.0, 0.0)
-        face_tvd = 0.5 * _van_leer(r) * jump
-        net = np.zeros_like(J)
-        np.add.at(net, i0, F * face_tvd)
-        np.add.at(net, i1, -F * face_tvd)
-        return -net / ops.volumes
+        return tvd_correction(self.disc.ops, np.asarray(self.disc.mesh.cellCenters), J, flux,
+                              self.inflow)
 
     # -- the balance -----------------------------------------------------------
     def linearize(self, state: State, ctx: StepContext) -> Linearization:

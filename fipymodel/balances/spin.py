@@ -101,13 +101,29 @@ class SpinCoupling:
         Wx, Wy, w0 = self.wall_rate
         return self.wall_value + Wx @ state["vx"] + Wy @ state["vy"] + w0
 
-    def rot(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """V kappa rot omega = V kappa (d omega/dy, -d omega/dx)."""
+    def _volume_gradient(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """V grad omega (Gauss, with the wall values)."""
         omega = state["omega"]
         gx, gy = self.v_grad[0](omega), self.v_grad[1](omega)
         if self.walls_nonzero:
             wall = self.wall_omega(state)
             gx, gy = gx + self.wall_gauss[0] @ wall, gy + self.wall_gauss[1] @ wall
+        return gx, gy
+
+    def omega_gradient(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """grad omega per cell (Gauss, with omega's boundary values)."""
+        V = self.disc.ops.volumes
+        gx, gy = self._volume_gradient(state)
+        return gx / V, gy / V
+
+    def omega_gradient_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """d(grad omega)/d omega per cell (the wall values' velocity part left out)."""
+        inv = sp.diags(1.0 / self.disc.ops.volumes)
+        return (inv @ self.v_grad[0].M).tocsr(), (inv @ self.v_grad[1].M).tocsr()
+
+    def rot(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """V kappa rot omega = V kappa (d omega/dy, -d omega/dx)."""
+        gx, gy = self._volume_gradient(state)
         return self.kappa * gy, -self.kappa * gx
 
     def momentum_blocks(self, columns) -> dict[tuple[str, str], sp.spmatrix]:

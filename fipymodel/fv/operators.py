@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["Affine", "FaceOperators", "term_matrix"]
+__all__ = ["Affine", "FaceOperators", "term_matrix", "tvd_correction", "van_leer"]
 
 
 @dataclass
@@ -192,3 +192,36 @@ class FaceOperators:
     def interpolate_cell_field(self, values: np.ndarray) -> np.ndarray:
         """Face values of a cell field: average inside, cell value outside."""
         return self.average @ values + np.where(self.interior, 0.0, values[self.id0])
+
+
+def van_leer(r: np.ndarray) -> np.ndarray:
+    """The van Leer limiter ``(r + |r|) / (1 + |r|)``."""
+    return (r + np.abs(r)) / (1.0 + np.abs(r))
+
+
+def tvd_correction(ops: FaceOperators, centres: np.ndarray, phi: np.ndarray, flux: np.ndarray,
+                   boundary_value: np.ndarray) -> np.ndarray:
+    """Per-volume source ``-(1/V) sum_f F_f (phi_f^TVD - phi_f^upwind)`` on interior faces.
+
+    A van Leer limited deferred correction of an upwind convection term
+    (second order where phi is smooth, bounded at jumps).  The cell gradient
+    takes ``boundary_value`` on the boundary faces where it is not NaN (a
+    prescribed inflow value) and the cell value elsewhere on the boundary.
+    """
+    fi = ops.interior_faces
+    i0, i1 = ops.id0[fi], ops.id1[fi]
+    F = flux[fi]
+    up = np.where(F >= 0, i0, i1)
+    down = np.where(F >= 0, i1, i0)
+    face = ops.interpolate_cell_field(phi)
+    face = np.where(np.isnan(boundary_value), face, boundary_value)
+    grad = np.array([(ops.S @ (face * ops.areas * ops.normals[k])) / ops.volumes for k in (0, 1)])
+    d = centres[:, down] - centres[:, up]
+    jump = phi[down] - phi[up]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(np.abs(jump) > 1e-300, 2.0 * (grad[:, up] * d).sum(0) / jump - 1.0, 0.0)
+    face_tvd = 0.5 * van_leer(r) * jump
+    net = np.zeros_like(phi)
+    np.add.at(net, i0, F * face_tvd)
+    np.add.at(net, i1, -F * face_tvd)
+    return -net / ops.volumes

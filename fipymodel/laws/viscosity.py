@@ -27,8 +27,8 @@ import numpy as np
 
 from fipymodel.laws.expression import LawExpression
 
-__all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "VISCOSITY_LAWS",
-           "nonpositive_viscosity_message", "viscosity_law"]
+__all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "THERMAL_FIELDS",
+           "VISCOSITY_LAWS", "nonpositive_viscosity_message", "viscosity_law", "with_temperature"]
 
 #: the built-in laws: name -> expression
 VISCOSITY_LAWS = {
@@ -37,8 +37,10 @@ VISCOSITY_LAWS = {
     "constant": "eta0",
     "constant-star": "eta_star",
 }
-#: the fields the flow balance supplies to its viscosity law (T: with the energy balance)
+#: the fields the flow balance supplies to its viscosity law
 VISCOSITY_FIELDS = ("J",)
+#: ... and with the energy balance
+THERMAL_FIELDS = ("J", "T")
 
 
 class ViscosityLaw:
@@ -125,6 +127,35 @@ def viscosity_law(law, *, parameters: Mapping[str, float] | None = None,
     bound = {**(parameters or {}), **values}
     text = VISCOSITY_LAWS.get(law, law)
     return ExpressionViscosity(law, text, parameters=bound, fields=tuple(fields))
+
+
+class _ThermalCallable(ViscosityLaw):
+    """A callable law eta(J) times exp(-beta T)."""
+
+    arguments = ("J", "T")
+
+    def __init__(self, law: ViscosityLaw, beta: float):
+        super().__init__(law.name, law.function, False, f"({law.formula}) * exp(-beta*T)")
+        self.law, self.beta = law, float(beta)
+
+    def __call__(self, J, T) -> np.ndarray:
+        return self.law(J) * np.exp(-self.beta * np.asarray(T, dtype=float))
+
+    def derivative(self, name: str, J, T) -> np.ndarray:
+        if name == "T":
+            return -self.beta * self(J, T)
+        return self.law.derivative("J", J) * np.exp(-self.beta * np.asarray(T, dtype=float))
+
+
+def with_temperature(law: ViscosityLaw, beta: float, parameters: Mapping[str, float]):
+    """``law`` as a viscosity of (J, T): ``eta(J) exp(-beta T)`` (MODEL.md section 10),
+    unless it names T itself (then it is used as written) or beta = 0."""
+    if "T" in law.arguments or not beta:
+        return law
+    if isinstance(law, ExpressionViscosity):
+        return ExpressionViscosity(law.name, f"({law.text})*exp(-beta*T)",
+                                   parameters={**parameters, "beta": beta}, fields=THERMAL_FIELDS)
+    return _ThermalCallable(law, beta)
 
 
 def nonpositive_viscosity_message(law_name: str, eta: np.ndarray, bad: np.ndarray,

@@ -68,6 +68,8 @@ def diagnostics(model, state) -> dict:
         out.update({"min_J": float(np.min(J)), "max_J": float(np.max(J)),
                     "J_lower_bound": micro.lower_bound,
                     "fraction_J_outside": float(np.mean(outside))})
+    for balance in model.balances:
+        out.update(balance.diagnostics(state))
     return out
 
 
@@ -118,6 +120,9 @@ def _fields(model, state) -> dict:
     fields = {name: state[name] for name in names}
     fields["eta"] = model.eta_cell(state)
     fields["half_vorticity"] = model.disc.half_vorticity(state)
+    for balance in model.balances:
+        for name, (values, long_name, units) in balance.derived_fields(state).items():
+            fields[name], meta[name] = values, (long_name, units)
     return {name: (("y", "x"), model.grid.to_full(values),
                    {"long_name": meta.get(name, (name, "1"))[0],
                     "units": meta.get(name, (name, "1"))[1]})

@@ -10,7 +10,8 @@ with the same :class:`~fipymodel.parameter.Parameter`; the table only
 collects the declarations, in this order (the order of the Scene's fields):
 
 * the flow balance and its viscosity law (``FlowBalance.parameters``),
-* the microinertia balance (``MicroinertiaBalance.parameters``),
+* the microinertia balance (``MicroinertiaBalance.parameters``), the spin
+  and energy balances (``SpinBalance.parameters``, ``EnergyBalance.parameters``),
 * the shape (``geometry.shapes.GEOMETRY_PARAMETERS``) and the grid
   (``geometry.gridcheck.GRID_PARAMETERS``),
 * the steady solve (``solvers.steady.STEADY_PARAMETERS``, with the backend
@@ -23,6 +24,7 @@ A check that relates several parameters lives in ``Scene.__post_init__``.
 
 from __future__ import annotations
 
+from fipymodel.balances.energy import EnergyBalance
 from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.microinertia import MicroinertiaBalance
 from fipymodel.balances.spin import SpinBalance
@@ -39,7 +41,7 @@ __all__ = ["Parameter", "PARAMETERS", "ParameterError", "CALLABLE_OK", "DECLARAT
 #: the declarations the table collects, in the order of the Scene's fields
 DECLARATIONS: tuple[tuple[Parameter, ...], ...] = (
     FlowBalance.parameters, MicroinertiaBalance.parameters, SpinBalance.parameters,
-    GEOMETRY_PARAMETERS,
+    EnergyBalance.parameters, GEOMETRY_PARAMETERS,
     GRID_PARAMETERS, STEADY_PARAMETERS, SIMPLE_PARAMETERS, TRANSIENT_PARAMETERS)
 
 

@@ -1,0 +1,73 @@
+"""The dissipation of the medium per unit volume (MODEL.md section 10).
+
+    Phi = (2 eta + kappa) D:D + 2 kappa (curl(v)/2 - omega)^2 + gamma |grad omega|^2,
+    D   = (grad v + grad v^T) / 2,   D:D = vx_x^2 + vy_y^2 + (vx_y + vy_x)^2 / 2
+
+(without the spin balance kappa = gamma = 0 and Phi = 2 eta D:D), from the
+Gauss cell gradients of the velocity's and omega's face values (the wall
+values included), and its derivatives with respect to the cell values of
+vx, vy and omega (sparse) and to eta (per cell) for the Newton rows of the
+energy balance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from fipymodel.balances.base import State
+
+__all__ = ["Dissipation"]
+
+
+class Dissipation:
+    """Phi on the flow discretisation, with the spin terms when ``spin`` (a
+    ``spin.SpinCoupling``) is given with the spin-gradient viscosity ``gamma``."""
+
+    def __init__(self, disc, spin=None, gamma: float = 0.0):
+        ops = disc.ops
+        #: G[k][a]: d v_k / d x_a in the cells (Gauss, the velocity's face values)
+        self.G = [[ops.cell_gradient(disc.v_face[k], a) for a in (0, 1)] for k in (0, 1)]
+        self.spin = spin
+        self.kappa = 0.0 if spin is None else spin.kappa
+        self.gamma = float(gamma) if spin is not None else 0.0
+
+    def _parts(self, state: State):
+        (Gux, Guy), (Gwx, Gwy) = self.G
+        u, w = state["vx"], state["vy"]
+        ux, uy, wx, wy = Gux(u), Guy(u), Gwx(w), Gwy(w)
+        strain = ux ** 2 + wy ** 2 + 0.5 * (uy + wx) ** 2            # D:D
+        parts = {"ux": ux, "uy": uy, "wx": wx, "wy": wy, "strain": strain}
+        if self.spin is not None:
+            parts["q"] = 0.5 * (wx - uy) - state["omega"]               # curl(v)/2 - omega
+            parts["grad_omega"] = self.spin.omega_gradient(state)
+        return parts
+
+    def value(self, state: State, eta: np.ndarray) -> np.ndarray:
+        """Phi per cell for the cell viscosity ``eta``."""
+        parts = self._parts(state)
+        phi = (2 * eta + self.kappa) * parts["strain"]
+        if self.spin is not None:
+            gx, gy = parts["grad_omega"]
+            phi = phi + 2 * self.kappa * parts["q"] ** 2 + self.gamma * (gx ** 2 + gy ** 2)
+        return phi
+
+    def derivatives(self, state: State, eta: np.ndarray) -> dict:
+        """d Phi / d(vx, vy, omega) as sparse matrices (cells x cells) and
+        d Phi / d eta per cell (key ``"eta"``)."""
+        p = self._parts(state)
+        c = 2 * eta + self.kappa
+        (Gux, Guy), (Gwx, Gwy) = ([g.M for g in row] for row in self.G)
+        shear = p["uy"] + p["wx"]
+        out = {"vx": sp.diags(2 * c * p["ux"]) @ Gux + sp.diags(c * shear) @ Guy,
+               "vy": sp.diags(2 * c * p["wy"]) @ Gwy + sp.diags(c * shear) @ Gwx,
+               "eta": 2 * p["strain"]}
+        if self.spin is not None:
+            q, k = p["q"], self.kappa
+            out["vx"] = out["vx"] - sp.diags(2 * k * q) @ Guy
+            out["vy"] = out["vy"] + sp.diags(2 * k * q) @ Gwx
+            gx, gy = p["grad_omega"]
+            Mx, My = self.spin.omega_gradient_matrices()
+            out["omega"] = (sp.diags(-4 * k * q)
+                            + 2 * self.gamma * (sp.diags(gx) @ Mx + sp.diags(gy) @ My))
+        return {k: (v.tocsr() if sp.issparse(v) else v) for k, v in out.items()}

@@ -1,0 +1,189 @@
+"""Energy balance: the temperature rise of the medium (MODEL.md section 10).
+
+    dT/dt + v . grad T = (1/Pe) lap T + Ec Phi
+
+with the dissipation Phi of ``dissipation.py`` (the spin terms included when
+the spin balance is on), as FiPy terms ``[TransientTerm] +
+UpwindConvectionTerm(F) - DiffusionTerm(1/Pe) == Ec Phi`` with the Rhie-Chow
+fluxes F (``thermal_scheme = "tvd"``: a van Leer deferred correction).
+Boundary conditions: inlet T = 0 (``thermal_inlet = "fixed"``) or zero normal
+gradient (``"zero-gradient"``: fully developed inflow), walls T = 0
+(``thermal_walls = "isothermal"``) or no flux (``"adiabatic"``), outlet free
+outflow.  The viscosity law gains ``exp(-beta T)`` (``laws/viscosity.py``
+``with_temperature``) so the flow feels the heat when beta > 0.
+
+Newton rows: ``d/dT = A - Ec V dPhi/d eta d eta/dT``, ``d/dF = S
+diag(T_upwind)``, ``d/d(vx, vy, omega) = -Ec V dPhi/d(...)`` and ``d/dJ = -Ec V
+dPhi/d eta d eta/dJ``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import fipy
+
+from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
+                                     Unknown, scale_free_norm)
+from fipymodel.balances.dissipation import Dissipation
+from fipymodel.fv.operators import term_matrix, tvd_correction
+from fipymodel.parameter import choice, number, switch, used_by
+
+__all__ = ["EnergyBalance"]
+
+
+class EnergyBalance(Balance):
+    """The temperature rise T, heated by the flow's dissipation."""
+
+    name = "energy"
+    residual_names = ("energy",)
+    unknowns = (Unknown("T", "temperature rise", "1"),)
+    needs_inflow = False
+    parameters = used_by(
+        "energy",
+        switch("energy", False, "solve the energy balance (temperature rise T)"),
+        number("Pe", float, 100.0, 0.0, 1e9, "Peclet number (convection over conduction)",
+               low_open=True),
+        number("Ec", float, 1.0, 0.0, 1e9, "Eckert number (dissipation heating)"),
+        number("beta", float, 0.0, 0.0, 1e3,
+               "thermal thinning of the viscosity, eta(J, T) = eta(J) exp(-beta T) (0: one-way)"),
+        choice("thermal_inlet", ("fixed", "zero-gradient"), "fixed",
+               "T on the inlet: fixed (T = 0, the inflow temperature) or zero-gradient "
+               "(fully developed inflow)"),
+        choice("thermal_walls", ("isothermal", "adiabatic"), "isothermal",
+               "T on the walls: isothermal (T = 0) or adiabatic (no heat flux)"),
+        choice("thermal_scheme", ("upwind", "tvd"), "upwind", "convection scheme of T"))
+
+    def __init__(self, disc, flow, *, Pe: float, Ec: float, inlet: str = "fixed",
+                 walls: str = "isothermal", scheme: str = "upwind", spin=None,
+                 gamma: float = 0.0, source: np.ndarray | None = None):
+        """``flow``: the flow balance (its viscosity); ``spin``: the spin
+        coupling with ``gamma`` (Phi's spin terms); ``source``: an extra heat
+        source per unit volume (manufactured solutions)."""
+        self.bind(disc)
+        self.flow = flow
+        self.Pe, self.Ec = float(Pe), float(Ec)
+        self.inlet, self.walls, self.scheme = inlet, walls, scheme
+        self.dissipation = Dissipation(disc, spin, gamma)
+        mesh, ops = disc.mesh, disc.ops
+        inlet_faces = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
+        outlet_faces = np.asarray(disc.grid.outlet, dtype=bool) & ops.open
+        fixed = inlet_faces & (inlet == "fixed")
+        if walls == "isothermal":
+            fixed = fixed | ops.wall
+        zero_gradient = outlet_faces | (inlet_faces & (inlet == "zero-gradient"))
+        self.var = fipy.CellVariable(mesh=mesh, name="T", hasOld=True)
+        if fixed.any():
+            self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
+        if zero_gradient.any():
+            self.var.faceGrad.constrain(
+                0.0, where=fipy.FaceVariable(mesh=mesh, value=zero_gradient) > 0.5)
+        #: T on the faces where it is prescribed (inflow and TVD gradients)
+        self.boundary_value = np.where(fixed, 0.0, np.nan)
+        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="T face velocity")
+        self.extra = np.zeros(ops.nc) if source is None else np.asarray(source, dtype=float)
+        self.centres = np.asarray(mesh.cellCenters)
+
+    def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
+        return {"T": np.zeros(self.disc.nc)}
+
+    # -- assembly ------------------------------------------------------------------
+    def heating(self, state: State) -> np.ndarray:
+        """Ec Phi per cell (and the extra source)."""
+        return self.Ec * self.dissipation.value(state, self.flow.eta_cell(state)) + self.extra
+
+    def _system(self, state: State, ctx: StepContext):
+        ops = self.disc.ops
+        self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
+        term = (fipy.UpwindConvectionTerm(coeff=self.face_velocity)
+                - fipy.DiffusionTerm(coeff=1.0 / self.Pe))
+        if ctx.transient:
+            self.var.setValue(ctx.old["T"] if ctx.old is not None else state["T"])
+            self.var.updateOld()
+            term = fipy.TransientTerm(coeff=1.0) + term
+        A, b = term_matrix(term, self.var, dt=ctx.dt)
+        source = self.heating(state)
+        if self.scheme == "tvd":
+            source = source + tvd_correction(ops, self.centres, state["T"], state.flux,
+                                             self.boundary_value)
+        return A, b + ops.volumes * source
+
+    def linearize(self, state: State, ctx: StepContext) -> Linearization:
+        A, b = self._system(state, ctx)
+        T = state["T"]
+        r = A @ T - b
+        residuals = {"energy": scale_free_norm(r, abs(A) @ np.abs(T) + np.abs(b))}
+        frozen = state.copy()
+
+        def rows(columns) -> Rows:
+            ops = self.disc.ops
+            flow = self.flow
+            V = sp.diags(self.Ec * ops.volumes)
+            d = self.dissipation.derivatives(frozen, flow.eta_cell(frozen))
+            blocks = {("T", FLUX): ops.S @ sp.diags(
+                ops.upwind_face_values(frozen["T"], frozen.flux, self.boundary_value))}
+            for name in ("vx", "vy", "omega"):
+                if name in d:
+                    blocks[("T", name)] = (-V @ d[name]).tocsr()
+            dR_dT = A
+            if flow.varies:
+                for name in flow.viscosity.arguments:
+                    if name in columns:
+                        deta = flow.viscosity.derivative(name, **flow.law_arguments(frozen))
+                        block = -V @ sp.diags(d["eta"] * deta)
+                        if name == "T":
+                            dR_dT = dR_dT + block
+                        else:
+                            blocks[("T", name)] = block.tocsr()
+            blocks[("T", "T")] = dR_dT.tocsr()
+            return Rows({"T": -r}, blocks)
+        return Linearization(residuals, rows)
+
+    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
+        return self.linearize(state, ctx).residuals
+
+    def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
+        """``A T = b`` for the given flow (Phi evaluated at the current T)."""
+        return {"T": self._system(state, ctx)}
+
+    # -- results ---------------------------------------------------------------------
+    def derived_fields(self, state: State) -> dict[str, tuple]:
+        phi = self.dissipation.value(state, self.flow.eta_cell(state))
+        return {"Phi": (phi, "dissipation per unit volume", "1")}
+
+    def diagnostics(self, state: State) -> dict[str, float]:
+        """Outlet mean temperature (flux-weighted), max T and the dissipated power int Phi dV."""
+        ops = self.disc.ops
+        outlet = np.asarray(self.disc.grid.outlet, dtype=bool) & ops.open
+        F = state.flux[outlet]
+        T_out = state["T"][ops.id0[outlet]]
+        phi = self.dissipation.value(state, self.flow.eta_cell(state))
+        mean = float(np.sum(F * T_out) / np.sum(F)) if np.sum(F) > 0 else float("nan")
+        return {"outlet_mean_T": mean, "max_T": float(np.max(state["T"])),
+                "dissipated_power": float(np.sum(phi * ops.volumes))}
+
+    # -- words -----------------------------------------------------------------------
+    def terms(self, transient: bool) -> dict[str, list[str]]:
+        lines = ["TransientTerm: dT/dt"] if transient else []
+        lines += ["UpwindConvectionTerm: v . grad T (Rhie-Chow fluxes)"
+                  + (" + van Leer deferred correction" if self.scheme == "tvd" else ""),
+                  f"DiffusionTerm: (1/Pe) lap T, Pe = {self.Pe:g}",
+                  f"source: Ec Phi, Ec = {self.Ec:g}, Phi = "
+                  + ("(2 eta + kappa) D:D + 2 kappa (curl(v)/2 - omega)^2 + gamma |grad omega|^2"
+                     if self.dissipation.spin is not None else "2 eta D:D")]
+        return {"energy": lines}
+
+    def left_out(self, transient: bool) -> list[str]:
+        out = [] if transient else ["TransientTerm of the energy balance: steady scene"]
+        if "T" not in self.flow.viscosity.arguments:
+            out.append("temperature in the viscosity: beta = 0 (T does not act on the flow)")
+        return out
+
+    def boundary_conditions(self) -> list[str]:
+        walls = ("walls: T = 0 (isothermal)" if self.walls == "isothermal"
+                 else "walls: no heat flux (adiabatic)")
+        if self.disc.closed:
+            return [walls + " (a closed domain: every boundary face is a wall)"]
+        inlet = ("inlet: T = 0" if self.inlet == "fixed"
+                 else "inlet: zero normal gradient of T (fully developed inflow)")
+        return [inlet, walls, "outlet: free outflow of T"]

@@ -188,7 +188,7 @@ def test_coupled_simplec_and_transient_agree_on_paper_micropolar():
 # -- the Newton blocks ------------------------------------------------------------------
 
 def finite_difference_check(linearization_at, state, row, unknown, blocks, eps=1e-6,
-                            walls=None):
+                            walls=None, columns=None):
     """Relative mismatch of ``block @ d`` and the central difference of the row's
     residual along a random direction ``d`` of ``unknown`` (``FLUX``: the face
     fluxes off the ``walls``, where no flux ever passes)."""
@@ -204,7 +204,7 @@ def finite_difference_check(linearization_at, state, row, unknown, blocks, eps=1
             trial.flux = base + sign * eps * d
         else:
             trial[unknown] = base + sign * eps * d
-        residual.append(-linearization_at(trial).rows(COLUMNS).rhs[row])
+        residual.append(-linearization_at(trial).rows(columns or COLUMNS).rhs[row])
     fd = (residual[0] - residual[1]) / (2 * eps)
     exact = blocks[(row, unknown)] @ d
     return float(np.abs(fd - exact).max() / max(np.abs(exact).max(), 1e-300))

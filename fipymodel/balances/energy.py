@@ -3,9 +3,9 @@
     dT/dt + v . grad T = (1/Pe) lap T + Ec Phi
 
 with the dissipation Phi of ``dissipation.py`` (the spin terms included when
-the spin balance is on), as FiPy terms ``[TransientTerm] +
-UpwindConvectionTerm(F) - DiffusionTerm(1/Pe) == Ec Phi`` with the Rhie-Chow
-fluxes F (``thermal_scheme = "tvd"``: a van Leer deferred correction).
+the spin balance is on), as FiPy terms ``UpwindConvectionTerm(F) - DiffusionTerm(1/Pe) == Ec Phi``
+(the implicit-Euler ``V (T - T_old) / dt`` added to their matrices in a
+transient) with the Rhie-Chow fluxes F (``thermal_scheme = "tvd"``: a van Leer deferred correction).
 Boundary conditions: inlet T = 0 (``thermal_inlet = "fixed"``) or zero normal
 gradient (``"zero-gradient"``: fully developed inflow), walls T = 0
 (``thermal_walls = "isothermal"``) or no flux (``"adiabatic"``), outlet free
@@ -72,7 +72,7 @@ class EnergyBalance(Balance):
         if walls == "isothermal":
             fixed = fixed | ops.wall
         zero_gradient = outlet_faces | (inlet_faces & (inlet == "zero-gradient"))
-        self.var = fipy.CellVariable(mesh=mesh, name="T", hasOld=True)
+        self.var = fipy.CellVariable(mesh=mesh, name="T")
         if fixed.any():
             self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
         if zero_gradient.any():
@@ -81,6 +81,8 @@ class EnergyBalance(Balance):
         #: T on the faces where it is prescribed (inflow and TVD gradients)
         self.boundary_value = np.where(fixed, 0.0, np.nan)
         self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="T face velocity")
+        #: the conduction rows, built once (they do not change)
+        self.conduction = term_matrix(-fipy.DiffusionTerm(coeff=1.0 / self.Pe), self.var)
         self.extra = np.zeros(ops.nc) if source is None else np.asarray(source, dtype=float)
         self.centres = np.asarray(mesh.cellCenters)
 
@@ -95,18 +97,19 @@ class EnergyBalance(Balance):
     def _system(self, state: State, ctx: StepContext):
         ops = self.disc.ops
         self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
-        term = (fipy.UpwindConvectionTerm(coeff=self.face_velocity)
-                - fipy.DiffusionTerm(coeff=1.0 / self.Pe))
-        if ctx.transient:
-            self.var.setValue(ctx.old["T"] if ctx.old is not None else state["T"])
-            self.var.updateOld()
-            term = fipy.TransientTerm(coeff=1.0) + term
-        A, b = term_matrix(term, self.var, dt=ctx.dt)
+        # a fresh convection term each time: FiPy may keep a reused term's old
+        # stencil when its coefficient changes (FIPY_NOTES.md, FiPy issue #1223)
+        A, b = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
+        A, b = A + self.conduction[0], b + self.conduction[1]
         source = self.heating(state)
+        if ctx.transient:                                  # TransientTerm: V (T - T_old) / dt
+            old = ctx.old["T"] if ctx.old is not None else state["T"]
+            A = A + sp.diags(ops.volumes / ctx.dt)
+            source = source + old / ctx.dt
         if self.scheme == "tvd":
             source = source + tvd_correction(ops, self.centres, state["T"], state.flux,
                                              self.boundary_value)
-        return A, b + ops.volumes * source
+        return A.tocsr(), b + ops.volumes * source
 
     def linearize(self, state: State, ctx: StepContext) -> Linearization:
         A, b = self._system(state, ctx)

@@ -269,6 +269,15 @@ SCENES: dict[str, Scene] = {
                           "0.01, micropolar length sqrt(gamma/kappa) = 0.03 H (six 5 mm grains "
                           "in a 1 m crusher), spin inertia s = J*/H^2 = 4e-6 (a 2 mm radius of "
                           "gyration in a 1 m crusher)"),
+        Scene(name="channel-thermal", L0=0.5, H1=1.0, viscosity="constant", grinding="none",
+              inertia=False, eta0=1.0, energy=True, thermal_inlet="zero-gradient",
+              description="straight channel, constant eta0 = 1, Stokes, heated by its "
+                          "dissipation (Pe = 100, Ec = 1, beta = 0): T = Pe Ec S^2 (L^4 - x^4) "
+                          "/ (12 eta) exactly"),
+        Scene(name="paper-thermal", energy=True, Pe=1e3, Ec=1.35e-3, beta=1.0,
+              description="paper scene heated by its dissipation: Pe = 1e3 (mixing "
+                          "diffusivity), Ec = U0^2 / (c dT) = 1.35e-3 (U0 = 3.3 m/s, c = 800 "
+                          "J/(kg K), dT = 10 K), beta = 1 (eta falls by e per 10 K)"),
         Scene(name="funnel-newtonian", viscosity="constant", grinding="none", inertia=False,
               eta0=1.0, description="funnel, constant viscosity eta0 = 1, Stokes, no grinding"),
         Scene(name="cavity", domain="cavity", L0=0.5, H1=1.0, g=0.0, viscosity="constant",

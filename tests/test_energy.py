@@ -1,0 +1,185 @@
+"""The energy balance (MODEL.md section 10) against the exact channel solutions.
+
+Measured (relative L2 error of T, channel-thermal, beta = 0): 4.1e-2, 1.05e-2,
+2.6e-3, 6.6e-4 at n = 10, 20, 40, 80 (order 2.0).  With beta > 0 the
+centreline T at n = 40 is 0.08 % (Lambda = 0.5 Lambda_c) and 0.9 % (0.9
+Lambda_c) below the lower branch of u'' = -Lambda xi^2 exp(u), u(+-1) = 0,
+whose fold is at Lambda_c = 5.6478 (u(0) = 1.2844), found here by shooting.
+"""
+
+import functools
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq, minimize_scalar
+
+import fipymodel as fm
+from conftest import observed_order
+from fipymodel.balances.base import FLUX, StepContext
+
+L, S = 0.5, 0.907                 # channel half-width, S = g + p0/H of channel-thermal
+
+
+def rel(a, b):
+    return float(np.sqrt(np.nansum((a - b) ** 2) / np.nansum(b ** 2)))
+
+
+def exact_T(ds, sc):
+    """T = Pe Ec S^2 (L^4 - x^4) / (12 eta) (beta = 0, fully developed)."""
+    x, _ = np.meshgrid(ds.x, ds.y)
+    T = sc.Pe * sc.Ec * S ** 2 * (L ** 4 - x ** 4) / (12 * sc.eta0)
+    return np.where(ds["mask"].values == 1, T, np.nan)
+
+
+def T_error(n, **changes):
+    sc = fm.scene("channel-thermal", n=n, **changes)
+    ds = fm.solve(sc)
+    assert ds.attrs["converged"] == 1
+    return rel(ds["T"].values, exact_T(ds, sc))
+
+
+def test_channel_temperature_is_second_order():
+    ns = (10, 20, 40, 80)
+    errors = [T_error(n) for n in ns]
+    assert errors[2] < 5e-3                                # n = 40: 0.5 %
+    assert observed_order(ns, errors) >= 1.8
+
+
+# -- beta > 0: the fold of u'' = -Lambda xi^2 exp(u) ---------------------------------
+
+def _shoot(a: float, lam: float) -> float:
+    """u(1) of u'' = -lam xi^2 exp(u), u(0) = a, u'(0) = 0 (the symmetric half)."""
+    sol = solve_ivp(lambda x, y: [y[1], -lam * x ** 2 * np.exp(y[0])], (0.0, 1.0), [a, 0.0],
+                    rtol=1e-12, atol=1e-14)
+    return float(sol.y[0, -1])
+
+
+def _lam_of(a: float) -> float:
+    """The Lambda for which the solution through u(0) = a meets u(1) = 0."""
+    return brentq(lambda lam: _shoot(a, lam), 1e-9, 1e3)
+
+
+@functools.lru_cache(maxsize=1)
+def fold() -> tuple[float, float]:
+    """(Lambda_c, u(0) at the fold): the largest Lambda of any solution."""
+    best = minimize_scalar(lambda a: -_lam_of(a), bounds=(0.1, 5.0), method="bounded",
+                           options={"xatol": 1e-10})
+    return _lam_of(best.x), float(best.x)
+
+
+def lower_branch_centre(lam: float) -> float:
+    """u(0) on the lower branch (the one through u = 0 at Lambda = 0)."""
+    return brentq(lambda a: _lam_of(a) - lam, 1e-6, fold()[1])
+
+
+def test_the_one_dimensional_fold():
+    """Lambda_c = 5.6478 for the channel's weight xi^2 (Bratu's, weight 1, is 0.878)."""
+    lam_c, a_c = fold()
+    assert lam_c == pytest.approx(5.6478, abs=1e-3) and a_c == pytest.approx(1.284, abs=1e-2)
+
+
+def channel_Ec(lam: float, Pe: float = 100.0, beta: float = 1.0, eta0: float = 1.0) -> float:
+    """Ec of Lambda = beta Pe Ec S^2 L^4 / eta0."""
+    return lam * eta0 / (beta * Pe * S ** 2 * L ** 4)
+
+
+@pytest.mark.parametrize("fraction, tolerance", [(0.5, 1e-2), (0.9, 1e-2)])
+def test_thermal_thinning_follows_the_lower_branch(fraction, tolerance):
+    """n = 40; measured -0.08 % and -0.9 % (near the fold dT/dLambda is large, so
+    the discretisation error is amplified)."""
+    lam = fraction * fold()[0]
+    ds = fm.solve(fm.scene("channel-thermal", n=40, beta=1.0, Ec=channel_Ec(lam)))
+    assert ds.attrs["converged"] == 1
+    centre = float(np.nanmean(ds["T"].values[:, 19:21]))      # the cells at x = -+h/2
+    assert centre == pytest.approx(lower_branch_centre(lam), rel=tolerance)
+    # and beta T thins the medium: eta = eta0 exp(-beta T)
+    np.testing.assert_allclose(ds["eta"].values, np.exp(-ds["T"].values), rtol=1e-12)
+
+
+# -- the model's words, fields and input checks -----------------------------------------
+
+def test_energy_is_left_out_unless_asked_for_and_described_when_on():
+    off = fm.Model(fm.scene("channel", n=10)).describe()
+    assert "energy balance: energy = false (no temperature)" in off["left out"]
+    on = fm.Model(fm.scene("channel-thermal", n=10)).describe()
+    assert on["equations"]["energy"] == [
+        "UpwindConvectionTerm: v . grad T (Rhie-Chow fluxes)",
+        "DiffusionTerm: (1/Pe) lap T, Pe = 100", "source: Ec Phi, Ec = 1, Phi = 2 eta D:D"]
+    assert "temperature in the viscosity: beta = 0 (T does not act on the flow)" in on["left out"]
+    assert "inlet: zero normal gradient of T (fully developed inflow)" in on["boundary conditions"]
+    adiabatic = fm.Model(fm.scene("channel-thermal", n=10, thermal_walls="adiabatic"))
+    assert "walls: no heat flux (adiabatic)" in adiabatic.describe()["boundary conditions"]
+
+
+def test_temperature_and_dissipation_are_in_the_result():
+    """Phi = eta vy'^2 = S^2 x^2 / eta in the channel, so int Phi dV = 2 S^2 L^3 / 3 per
+    unit height (0.1371): the cell values integrate to it within the O(h^2) error."""
+    ds = fm.solve(fm.scene("channel-thermal", n=20))
+    assert ds["T"].attrs["long_name"] == "temperature rise"
+    assert ds["Phi"].attrs["long_name"] == "dissipation per unit volume"
+    assert ds.attrs["dissipated_power"] == pytest.approx(2 * S ** 2 * L ** 3 / 3, rel=5e-3)
+    assert ds.attrs["max_T"] == pytest.approx(float(np.nanmax(ds["T"].values)))
+    # fully developed: the outflow carries the flux-weighted profile
+    x = ds.x.values
+    vy = -S * (L ** 2 - x ** 2) / 2
+    T = ds["T"].values[0]
+    assert ds.attrs["outlet_mean_T"] == pytest.approx(np.sum(vy * T) / np.sum(vy), rel=1e-2)
+
+
+def test_a_law_of_T_is_used_as_written():
+    """beta would multiply a law of J by exp(-beta T); a law that names T is not touched."""
+    ds = fm.solve(fm.scene("channel-thermal", n=10, viscosity="eta0*exp(-T/2)", beta=5.0,
+                           Ec=2.0))
+    np.testing.assert_allclose(ds["eta"].values, np.exp(-ds["T"].values / 2), rtol=1e-12)
+
+
+@pytest.mark.parametrize("changes, words", [
+    (dict(Pe=0.0), "Pe=0.0 is out of range"), (dict(Ec=-1.0), "Ec=-1.0 is out of range"),
+    (dict(beta=-0.5), "beta=-0.5 is out of range"),
+    (dict(thermal_walls="warm"), "thermal_walls='warm'"),
+])
+def test_bad_energy_input_names_the_parameter(changes, words):
+    with pytest.raises(fm.ParameterError, match=words):
+        fm.scene("channel-thermal", n=10, **changes)
+
+
+# -- every path, and the Newton blocks ---------------------------------------------------
+
+def test_simplec_and_transient_reach_the_coupled_answer():
+    """beta = 1, Lambda = 0.5 Lambda_c, n = 10: coupled to residuals 1e-12; SIMPLEC to
+    1e-10 (137 sweeps, 6 s) measured 4.6e-9 from it; the transient from the filled
+    channel to t = 3000 (measured 3.2e-11 from it; the slowest mode decays over about
+    90 time units here, so t = 300 is still 4.5e-5 away)."""
+    case = dict(n=10, beta=1.0, Ec=channel_Ec(0.5 * 5.6478), max_iterations=20000)
+    coupled = fm.solve(fm.scene("channel-thermal", tolerance=1e-12, **case))
+    simplec = fm.solve(fm.scene("channel-thermal", solver="simplec", tolerance=1e-10, **case))
+    transient = fm.solve(fm.scene("channel-thermal", transient=True, initial="filled",
+                                  t_end=3000.0, dt=1.0, dt_max=1000.0, tolerance=1e-12,
+                                  **case)).isel(time=-1)
+    for other, tolerance in ((simplec, 1e-7), (transient, 1e-8)):
+        for name in ("T", "vy"):
+            scale = np.nanmax(np.abs(coupled[name].values))
+            assert np.nanmax(np.abs(other[name].values - coupled[name].values)) < (
+                tolerance * scale), name
+
+
+def test_energy_jacobian_blocks_match_finite_differences():
+    """The T rows' blocks with respect to T (through eta(J, T)), J, vx, vy, omega and
+    the face fluxes against central differences (Phi is quadratic in the velocity
+    and omega, eta exponential in T: differences of step 1e-6, mismatch < 1e-6)."""
+    from test_spin import finite_difference_check, smooth_state
+    model = fm.Model(fm.scene("channel-micropolar", n=10, energy=True, beta=0.7, Ec=3.0,
+                              viscosity="eta0*(1 + J/4)", J_field=lambda x, y: 2 + x + y))
+    state = smooth_state(model)
+    state["T"] = 0.3 * (1 + np.cos(np.pi * np.asarray(model.grid.mesh.cellCenters[0])))
+    energy = model.balance("energy")
+    ctx = StepContext()
+    columns = ("vx", "vy", "p", "omega", "J", "T")
+    blocks = energy.linearize(state, ctx).rows(columns).blocks
+    for unknown in ("T", "vx", "vy", "omega", "J", FLUX):
+        if (("T", unknown)) in blocks:
+            err = finite_difference_check(lambda s: energy.linearize(s, ctx), state, "T", unknown,
+                                          blocks, walls=model.disc.ops.wall, columns=columns)
+            assert err < 1e-6, unknown
+    assert ("T", "J") in blocks and ("T", "omega") in blocks

@@ -39,7 +39,8 @@ class Model:
     ``body_force`` and ``wall_velocity`` (arrays, or callables of the grid),
     ``open_faces``, and the spin balance's ``spin_source`` (per cell) and
     ``spin_wall_value`` (per face) and the energy balance's ``heat_source``
-    (per cell) serve verification (manufactured solutions);
+    (per cell) and ``heat_wall_value`` (T on isothermal walls, per face) serve
+    verification (manufactured solutions);
     ``transpose_term=False`` drops div(eta (grad v)^T) to show that it
     matters; ``extra_balances`` are :class:`~fipymodel.balances.base.Balance`
     instances solved coupled with the others (each is handed the flow
@@ -48,12 +49,13 @@ class Model:
 
     def __init__(self, scene: Scene, *, body_force=None, wall_velocity=None, open_faces=None,
                  transpose_term: bool | None = None, extra_balances: list[Balance] = (),
-                 spin_source=None, spin_wall_value=None, heat_source=None):
+                 spin_source=None, spin_wall_value=None, heat_source=None,
+                 heat_wall_value=None):
         self.scene = scene
         self._extras = dict(body_force=body_force, wall_velocity=wall_velocity,
                             open_faces=open_faces, transpose_term=transpose_term,
                             spin_source=spin_source, spin_wall_value=spin_wall_value,
-                            heat_source=heat_source)
+                            heat_source=heat_source, heat_wall_value=heat_wall_value)
         self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
         self.disc = disc = self._discretisation(grid, body_force, wall_velocity, open_faces)
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
@@ -68,8 +70,9 @@ class Model:
             law = with_temperature(law, scene.beta, values)
         J_varies = (ground or "J" in self.given) or "T" in law.arguments
         varies = (not law.constant) and J_varies
-        spin_source, spin_wall_value, heat_source = (
-            f(grid) if callable(f) else f for f in (spin_source, spin_wall_value, heat_source))
+        spin_source, spin_wall_value, heat_source, heat_wall_value = (
+            f(grid) if callable(f) else f
+            for f in (spin_source, spin_wall_value, heat_source, heat_wall_value))
         coupling = (SpinCoupling(disc, kappa=scene.kappa, inlet=scene.spin_inlet,
                                  walls=scene.spin_walls, wall_value=spin_wall_value)
                     if scene.kappa > 0 else None)
@@ -97,7 +100,7 @@ class Model:
             self.balances.append(EnergyBalance(
                 disc, self.flow, Pe=scene.Pe, Ec=scene.Ec, inlet=scene.thermal_inlet,
                 walls=scene.thermal_walls, scheme=scene.thermal_scheme, spin=coupling,
-                gamma=scene.gamma, source=heat_source))
+                gamma=scene.gamma, source=heat_source, wall_value=heat_wall_value))
         else:
             self.absent.append("energy balance: energy = false (no temperature)")
         self.extra_balances = list(extra_balances)

@@ -56,10 +56,12 @@ class EnergyBalance(Balance):
 
     def __init__(self, disc, flow, *, Pe: float, Ec: float, inlet: str = "fixed",
                  walls: str = "isothermal", scheme: str = "upwind", spin=None,
-                 gamma: float = 0.0, source: np.ndarray | None = None):
+                 gamma: float = 0.0, source: np.ndarray | None = None,
+                 wall_value: np.ndarray | None = None):
         """``flow``: the flow balance (its viscosity); ``spin``: the spin
         coupling with ``gamma`` (Phi's spin terms); ``source``: an extra heat
-        source per unit volume (manufactured solutions)."""
+        source per unit volume and ``wall_value``: T on isothermal walls per
+        face (default 0), for manufactured solutions."""
         self.bind(disc)
         self.flow = flow
         self.Pe, self.Ec = float(Pe), float(Ec)
@@ -73,13 +75,16 @@ class EnergyBalance(Balance):
             fixed = fixed | ops.wall
         zero_gradient = outlet_faces | (inlet_faces & (inlet == "zero-gradient"))
         self.var = fipy.CellVariable(mesh=mesh, name="T")
+        values = np.zeros(ops.nf) if wall_value is None else np.where(
+            ops.wall, np.asarray(wall_value, dtype=float), 0.0)
         if fixed.any():
-            self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
+            self.var.constrain(fipy.FaceVariable(mesh=mesh, value=values),
+                               where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
         if zero_gradient.any():
             self.var.faceGrad.constrain(
                 0.0, where=fipy.FaceVariable(mesh=mesh, value=zero_gradient) > 0.5)
         #: T on the faces where it is prescribed (inflow and TVD gradients)
-        self.boundary_value = np.where(fixed, 0.0, np.nan)
+        self.boundary_value = np.where(fixed, values, np.nan)
         self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="T face velocity")
         #: the conduction rows, built once (they do not change)
         self.conduction = term_matrix(-fipy.DiffusionTerm(coeff=1.0 / self.Pe), self.var)

@@ -199,9 +199,14 @@ class FlowBalance(Balance):
             blocks[("p", MEAN_PRESSURE)] = col / h
             blocks[(MEAN_PRESSURE, "p")] = row
             rhs[MEAN_PRESSURE] = -np.atleast_1d(row @ state["p"]).ravel()
+        flux_jacobian = {}
         for name in self.viscosity.arguments:
             if name in columns and self.varies:
                 blocks[("vx", name)], blocks[("vy", name)] = self._viscous_derivative(state, name)
+                # the Rhie-Chow fluxes feel eta through D = V / a_P
+                deta = self.viscosity.derivative(name, **self.law_arguments(state))
+                flux_jacobian[name] = (disc.flux_viscosity_jacobian(state, mom.a_p)
+                                       @ sp.diags(deta)).tocsr()
         if self.spin is not None:
             for key, block in self.spin.momentum_blocks(columns).items():
                 blocks[key] = block if blocks.get(key) is None else (blocks[key] + block).tocsr()
@@ -211,7 +216,7 @@ class FlowBalance(Balance):
             # 5-point pressure stencil, far less LU fill; the residual keeps
             # the full flux, so the converged answer is unchanged
             Fp = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
-        return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": Fp})
+        return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian})
 
     def _viscous_derivative(self, state: State, name: str):
         """d(R_x, R_y)/d(name) through eta: -S diag(A_f stress_f) interp diag(d eta/d name)."""

@@ -225,6 +225,22 @@ class FlowDiscretization:
         d_cell = self.ops.volumes / a_p
         return self.ops.interpolate_cell_field(d_cell) * self.not_wall
 
+    def flux_viscosity_jacobian(self, state: State, a_p: np.ndarray) -> sp.csr_matrix:
+        """dF/d(eta per cell) of the Rhie-Chow fluxes (faces x cells), through D = V / a_P.
+
+        ``a_P`` holds ``sum_f eta_f A_f / d_f`` over the cell's interior and wall
+        faces (FiPy's diffusion diagonal; open faces have zero gradient), with
+        eta_f the face average: ``dF = diag(A_f rc_f(p)) W diag(-V / a_P^2) |S|
+        diag(A_f / d_f) interp``, W the face averaging of D."""
+        ops = self.ops
+        diffusive = (ops.interior | ops.wall).astype(float)
+        da_deta_face = abs(ops.S) @ sp.diags(diffusive * ops.areas / ops.dist)
+        interp = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
+        W = sp.diags(self.not_wall) @ interp
+        rc = ops.areas * self.rc_pressure(state["p"])
+        return (sp.diags(rc) @ W @ sp.diags(-ops.volumes / a_p ** 2)
+                @ da_deta_face @ interp).tocsr()
+
     def flux_operator(self, D_face: np.ndarray):
         """Face flux ``F = Fu u + Fw w + Fp p + f0`` (Rhie-Chow)."""
         s = D_face * self.ops.areas

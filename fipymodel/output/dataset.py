@@ -85,7 +85,8 @@ def report_attrs(report: SolveReport) -> dict:
              "time_other_s": t.other, "linear_backend": lin.backend,
              "linear_factorizations": lin.factorizations, "linear_solves": lin.solves,
              "linear_krylov_iterations": lin.krylov_iterations,
-             "damped_steps": c.damped_steps, "gmres_fallbacks": c.gmres_fallbacks,
+             "damped_steps": c.damped_steps, "direct_solves": c.direct_solves,
+             "gmres_fallbacks": c.gmres_fallbacks,
              "nonfinite_trial_steps": c.nonfinite_trial_steps,
              "projected_cells_last_iteration": c.projected_cells_last_iteration,
              "projected_cells_total": c.projected_cells_total}
@@ -101,6 +102,11 @@ def report_attrs(report: SolveReport) -> dict:
     if failed:
         attrs["coarse_failures"] = len(failed)
         attrs["coarse_failure_reasons"] = ", ".join(f"n={lv.n}: {lv.reason}" for lv in failed)
+    if report.thermal_branch:
+        attrs["thermal_branch"] = report.thermal_branch
+    if report.heating_continuation:
+        attrs.update({f"heating_continuation_{k}": v
+                      for k, v in report.heating_continuation.items()})
     pt = report.continuation
     if pt is not None:
         attrs.update({"continuation_steps": pt.steps, "continuation_failed_steps": pt.failed_steps,

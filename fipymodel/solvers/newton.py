@@ -233,6 +233,7 @@ def _newton_iteration(search: _LineSearch, monitor: Monitor, solver: DirectSolve
                                   "the Jacobian is singular: check the parameters "
                                   "for NaN/inf or a degenerate geometry", str(exc)) from exc
     report.counters.gmres_fallbacks += system.gmres_fallback
+    report.counters.direct_solves += system.direct_solve
     # backtracking on the worst scale-free residual: a full step that makes it
     # worse is halved (up to MAX_HALVINGS times).  The max(p, 0) switch and
     # upwind switches can otherwise trap Newton in a cycle (seen for alpha = 1e3).

@@ -15,9 +15,11 @@ Solve: the flow block ``K`` is factorised (SuperLU/PARDISO; with ``reuse``
 the last factorisation preconditions GMRES on the new K); with other
 balances the whole system goes to GMRES with the block Gauss-Seidel
 preconditioner ``[[K, 0], [C, A]]`` (one K solve and one LU solve of the
-small transport block per iteration).  If GMRES fails, the correction holds
-the flow unknowns only (``gmres_fallback``) and the caller updates the other
-balances by a segregated solve.
+small transport block per iteration).  If GMRES fails (a strong two-way
+coupling: temperature thinning the flow, a large vortex viscosity), a system
+of at most ``DIRECT_SIZE`` unknowns is factorised whole (``direct_solve``);
+a larger one's correction holds the flow unknowns only (``gmres_fallback``)
+and the caller updates the other balances by a segregated solve.
 """
 
 from __future__ import annotations
@@ -31,7 +33,11 @@ from fipymodel.balances.base import FLUX, State, StepContext
 from fipymodel.solvers.linear import DirectSolver, block_gauss_seidel_gmres
 from fipymodel.solvers.report import Timings
 
-__all__ = ["NewtonSystem", "assemble"]
+__all__ = ["DIRECT_SIZE", "NewtonSystem", "assemble"]
+
+#: unknowns up to which a system whose block-GMRES failed is factorised whole
+#: (the channel-thermal and paper scenes at n = 40: 6,400 and about 18,000)
+DIRECT_SIZE = 40_000
 
 
 def _block_matrix(rows: list, cols: list, blocks: dict, sizes: dict) -> sp.csr_matrix:
@@ -59,6 +65,8 @@ class NewtonSystem:
             self.residuals.update(lin.residuals)
         #: True when GMRES failed and the correction lacks the other balances' part
         self.gmres_fallback = False
+        #: True when GMRES failed and the whole system was factorised instead
+        self.direct_solve = False
 
     @property
     def flow(self):
@@ -92,6 +100,12 @@ class NewtonSystem:
                         blocks[(row, name)] = _add(blocks.get((row, name)), block @ dF)
         return flow_cols, other_cols, sizes, blocks, rhs
 
+    def matrix(self) -> sp.csr_matrix:
+        """The whole Jacobian (flow and other balances' unknowns, in the system's order)."""
+        flow_cols, other_cols, sizes, blocks, _ = self._assemble()
+        cols = flow_cols + other_cols
+        return _block_matrix(cols, cols, blocks, sizes)
+
     def correction(self, solver: DirectSolver, timings: Timings) -> dict[str, np.ndarray]:
         """Solve the Newton system: the correction of each unknown by name."""
         t0 = time.perf_counter()
@@ -118,6 +132,15 @@ class NewtonSystem:
         solver.factorize(K)
         first = solver.solve(rhs_flow)
         result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first)
+        if result is None and K.shape[0] + A.shape[0] <= DIRECT_SIZE:
+            # strong two-way coupling defeats the block Gauss-Seidel preconditioner:
+            # a small system is factorised whole (a Newton step, not a Picard one)
+            self.direct_solve = True
+            whole = DirectSolver(permc_spec="COLAMD")
+            x = whole.solve(np.concatenate([rhs_flow, r_other]),
+                            sp.bmat([[K, B], [C, A]], format="csc"))
+            whole.release()
+            return {**split(x[:K.shape[0]], flow_cols), **split(x[K.shape[0]:], other_cols)}
         if result is None:
             self.gmres_fallback = True
             return split(first, flow_cols)

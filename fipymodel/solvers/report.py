@@ -65,11 +65,14 @@ class LinearStats:
 
 @dataclass
 class Counters:
-    """Events of a Newton solve: line-search halvings, block-GMRES fallbacks (a
-    flow-only step and a segregated update of the other balances), trial steps
-    rejected because a law overflowed, cells projected onto their bounds."""
+    """Events of a Newton solve: line-search halvings, block-GMRES failures
+    solved by one direct factorisation of the whole system (small systems) or
+    fallen back on (a flow-only step and a segregated update of the other
+    balances), trial steps rejected because a law overflowed, cells projected
+    onto their bounds."""
 
     damped_steps: int = 0
+    direct_solves: int = 0
     gmres_fallbacks: int = 0
     nonfinite_trial_steps: int = 0
     projected_cells_last_iteration: int = 0
@@ -77,7 +80,7 @@ class Counters:
 
     def __iadd__(self, other: "Counters") -> "Counters":
         # the last iteration's projection is the finest level's own
-        return _add_fields(self, other, ("damped_steps", "gmres_fallbacks",
+        return _add_fields(self, other, ("damped_steps", "direct_solves", "gmres_fallbacks",
                                          "nonfinite_trial_steps", "projected_cells_total"))
 
 
@@ -123,6 +126,10 @@ class SolveReport:
     relaxation: dict[str, float] = field(default_factory=dict)
     coarse_levels: list[CoarseLevel] = field(default_factory=list)
     continuation: ContinuationReport | None = None
+    #: a thermal scene reached by continuation in Ec: steps, iterations, wall time
+    heating_continuation: dict | None = None
+    #: which branch of steady states a thermal scene's answer lies on (``thermal_fold.branch``)
+    thermal_branch: str = ""
 
     @property
     def converged(self) -> bool:

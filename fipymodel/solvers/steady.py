@@ -11,6 +11,7 @@ is ``max-iterations``, ``stagnated``, ``diverged-law`` or ``diverged-bounds``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -24,6 +25,8 @@ from fipymodel.solvers.newton import solve_newton
 from fipymodel.solvers.report import CoarseLevel
 from fipymodel.solvers.sequencing import coarse_levels, interpolate_state
 from fipymodel.solvers.simple import SIMPLE_PARAMETERS, VARIANTS, solve_simple
+from fipymodel.solvers.thermal_fold import (FIRST_ITERATIONS, branch, heating_continuation,
+                                            runs_away)
 
 __all__ = ["SteadyStrategy", "solve_steady", "STEADY_PARAMETERS"]
 
@@ -84,19 +87,35 @@ def solve_steady(model, strategy: SteadyStrategy, state=None, progress=None):
                             relax_pressure=strategy.relax_pressure, progress=progress)
     levels = []
     cold = state is None
+    # a scene that may have passed a thermal fold gets a short first attempt:
+    # if it fails, continuation in Ec decides (``thermal_fold.py``)
+    first = (dataclasses.replace(strategy, tolerances=dataclasses.replace(
+        strategy.tolerances, max_iterations=min(strategy.tolerances.max_iterations,
+                                                FIRST_ITERATIONS)))
+             if cold and strategy.continuation and runs_away(model) else strategy)
     try:
         if cold and strategy.grid_sequencing:
-            state, levels = _coarse_start(model, strategy)
-        state, report = solve_newton(model, state, tolerances=strategy.tolerances,
+            state, levels = _coarse_start(model, first)
+        state, report = solve_newton(model, state, tolerances=first.tolerances,
                                      progress=progress, linear_backend=strategy.linear_backend)
     except SolverDivergedError as exc:
         if (not (cold and strategy.continuation) or isinstance(exc, SolverNotConvergedError)
                 or exc.reason in NOT_RETRIED):
-            raise
-        log.warning("Newton from a cold start stopped (%s); retrying from a "
-                    "pseudo-transient start", exc.reason)
-        state, report = _continuation_solve(model, strategy, progress, first_failure=exc)
+            if not (cold and strategy.continuation and runs_away(model)):
+                raise
         levels = [level for level in levels if level[1] is None]     # the failures only
+        if runs_away(model):
+            # above a thermal fold a pseudo-transient march runs away: follow Ec instead
+            log.warning("Newton from a cold start stopped (%s); following the steady branch "
+                        "by continuation in Ec from Ec = 0", exc.reason)
+            state, report = heating_continuation(model, strategy.tolerances, progress=progress,
+                                                 linear_backend=strategy.linear_backend)
+        else:
+            log.warning("Newton from a cold start stopped (%s); retrying from a "
+                        "pseudo-transient start", exc.reason)
+            state, report = _continuation_solve(model, strategy, progress, first_failure=exc)
+    if runs_away(model):
+        report.thermal_branch = branch(model, state)
     report.absorb_coarse(levels)
     return state, report
 

@@ -146,22 +146,35 @@ def test_bad_energy_input_names_the_parameter(changes, words):
 
 # -- every path, and the Newton blocks ---------------------------------------------------
 
-def test_simplec_and_transient_reach_the_coupled_answer():
-    """beta = 1, Lambda = 0.5 Lambda_c, n = 10: coupled to residuals 1e-12; SIMPLEC to
-    1e-10 (137 sweeps, 6 s) measured 4.6e-9 from it; the transient from the filled
-    channel to t = 3000 (measured 3.2e-11 from it; the slowest mode decays over about
-    90 time units here, so t = 300 is still 4.5e-5 away)."""
-    case = dict(n=10, beta=1.0, Ec=channel_Ec(0.5 * 5.6478), max_iterations=20000)
-    coupled = fm.solve(fm.scene("channel-thermal", tolerance=1e-12, **case))
-    simplec = fm.solve(fm.scene("channel-thermal", solver="simplec", tolerance=1e-10, **case))
+CASE = dict(n=10, beta=1.0, Ec=channel_Ec(0.5 * 5.6478), max_iterations=20000)
+
+
+@pytest.fixture(scope="module")
+def coupled_case():
+    return fm.solve(fm.scene("channel-thermal", tolerance=1e-12, **CASE))
+
+
+def assert_same(a, b, tolerance):
+    for name in ("T", "vy"):
+        scale = np.nanmax(np.abs(a[name].values))
+        assert np.nanmax(np.abs(b[name].values - a[name].values)) < tolerance * scale, name
+
+
+def test_the_transient_reaches_the_coupled_answer(coupled_case):
+    """beta = 1, Lambda = 0.5 Lambda_c, n = 10, coupled to residuals 1e-12: the
+    transient from the filled channel to t = 3000 measured 3.2e-11 from it (the
+    slowest mode decays over about 90 time units here: t = 300 is still 4.5e-5 away)."""
     transient = fm.solve(fm.scene("channel-thermal", transient=True, initial="filled",
                                   t_end=3000.0, dt=1.0, dt_max=1000.0, tolerance=1e-12,
-                                  **case)).isel(time=-1)
-    for other, tolerance in ((simplec, 1e-7), (transient, 1e-8)):
-        for name in ("T", "vy"):
-            scale = np.nanmax(np.abs(coupled[name].values))
-            assert np.nanmax(np.abs(other[name].values - coupled[name].values)) < (
-                tolerance * scale), name
+                                  **CASE)).isel(time=-1)
+    assert_same(coupled_case, transient, 1e-8)
+
+
+@pytest.mark.slow
+def test_simplec_reaches_the_coupled_answer(coupled_case):
+    """SIMPLEC to residuals 1e-10 (137 sweeps, 6 s) measured 4.6e-9 from the coupled answer."""
+    simplec = fm.solve(fm.scene("channel-thermal", solver="simplec", tolerance=1e-10, **CASE))
+    assert_same(coupled_case, simplec, 1e-7)
 
 
 def test_energy_jacobian_blocks_match_finite_differences():
@@ -183,3 +196,88 @@ def test_energy_jacobian_blocks_match_finite_differences():
                                           blocks, walls=model.disc.ops.wall, columns=columns)
             assert err < 1e-6, unknown
     assert ("T", "J") in blocks and ("T", "omega") in blocks
+
+
+# -- above the fold: no steady state ---------------------------------------------------
+
+#: the fold of channel-thermal at beta = 1 and n = 20 as the 2-D solver brackets it
+#: (test_above_the_fold_stops_with_no_steady_state): Ec in [1.12463, 1.12522]
+FOLD_EC_N20 = 1.12463
+
+
+@pytest.mark.slow
+def test_above_the_fold_stops_with_no_steady_state():
+    """Lambda = 1.1 Lambda_c: continuation in Ec from Ec = 0 brackets the fold to
+    1e-3 and stops, naming it; no field is returned.  Measured at n = 20: Lambda in
+    [5.7823, 5.7854], 2.4 % above the 1-D fold (n = 40: 0.66 %, second order; slow
+    test below)."""
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    lam_c = fold()[0]
+    with pytest.raises(NoSteadyStateError) as caught:
+        fm.solve(fm.scene("channel-thermal", n=20, beta=1.0, Ec=channel_Ec(1.1 * lam_c)))
+    err = caught.value
+    assert err.reason == "no-steady-state"
+    low, high = err.fold_bracket
+    assert err.last_converged == low and (high - low) <= 1.1e-3 * low
+    assert channel_Ec(lam_c) < low < channel_Ec(1.03 * lam_c)      # the n = 20 error: +2.4 %
+    assert low == pytest.approx(FOLD_EC_N20, rel=1e-3)
+    text = str(err)
+    assert "thermal runaway" in text and f"{low:.6g} (the last converged)" in text
+    assert "channel: Lambda = beta Pe Ec S^2 L^4 / eta0" in text
+
+
+def test_the_command_line_exits_non_zero_above_the_fold_and_writes_nothing(tmp_path, capsys):
+    from fipymodel.cli import main
+    out = tmp_path / "hot.nc"
+    code = main(["run", "channel-thermal", "--n", "10", "--set", "beta=1",
+                 "--set", f"Ec={channel_Ec(1.3 * fold()[0])}", "--out", str(out), "--quiet"])
+    assert code == 3 and not out.exists()
+    err = capsys.readouterr().err
+    assert "fipymodel: solver stopped: no-steady-state" in err and "thermal runaway" in err
+    assert "(the last converged)" in err and "fold in [" in err
+
+
+def test_the_jacobian_turns_singular_like_the_square_root_at_the_fold():
+    """sigma_min of the Newton Jacobian on the lower branch at Ec = Ec_c (1 - d), d =
+    0.16, 0.04, 0.01 (n = 20): measured 7.08e-5, 3.69e-5, 1.88e-5, halving as d
+    quarters (sqrt(d)); the answers lie on the lower branch by the determinant's sign."""
+    from fipymodel.solvers.thermal_fold import smallest_singular_value
+    sigma = []
+    for d in (0.16, 0.04, 0.01):
+        model = fm.Model(fm.scene("channel-thermal", n=20, beta=1.0, Ec=FOLD_EC_N20 * (1 - d)))
+        state, report = fm.solve_steady(model)
+        assert report.converged and report.thermal_branch == "lower"
+        sigma.append(smallest_singular_value(model, state))
+    ratios = np.array(sigma[:-1]) / np.array(sigma[1:])
+    assert np.all((ratios > 1.8) & (ratios < 2.2)), ratios
+
+
+@pytest.mark.slow
+def test_the_fold_matches_the_one_dimensional_fold_at_n40():
+    """n = 40 (43 s): Lambda in [5.6853, 5.6883], 0.66 % above Lambda_c = 5.6478."""
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    lam_c = fold()[0]
+    with pytest.raises(NoSteadyStateError) as caught:
+        fm.solve(fm.scene("channel-thermal", n=40, beta=1.0, Ec=channel_Ec(1.1 * lam_c)))
+    low, high = caught.value.fold_bracket
+    assert channel_Ec(lam_c) < low and high < channel_Ec(1.01 * lam_c)
+
+
+def test_an_upper_branch_answer_is_named_as_such():
+    """Started near the upper branch (T 12 times the lower one, Lambda = 0.5 Lambda_c;
+    8 times also lands there, 5 times falls back to the lower one), Newton converges
+    there: the report says "upper" (the determinant's sign differs from that of the
+    branch through Ec = 0), never a silent "converged".  Its max T tends to the 1-D
+    upper branch's u(0) = 3.4426 at second order (measured 4.0085, 3.6013, 3.4833 at
+    n = 10, 20, 40: +4.6 % at n = 20)."""
+    from fipymodel.solvers.steady import SteadyStrategy, solve_steady
+    lam = 0.5 * fold()[0]
+    model = fm.Model(fm.scene("channel-thermal", n=20, beta=1.0, Ec=channel_Ec(lam)))
+    lower, report = fm.solve_steady(model)
+    assert report.thermal_branch == "lower"
+    start = lower.copy()
+    start["T"] = 12 * lower["T"]
+    upper, report = solve_steady(model, SteadyStrategy(), start)
+    assert report.converged and report.thermal_branch == "upper"
+    a_upper = brentq(lambda a: _lam_of(a) - lam, fold()[1], 10.0)
+    assert float(upper["T"].max()) == pytest.approx(a_upper, rel=0.06)

@@ -262,7 +262,8 @@ def _parser():
     plot = sub.add_parser("plot", help="map one field of a result file to a PNG")
     plot.add_argument("file", metavar="FILE.nc", help="a result written by run or study")
     plot.add_argument("--field", default=None,
-                      help="a variable (vx, vy, p, J, eta) or speed, |vx|, |vy|; "
+                      help="a variable (vx, vy, p, J, eta, half_vorticity; omega, T, Phi "
+                           "when solved) or speed, |vx|, |vy|; "
                            "default: J if the result has it, else speed")
     plot.add_argument("--out", metavar="FILE.png", help="default: FILE.png beside FILE.nc")
     plot.add_argument("--streamlines", action="store_true", help="draw streamlines of (vx, vy)")

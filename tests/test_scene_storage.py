@@ -85,7 +85,9 @@ SPEC = __import__("pathlib").Path(__file__).parents[1] / "studies" / "specs" / "
 def test_the_readme_scene_file_round_trips_with_its_polygon():
     """run -> scene_from_attrs -> run: identical fields for the README's scene file
     (an expression law, a user parameter and a non-symmetric polygon)."""
-    sc = fm.scene_from_toml(SPEC, overrides={"n": 20})
+    # residuals 1e-10: the mass balance is asserted below the solver's own stop
+    # (at 1e-8 the last iterate's balance depends on the Newton path: 1.3e-9)
+    sc = fm.scene_from_toml(SPEC, overrides={"n": 20, "tolerance": 1e-10})
     assert sc.shape[3] == (-0.2, 0.0) and sc.user == {"n_exp": 0.8}
     ds = fm.solve(sc)
     assert ds.attrs["converged"] == 1 and ds.attrs["mass_balance_error"] < 1e-9

@@ -48,7 +48,10 @@ def paper30():
 def one_slanted():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ScalingWarning)        # its straight part is 0.7
-        return fm.solve(fm.scene("paper", n=30, shape=ONE_SLANTED))
+        # residuals 1e-10, so the mass balance is asserted below the solver's own stop:
+        # at the default 1e-8 the last Newton iterate's balance is luck (5e-10 or 3.5e-9
+        # depending on the path: the fluxes' eta Jacobian changed it)
+        return fm.solve(fm.scene("paper", n=30, shape=ONE_SLANTED, tolerance=1e-10))
 
 
 # -- the funnel's polygon ------------------------------------------------------------
@@ -294,4 +297,5 @@ def test_a_scene_file_sets_a_polygon_and_a_wall_angle():
 
 
 def test_a_polygon_result_reruns_from_its_attributes(one_slanted):
-    assert fm.scene_from_attrs(one_slanted.attrs) == fm.scene("paper", n=30, shape=ONE_SLANTED)
+    assert fm.scene_from_attrs(one_slanted.attrs) == fm.scene("paper", n=30, shape=ONE_SLANTED,
+                                                              tolerance=1e-10)

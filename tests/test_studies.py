@@ -27,9 +27,16 @@ def test_work_precision_quick(tmp_path):
         "--problems", "poiseuille", "characteristic", "manufactured", "paper")
     run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
         "--problems", "micropolar-channel", "--merge")
+    run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
+        "--problems", "thermal-channel", "--merge")
     assert (tmp_path / "work_precision.png").stat().st_size > 0
     ds = xr.load_dataset(tmp_path / "work_precision.nc")
-    assert len(ds["case"]) == 11 and "poiseuille/simplec" in ds["case"].values
+    assert len(ds["case"]) == 12 and "poiseuille/simplec" in ds["case"].values
+    # channel-thermal (beta = 0) against Pe Ec S^2 (L^4 - x^4) / (12 eta), second order:
+    # 4x per halving (measured n = 25 -> 50: 6.70e-3 -> 1.68e-3, ratio 3.99); the issue's
+    # 0.5 % (at n = 40) holds at n = 50
+    T = ds["error"].sel(case="thermal-channel/coupled").values
+    assert T[0] / T[1] >= 3.4 and T[1] < 5e-3
     # channel-micropolar (N L = 3) against Eringen's solution, second order: 4x per
     # halving (measured n = 25 -> 50: vy 6.28e-4 -> 1.55e-4, omega 9.69e-3 -> 2.48e-3);
     # the issue's accuracy (vy < 0.5 %, omega < 1 % at n = 40) holds at n = 50
@@ -133,3 +140,37 @@ def test_micropolar_kappa_quick(tmp_path):
     assert len(rows) == 5 and all(np.diff(outflow) < 0) and all(np.diff(J) < 0)
     assert outflow[-1] < 0.85 * outflow[0]
     assert (tmp_path / "kappa_n20.nc").is_file() and (tmp_path / "kappa_n20.png").is_file()
+
+
+def test_thermal_study_quick(tmp_path):
+    """paper-thermal at n = 20, beta in {0, 3}, Ec in {1.35e-3, 1} (measured: outflow
+    0.2606 at beta = 0 for both Ec; beta = 3: 0.2611 at the realistic Ec (+0.2 %), 0.4198
+    at Ec = 1 (+61 %, n = 100: +64 %), outlet J 6.79 -> 9.73, max T 1.42 -> 0.59):
+    heating thins the medium only where T = O(1); the faster flow leaves it less ground."""
+    text = run("thermal_study.py", "--quick", "--out-dir", str(tmp_path))
+    rows = {(float(r["beta"]), float(r["Ec"])): r for r in
+            (dict(item.split("=") for item in line.split()[1:])
+             for line in text.splitlines() if line.startswith("RESULT "))}
+    assert len(rows) == 4 and all(r["reason"] == "converged" for r in rows.values())
+    q = {k: float(r["outflow_rate"]) for k, r in rows.items()}
+    J = {k: float(r["outlet_J"]) for k, r in rows.items()}
+    # beta = 0 is one-way: the flow does not see T, and T is linear in Ec (Ec Phi)
+    assert q[0, 1.0] == pytest.approx(q[0, 1.35e-3], rel=1e-9)
+    T_ratio = float(rows[0, 1.0]["outlet_mean_T"]) / float(rows[0, 1.35e-3]["outlet_mean_T"])
+    assert T_ratio == pytest.approx(1 / 1.35e-3, rel=1e-5)
+    assert abs(q[3, 1.35e-3] / q[0, 1.35e-3] - 1) < 5e-3       # mK: +0.2 %
+    assert q[3, 1.0] > 1.4 * q[0, 1.0] and J[3, 1.0] > 1.25 * J[0, 1.0]   # 1.61x, 1.43x
+    assert float(rows[3, 1.0]["max_T"]) < float(rows[0, 1.0]["max_T"])
+    ds = xr.load_dataset(tmp_path / "thermal_n20.nc")
+    assert ds["outflow_rate"].dims == ("beta", "Ec") and (tmp_path / "thermal_n20.png").is_file()
+
+
+def test_thermal_study_names_the_stop(monkeypatch):
+    """A case above a fold is kept with the solver's reason, read from its message."""
+    monkeypatch.syspath_prepend(str(STUDIES))
+    import thermal_study
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    stop = NoSteadyStateError(7, {"energy": 0.1}, requested=2.0, last_converged=1.1,
+                              first_failed=1.1005)
+    assert thermal_study.stop_reason(str(stop)) == "no-steady-state"
+    assert thermal_study.stop_reason("") == "" and thermal_study.stop_reason("KeyError: x") == "error"

@@ -52,6 +52,8 @@ FIRST_ITERATIONS = 30
 FOLD_SLOPE = 5.0
 #: continuation steps before the march gives up
 MAX_STEPS = 80
+#: the branch "through Ec = 0" is started at this fraction of the requested Ec
+START = 1e-6
 #: systems up to this many unknowns get their determinant's sign (one LU)
 DETERMINANT_SIZE = 20_000
 
@@ -129,9 +131,12 @@ def heating_continuation(model, tolerances, *, linear_backend: str = "auto", pro
     t0 = time.perf_counter()
     step_tol = dataclasses.replace(tolerances,
                                    max_iterations=min(tolerances.max_iterations, STEP_ITERATIONS))
-    with _heating(model, 0.0):
+    # the branch starts at a tiny Ec, not at 0: T = 0 solves the homogeneous T rows,
+    # whose scale-free residual is O(1) for any rounding noise in T
+    start = START * target
+    with _heating(model, start):
         state, report = solve_newton(model, tolerances=tolerances, linear_backend=linear_backend)
-    path = [(0.0, state, 0.0)]                      # (Ec, state, max T) of the converged steps
+    path = [(start, state, float(np.max(state["T"])))]     # (Ec, state, max T) converged
     failed, failure, step = np.inf, None, 0.5 * target
     steps, iterations = 0, report.iterations
     last_residuals = dict(report.residuals)
@@ -217,8 +222,8 @@ def _parity(perm: np.ndarray) -> int:
 
 
 def branch(model, state) -> str:
-    """"lower" or "upper" by the determinant's sign against the branch at Ec = 0,
-    or why it was not determined."""
+    """"lower" or "upper" by the determinant's sign against the branch near Ec = 0
+    (at ``START`` times the scene's Ec), or why it was not determined."""
     if not runs_away(model):
         return "only branch (no thermal fold: beta = 0 or Ec = 0)"
     size = sum(n for _, n in model.flow.system_unknowns) + model.disc.nc * (
@@ -226,9 +231,7 @@ def branch(model, state) -> str:
     if size > DETERMINANT_SIZE:
         return f"not determined ({size} unknowns: above {DETERMINANT_SIZE} for one LU)"
     here = determinant_sign(newton_matrix(model, state))
-    with _heating(model, 0.0):
-        # from T = 0 exactly: the homogeneous T rows' scale-free residual is O(1)
-        # for any T != 0, however small
+    with _heating(model, START * model.balance("energy").Ec):
         cold, _ = solve_newton(model)
         start = determinant_sign(newton_matrix(model, cold))
     return "lower" if here == start else "upper"

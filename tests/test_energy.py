@@ -281,3 +281,14 @@ def test_an_upper_branch_answer_is_named_as_such():
     assert report.converged and report.thermal_branch == "upper"
     a_upper = brentq(lambda a: _lam_of(a) - lam, fold()[1], 10.0)
     assert float(upper["T"].max()) == pytest.approx(a_upper, rel=0.06)
+
+
+@pytest.mark.slow
+def test_simplec_above_the_fold_stops_with_no_steady_state_too():
+    """SIMPLEC cannot tell a fold from its own failure (here T runs away until eta
+    underflows): the coupled continuation in Ec decides, so the reason is named
+    (n = 10, Lambda = 1.3 Lambda_c; 13 s)."""
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    with pytest.raises(NoSteadyStateError):
+        fm.solve(fm.scene("channel-thermal", n=10, beta=1.0, solver="simplec",
+                          max_iterations=300, Ec=channel_Ec(1.3 * fold()[0])))

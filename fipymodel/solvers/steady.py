@@ -16,6 +16,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 
+from fipymodel.balances.flow import ViscosityError
 from fipymodel.parameter import choice, number, switch
 from fipymodel.solvers.continuation import pseudo_transient_start
 from fipymodel.solvers.convergence import (SolverDivergedError, SolverNotConvergedError,
@@ -82,9 +83,20 @@ class SteadyStrategy:
 def solve_steady(model, strategy: SteadyStrategy, state=None, progress=None):
     """Steady state of ``model``: ``(state, report)``."""
     if strategy.solver != "coupled":
-        return solve_simple(model, state, tolerances=strategy.tolerances,
-                            variant=strategy.solver, relax_velocity=strategy.relax_velocity,
-                            relax_pressure=strategy.relax_pressure, progress=progress)
+        try:
+            return solve_simple(model, state, tolerances=strategy.tolerances,
+                                variant=strategy.solver, relax_velocity=strategy.relax_velocity,
+                                relax_pressure=strategy.relax_pressure, progress=progress)
+        except (SolverDivergedError, ViscosityError):
+            # (a runaway T underflows eta = eta(J) exp(-beta T): a ViscosityError)
+            if runs_away(model):
+                # a fold or SIMPLE's own failure? continuation in Ec (coupled) tells:
+                # it raises no-steady-state above a fold and returns below one
+                heating_continuation(model, strategy.tolerances, progress=progress,
+                                     linear_backend=strategy.linear_backend)
+                log.warning("%s stopped although a steady state exists (continuation in Ec "
+                            "found it): use solver='coupled'", strategy.solver)
+            raise
     levels = []
     cold = state is None
     # a scene that may have passed a thermal fold gets a short first attempt:

@@ -15,12 +15,19 @@ bounds) and the message of the error that stopped it.  The micropolar cases
 run on ``paper-micropolar`` (eta0 = 0.01): vortex viscosity kappa / eta0 =
 1e3 at micropolar length sqrt(gamma / kappa) = 0.03, a thin spin layer
 (gamma tiny: N L = 200 with eta = eta0, L = 0.5), and short transients with
-spin inertia s = 0 and s = 1 (from the empty crusher, and s = 1 filled).  A
-converged case must also pass the checks (no NaN in vx, vy, p, J and omega,
+spin inertia s = 0 and s = 1 (from the empty crusher, and s = 1 filled).  The
+thermal cases: ``paper-thermal`` convection dominated (Pe = 1e4) and with a
+strong thinning (beta = 10 at Ec = 0.1, where beta T ~ 1), and
+``channel-thermal`` with beta = 1 at 0.95 and 1.1 times the fold Lambda_c =
+5.6478 of u'' = -Lambda xi^2 exp(u) (MODEL.md section 10): below it the lower
+branch, above it the solve must stop with ``no-steady-state``.  A case may
+name the stop it expects (``expect``): it is then ``stopped (expected)`` when
+it stops with that reason and FAILED-CHECK when it converges or stops
+otherwise.  A converged case must also pass the checks (no NaN in vx, vy, p, J, omega and T,
 mass balance to 1e-6, 1 <= J <= J0 with compression-only grinding; 0 <= J <=
 J0 for a transient from the empty crusher, which starts at J = 0; no J
-projected in a steady solve's last step); a case that fails a check is
-marked FAILED-CHECK.
+projected in a steady solve's last step; a thermal solve not on an upper branch);
+a case that fails a check is marked FAILED-CHECK.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ import time
 import numpy as np
 
 import fipymodel as fm
+from fipymodel.solvers.thermal_fold import NO_STEADY_STATE, channel_lambda
 
 OUT = pathlib.Path(__file__).parent / "output"
 
@@ -65,6 +73,29 @@ def micropolar_cases() -> list[tuple[str, dict]]:
         # relaxes on s J / (2 kappa) = 1000 time units: inertia dominates
         ("micropolar transient s=1 dt=0.01 filled", {**mp, **short, "s": 1.0,
                                                     "initial": "filled"}),
+    ]
+
+
+#: the fold of u'' = -Lambda xi^2 exp(u), u(+-1) = 0 (tests/test_energy.py, by shooting)
+LAMBDA_C = 5.6478
+
+
+def channel_Ec(fraction: float, **changes) -> float:
+    """Ec of channel-thermal at Lambda = ``fraction`` Lambda_c, Lambda = beta Pe Ec S^2 L^4 / eta0
+    (linear in Ec)."""
+    return fraction * LAMBDA_C / channel_lambda(fm.scene("channel-thermal", **changes))(1.0)
+
+
+def thermal_cases() -> list[tuple[str, dict]]:
+    """Convection-dominated heating, strong thinning and the thermal-runaway fold."""
+    paper, channel = {"scene": "paper-thermal"}, {"scene": "channel-thermal", "beta": 1.0}
+    return [
+        ("thermal Pe=1e4 (convection dominated)", {**paper, "Pe": 1e4}),
+        # beta max T = 1.2 at n = 50: eta thins by exp(-beta T) = 0.3 where it is hottest
+        ("thermal beta=10, Ec=0.1", {**paper, "beta": 10.0, "Ec": 0.1}),
+        ("thermal channel 0.95 Lambda_c", {**channel, "Ec": channel_Ec(0.95, beta=1.0)}),
+        ("thermal channel 1.1 Lambda_c (above the fold)",
+         {**channel, "Ec": channel_Ec(1.1, beta=1.0), "expect": NO_STEADY_STATE}),
     ]
 
 
@@ -106,7 +137,7 @@ def cases(n: int) -> list[tuple[str, dict]]:
         ("bad input: eta0=-1", {"eta0": -1.0}),
         ("bad input: eta_star < eta0", {"eta0": 0.1, "eta_star": 0.01}),
     ]
-    return steady + transient + micropolar_cases() + bad
+    return steady + transient + micropolar_cases() + thermal_cases() + bad
 
 
 def run_case(label: str, changes: dict, n: int) -> dict:
@@ -115,6 +146,7 @@ def run_case(label: str, changes: dict, n: int) -> dict:
            "message": ""}
     changes = dict(changes)
     name = changes.pop("scene", "paper")
+    expect = changes.pop("expect", None)
     t0 = time.perf_counter()
     try:
         sc = fm.scene(name, **{"n": n, **changes})
@@ -123,36 +155,48 @@ def run_case(label: str, changes: dict, n: int) -> dict:
         row.update(converged="rejected", message=str(exc))
         return row
     except fm.SolverDivergedError as exc:
-        row.update(converged="stopped", reason=exc.reason,
-                   time_s=f"{time.perf_counter() - t0:.2f}", message=str(exc)[:300])
+        verdict = ("stopped" if expect is None else "stopped (expected)" if exc.reason == expect
+                   else "FAILED-CHECK")
+        row.update(converged=verdict, reason=exc.reason,
+                   time_s=f"{time.perf_counter() - t0:.2f}", message=str(exc)[:500])
         return row
     a = ds.attrs
     last = ds.isel(time=-1) if "time" in ds.dims else ds
     fields_ok = all(np.all(np.isfinite(last[v].values[last["mask"].values == 1]))
-                    for v in ("vx", "vy", "p", "J", "omega") if v in last)
+                    for v in ("vx", "vy", "p", "J", "omega", "T") if v in last)
     J0 = a["J0"]
     low = 0.0 if (a["transient"] and a["initial"] == "empty") else 1.0   # the empty crusher starts at J = 0
     bounded = a["grinding"] != "compression-only" or (a["min_J"] >= low - 1e-9 and a["max_J"] <= J0 + 1e-9)
     balance_ok = a["mass_balance_error"] < 1e-6 or a["inflow_rate"] == 0
     unprojected = a.get("projected_cells_last_iteration", 0) == 0
-    ok = fields_ok and bounded and balance_ok and unprojected and bool(a["converged"])
+    lower = not str(a.get("thermal_branch", "")).startswith("upper")
+    ok = (fields_ok and bounded and balance_ok and unprojected and lower and bool(a["converged"])
+          and expect is None)
+    has_J = "min_J" in a                             # no J without grinding (channel-thermal)
     row.update(converged="yes" if ok else "FAILED-CHECK", reason=a["reason"],
                iterations=str(a.get("steps", a["iterations"])),
                time_s=f"{time.perf_counter() - t0:.2f}",
-               J_range=f"[{a['min_J']:.4g}, {a['max_J']:.4g}]",
-               J_outside=f"{100 * a['fraction_J_outside']:.1f} %",
+               J_range=f"[{a['min_J']:.4g}, {a['max_J']:.4g}]" if has_J else "",
+               J_outside=f"{100 * a['fraction_J_outside']:.1f} %" if has_J else "",
                mass_error=f"{a['mass_balance_error']:.1e}",
                p_negative=f"{100 * a['fraction_p_negative']:.1f} %",
                events=", ".join(f"{EVENTS[k]} {a[k]}" for k in EVENTS if a.get(k)),
                message="" if ok else (f"finite={fields_ok} bounded={bounded} "
-                                      f"balance={balance_ok} unprojected={unprojected}"))
+                                      f"balance={balance_ok} unprojected={unprojected} "
+                                      f"lower_branch={lower}"
+                                      + (f"; expected to stop with {expect}" if expect else "")))
+    if "max_T" in a:
+        row["message"] = (f"max T {a['max_T']:.4g}, outlet mean T {a['outlet_mean_T']:.4g}, "
+                          f"branch: {a.get('thermal_branch', 'only (beta = 0)')}"
+                          + (f"; {row['message']}" if row["message"] else ""))
     return row
 
 
 #: solver counters shown in the events column (when non-zero)
 EVENTS = {"damped_steps": "damped", "gmres_fallbacks": "GMRES fallbacks",
           "nonfinite_trial_steps": "non-finite trials", "projected_cells_total": "projected",
-          "continuation_steps": "pseudo-transient steps"}
+          "continuation_steps": "pseudo-transient steps",
+          "heating_continuation_steps": "Ec continuation steps"}
 
 
 def table(rows: list[dict]) -> str:
@@ -198,7 +242,7 @@ def main(argv=None):
         print(f"{label:<40} {row['converged']:<13} {row['iterations']:>5} {row['time_s']:>7}  "
               f"{row['message'][:90]}", flush=True)
     title = (f"# Stability on stiff and extreme cases (paper scene; micropolar cases on "
-             f"paper-micropolar; n = {n})\n\n")
+             f"paper-micropolar; thermal on paper-thermal and channel-thermal; n = {n})\n\n")
     path = pathlib.Path(args.out)
     note = ""
     if args.merge and path.is_file():

@@ -21,7 +21,11 @@ Problems, each on grid levels n and on the solver paths that make sense:
 * ``micropolar-channel``: the micropolar channel (N L = 3), relative L2
   errors of vy and omega against Eringen's exact solution
   (fipymodel.verification.exact.micropolar_channel); coupled, and SIMPLEC up
-  to n = 50 (quick: n = 25; sweeps grow like n^2: ~900 at n = 40).
+  to n = 50 (quick: n = 25; sweeps grow like n^2: ~900 at n = 40);
+* ``thermal-channel``: the heated channel (``channel-thermal``, beta = 0),
+  relative L2 error of T against T = Pe Ec S^2 (L^4 - x^4) / (12 eta),
+  S = g + p0 / H (:func:`thermal_channel_T`); coupled, and SIMPLEC up to
+  n = 50 (not in the quick run: 14 s at n = 25).
 
 ``--problems`` picks some of them; ``--merge`` replaces (or adds) their rows
 in an existing ``work_precision.nc`` of the same mode and keeps the others.
@@ -84,6 +88,21 @@ def micropolar_channel_errors(n, solver):
     vy, omega = micropolar_channel(x, S=sc.g + sc.p0 / sc.H, eta=sc.eta0, kappa=sc.kappa,
                                    gamma=sc.gamma, L=sc.L0)
     return {"vy": relative_l2(state["vy"], vy), "omega": relative_l2(state["omega"], omega)}, wall
+
+
+def thermal_channel_T(x, *, Pe: float, Ec: float, S: float, eta: float, L: float = 0.5):
+    """Fully developed T of the heated channel (beta = 0, MODEL.md section 10):
+    T(x) = Pe Ec S^2 (L^4 - x^4) / (12 eta)."""
+    return Pe * Ec * S ** 2 * (L ** 4 - np.asarray(x) ** 4) / (12 * eta)
+
+
+def thermal_channel_error(n, solver):
+    """Relative L2 error of T on ``channel-thermal`` (beta = 0) and the wall time."""
+    sc = fm.scene("channel-thermal", n=n, solver=solver, max_iterations=5000)
+    model, state, wall = timed(sc)
+    x = np.asarray(model.grid.mesh.cellCenters[0])
+    exact = thermal_channel_T(x, Pe=sc.Pe, Ec=sc.Ec, S=sc.g + sc.p0 / sc.H, eta=sc.eta0, L=sc.L0)
+    return relative_l2(state["T"], exact), wall
 
 
 def paper_quantities(n, solver="coupled"):
@@ -156,10 +175,20 @@ def micropolar_channel_rows(ns, simplec_max):
     return rows
 
 
+def thermal_channel_rows(ns, simplec_max):
+    # SIMPLEC only in the full run (simplec_max = 50): at n = 25 it takes 14 s for the
+    # coupled error to 0.2 % (6.69e-3 against 6.70e-3), too long for the quick test
+    simplec = [n for n in ns if n <= simplec_max] if simplec_max >= 50 else []
+    return ([("thermal-channel", "coupled", n, *thermal_channel_error(n, "coupled")) for n in ns]
+            + [("thermal-channel", "simplec", n, *thermal_channel_error(n, "simplec"))
+               for n in simplec])
+
+
 #: problem name -> rows (problem, config, n, error, wall time) on grids ns
 PROBLEMS = {"poiseuille": poiseuille_rows, "characteristic": characteristic_rows,
             "manufactured": manufactured_rows, "paper": paper_rows,
-            "micropolar-channel": micropolar_channel_rows}
+            "micropolar-channel": micropolar_channel_rows,
+            "thermal-channel": thermal_channel_rows}
 
 
 def merged(ds: xr.Dataset, path: pathlib.Path) -> xr.Dataset:

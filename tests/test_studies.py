@@ -64,7 +64,7 @@ def test_work_precision_quick(tmp_path):
     assert abs(simplec - coupled) < 1e-4 * coupled
 
 
-@pytest.mark.slow      # 124 s (micropolar rows 13 s): keeps the default run < 10 min (--runslow)
+@pytest.mark.slow      # 122 s (micropolar rows 13 s, thermal 25 s): keeps the default run < 10 min
 def test_stability_quick(tmp_path):
     out = tmp_path / "stability.md"
     text = run("stability_extremes.py", "--quick", "--out", str(out))
@@ -76,6 +76,22 @@ def test_stability_quick(tmp_path):
     # with s = 0 and s = 1) all converge and pass the checks (measured at n = 20 and 50)
     micropolar = [ln for ln in table.splitlines() if ln.startswith("| micropolar ")]
     assert len(micropolar) == 5 and all("| yes | converged |" in ln for ln in micropolar)
+    # thermal: Pe = 1e4, beta = 10 and 0.95 Lambda_c converge on the lower branch; 1.1
+    # Lambda_c stops above the fold, as that case expects
+    thermal = {ln.split(" | ")[0][2:]: ln for ln in table.splitlines() if ln.startswith("| thermal ")}
+    above = thermal.pop("thermal channel 1.1 Lambda_c (above the fold)")
+    assert "| stopped (expected) | no-steady-state |" in above
+    assert len(thermal) == 3 and all("| yes | converged |" in ln and "branch: lower" in ln
+                                     for ln in thermal.values())
+
+
+def test_stability_case_that_expects_a_stop_fails_its_check_when_it_converges(monkeypatch):
+    """A case that names the stop it expects (the thermal fold) is FAILED-CHECK if it converges."""
+    monkeypatch.syspath_prepend(str(STUDIES))
+    import stability_extremes
+    row = stability_extremes.run_case("below the fold", {"scene": "channel-thermal",
+                                                         "expect": "no-steady-state"}, 10)
+    assert row["converged"] == "FAILED-CHECK" and "expected to stop with no-steady-state" in row["message"]
 
 
 def test_stability_merge_keeps_other_rows(tmp_path):

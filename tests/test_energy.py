@@ -226,6 +226,7 @@ def test_above_the_fold_stops_with_no_steady_state():
     assert "channel: Lambda = beta Pe Ec S^2 L^4 / eta0" in text
 
 
+@pytest.mark.slow      # 10 s
 def test_the_command_line_exits_non_zero_above_the_fold_and_writes_nothing(tmp_path, capsys):
     from fipymodel.cli import main
     out = tmp_path / "hot.nc"

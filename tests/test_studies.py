@@ -20,6 +20,7 @@ def run(script, *args, timeout=600):
     return r.stdout
 
 
+@pytest.mark.slow      # 45 s with the micropolar and thermal rows: keeps the default run < 10 min
 def test_work_precision_quick(tmp_path):
     """The micropolar rows are run on their own and merged into the others' netCDF
     (--problems, --merge): the file then holds every quick case."""
@@ -111,7 +112,7 @@ def test_benchmark_smoke():
     the Stokes funnel is linear, so Newton needs exactly one iteration, and SIMPLEC takes
     120 sweeps (deterministic: re-measure if SIMPLEC or the grid changes); the printed
     ratio is SIMPLEC's time over the coupled one's (times are noisy, the 120:1 work is
-    not: measured 2.9x)."""
+    not)."""
     import re
     import fipymodel as fm
     text = run("benchmark_steady.py", "--n", "20", "--simple-n", "20", "--scenes", "funnel-newtonian")
@@ -126,9 +127,10 @@ def test_benchmark_smoke():
     for r in rows.values():
         assert r["n"] == 20 and r["cells"] == cells and r["reason"] == "converged"
     assert rows["coupled"]["its"] == 1 and rows["simplec"]["its"] == 120
+    # the printed ratio is the two printed times' (no timed assertion: warm, both take
+    # 0.13 s at n = 20, old code and new; in fresh processes the ratio was 2.9, then 1.0)
     ratio = float(re.search(r"ratio\s+([\d.]+)x", text).group(1))
     assert ratio == pytest.approx(rows["simplec"]["wall"] / rows["coupled"]["wall"], rel=0.05)
-    assert ratio > 1
 
 
 def test_calibration_quick(tmp_path):
@@ -158,6 +160,7 @@ def test_micropolar_kappa_quick(tmp_path):
     assert (tmp_path / "kappa_n20.nc").is_file() and (tmp_path / "kappa_n20.png").is_file()
 
 
+@pytest.mark.slow      # 13 s
 def test_thermal_study_quick(tmp_path):
     """paper-thermal at n = 20, beta in {0, 3}, Ec in {1.35e-3, 1} (measured: outflow
     0.2606 at beta = 0 for both Ec; beta = 3: 0.2611 at the realistic Ec (+0.2 %), 0.4198

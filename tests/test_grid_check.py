@@ -116,13 +116,11 @@ def test_coarse_levels_are_good_grids_near_halves(n, levels):
 
 
 def test_grid_sequencing_of_the_paper_scene_still_converges_fast():
-    """Before the check: 5 fine iterations from n = 25 (9 there); now from n = 20 (9 there;
-    10 since the Jacobian holds the Rhie-Chow fluxes' dependence on eta(J): the exact
-    term changes the damped path of the cold start, which is not quadratic anyway)."""
+    """Before the check: 5 fine iterations from n = 25 (9 there); now from n = 20 (9 there)."""
     ds = fm.solve(fm.scene("paper", n=50))
     assert ds.attrs["converged"] == 1 and ds.attrs["iterations"] <= 5
     assert list(np.atleast_1d(ds.attrs["coarse_levels"])) == [20]
-    assert list(np.atleast_1d(ds.attrs["coarse_iterations"])) == [10]
+    assert list(np.atleast_1d(ds.attrs["coarse_iterations"])) == [9]
 
 
 def test_refused_grid_through_the_cli(capsys):

@@ -31,6 +31,12 @@ from fipymodel.parameter import choice, number, switch, used_by
 
 __all__ = ["FlowBalance", "FlowLinearization", "ViscosityError"]
 
+#: fields whose effect on the Rhie-Chow fluxes (through eta in D = V / a_P, an O(h^2)
+#: term) is in the Jacobian: T, so that Newton stays quadratic near a thermal fold;
+#: not J: there the extra coupling defeats the block Gauss-Seidel preconditioner
+#: (paper n = 200: 2 GMRES fallbacks, 33.8 s against 22.0 s without the term)
+FLUX_ETA_FIELDS = ("T",)
+
 #: the unknown of a closed domain's zero-mean pressure condition (a Lagrange multiplier)
 MEAN_PRESSURE = "mean-pressure multiplier"
 
@@ -203,10 +209,11 @@ class FlowBalance(Balance):
         for name in self.viscosity.arguments:
             if name in columns and self.varies:
                 blocks[("vx", name)], blocks[("vy", name)] = self._viscous_derivative(state, name)
-                # the Rhie-Chow fluxes feel eta through D = V / a_P
-                deta = self.viscosity.derivative(name, **self.law_arguments(state))
-                flux_jacobian[name] = (disc.flux_viscosity_jacobian(state, mom.a_p)
-                                       @ sp.diags(deta)).tocsr()
+                if name in FLUX_ETA_FIELDS:
+                    # the Rhie-Chow fluxes feel eta through D = V / a_P
+                    deta = self.viscosity.derivative(name, **self.law_arguments(state))
+                    flux_jacobian[name] = (disc.flux_viscosity_jacobian(state, mom.a_p)
+                                           @ sp.diags(deta)).tocsr()
         if self.spin is not None:
             for key, block in self.spin.momentum_blocks(columns).items():
                 blocks[key] = block if blocks.get(key) is None else (blocks[key] + block).tocsr()

@@ -17,10 +17,10 @@ balances the whole system goes to GMRES with the block Gauss-Seidel
 preconditioner ``[[K, 0], [C, A]]`` (one K solve and one LU solve of the
 small transport block per iteration).  If GMRES fails (a strong two-way
 coupling: temperature thinning the flow, a large vortex viscosity), a system
-of at most ``DIRECT_SIZE`` unknowns without bounded ones is factorised whole
-(``direct_solve``); otherwise the correction holds the flow unknowns only
-(``gmres_fallback``) and the caller updates the other balances by a
-segregated solve (which keeps a bounded J inside its bounds).
+of at most ``DIRECT_SIZE`` unknowns, none kept in a range (J is), is
+factorised whole (``direct_solve``); otherwise the correction holds the flow
+unknowns only (``gmres_fallback``) and the caller updates the other balances
+by a segregated solve (which keeps J inside its range).
 """
 
 from __future__ import annotations
@@ -133,13 +133,14 @@ class NewtonSystem:
         solver.factorize(K)
         first = solver.solve(rhs_flow)
         result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first)
-        bounded = any(u.bounded for u in self.model.unknowns)
-        if result is None and K.shape[0] + A.shape[0] <= DIRECT_SIZE and not bounded:
+        limited = any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns)
+        if result is None and K.shape[0] + A.shape[0] <= DIRECT_SIZE and not limited:
             # strong two-way coupling defeats the block Gauss-Seidel preconditioner:
             # a small system is factorised whole (a Newton step, not a Picard one);
-            # with a bounded unknown (J) the segregated update stays the fallback: it
-            # keeps J in its bounds where a full step would need projection (the
-            # literal law's inverted funnel stalled on projected cells that way)
+            # with an unknown kept in a range (J in [1, J0]) the segregated update
+            # stays the fallback: it keeps J in range where a full step would need
+            # projection (the literal law's inverted funnel stalled on projected cells
+            # that way, and a wrong-sign user law took longer to be stopped)
             self.direct_solve = True
             whole = DirectSolver(permc_spec="COLAMD")
             x = whole.solve(np.concatenate([rhs_flow, r_other]),

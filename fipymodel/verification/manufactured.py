@@ -109,6 +109,26 @@ def flow_errors(model, state, exact) -> tuple[float, float]:
     return float(ev), float(ep)
 
 
+def solved_errors(model, exact, fields: dict | None = None) -> dict:
+    """Solve ``model`` and measure it: the relative L2 errors of velocity, the
+    mean-free pressure (``exact`` = (vx, vy, p) callables) and of each of
+    ``fields`` (name -> exact callable) at the cell centres, the wall time, the
+    reason, the residuals and whether the viscosity varies and the box is closed."""
+    import fipymodel as fm
+    t0 = time.perf_counter()
+    state, info = fm.solve_steady(model)
+    wall = time.perf_counter() - t0
+    ev, ep = flow_errors(model, state, exact)
+    x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
+    out = {"velocity": ev, "pressure": ep, "wall_time_s": wall, "reason": info.reason,
+           "residuals": dict(info.residuals),
+           "variable_viscosity": model.flow.variable_viscosity, "closed": model.disc.closed}
+    for name, f in (fields or {}).items():
+        e = f(x, y)
+        out[name] = float(np.sqrt(np.sum((state[name] - e) ** 2) / np.sum(e ** 2)))
+    return out
+
+
 def manufactured_errors(n: int, *, inertia: bool = False, transpose: bool = True,
                         solver: str = "coupled") -> dict:
     """Relative L2 errors of velocity and (mean-free) pressure, and the wall time."""

@@ -20,11 +20,10 @@ carries the exact velocity and the exact omega (``spin_walls = "zero"`` with
 from __future__ import annotations
 
 import functools
-import time
 
 import numpy as np
 
-from fipymodel.verification.manufactured import (closed_box_model, flow_errors, flow_fields,
+from fipymodel.verification.manufactured import (closed_box_model, flow_fields, solved_errors,
                                                  stress_divergence)
 
 __all__ = ["micropolar_errors", "micropolar_model", "KAPPA", "GAMMA"]
@@ -87,16 +86,6 @@ def micropolar_errors(n: int, **options) -> dict:
     """Relative L2 errors of velocity, (mean-free) pressure and omega at the
     cell centres, the wall time and the solve's reason (``options``: those of
     :func:`micropolar_model`)."""
-    import fipymodel as fm
-    t0 = time.perf_counter()
     model, (fu, fw, fp, _, fo) = micropolar_model(n, **options)
-    state, info = fm.solve_steady(model)
-    wall = time.perf_counter() - t0
-    ev, ep = flow_errors(model, state, (fu, fw, fp))
-    x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
-    oe = fo(x, y)
-    eo = np.sqrt(np.sum((state["omega"] - oe) ** 2) / np.sum(oe ** 2))
-    return {"velocity": ev, "pressure": ep, "omega": float(eo), "wall_time_s": wall,
-            "reason": info.reason, "residuals": dict(info.residuals),
-            "variable_viscosity": model.flow.variable_viscosity,
-            "closed": model.disc.closed, "spin": model.balance("spin") is not None}
+    out = solved_errors(model, (fu, fw, fp), {"omega": fo})
+    return {**out, "spin": model.balance("spin") is not None}

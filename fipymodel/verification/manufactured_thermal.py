@@ -22,11 +22,10 @@ closed box.  Expected order 2 for velocity and for T with
 from __future__ import annotations
 
 import functools
-import time
 
 import numpy as np
 
-from fipymodel.verification.manufactured import (closed_box_model, flow_errors, flow_fields,
+from fipymodel.verification.manufactured import (closed_box_model, flow_fields, solved_errors,
                                                  stress_divergence)
 
 __all__ = ["thermal_errors", "thermal_model", "PE", "EC", "BETA"]
@@ -93,17 +92,7 @@ def thermal_errors(n: int, **options) -> dict:
     """Relative L2 errors of velocity, (mean-free) pressure and T at the cell
     centres, the wall time and the solve's reason (``options``: those of
     :func:`thermal_model`)."""
-    import fipymodel as fm
-    t0 = time.perf_counter()
     model, (fu, fw, fp, _, fT) = thermal_model(n, **options)
-    state, info = fm.solve_steady(model)
-    wall = time.perf_counter() - t0
-    ev, ep = flow_errors(model, state, (fu, fw, fp))
-    x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
-    te = fT(x, y)
-    eT = np.sqrt(np.sum((state["T"] - te) ** 2) / np.sum(te ** 2))
-    return {"velocity": ev, "pressure": ep, "T": float(eT), "wall_time_s": wall,
-            "reason": info.reason, "residuals": dict(info.residuals),
-            "variable_viscosity": model.flow.variable_viscosity,
-            "thermal_viscosity": "T" in model.flow.viscosity.arguments,
-            "closed": model.disc.closed, "energy": model.balance("energy") is not None}
+    out = solved_errors(model, (fu, fw, fp), {"T": fT})
+    return {**out, "thermal_viscosity": "T" in model.flow.viscosity.arguments,
+            "energy": model.balance("energy") is not None}

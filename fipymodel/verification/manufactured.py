@@ -109,6 +109,22 @@ def flow_errors(model, state, exact) -> tuple[float, float]:
     return float(ev), float(ep)
 
 
+def on_cells(f, active: bool = True):
+    """``grid -> f(cell centres)`` (zeros if not ``active``): a Model hook's callable."""
+    def values(grid):
+        x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
+        return f(x, y) if active else np.zeros_like(x)
+    return values
+
+
+def on_faces(f):
+    """``grid -> f(face centres)``: a Model hook's callable (wall values)."""
+    def values(grid):
+        x, y = (np.asarray(c) for c in grid.mesh.faceCenters)
+        return f(x, y)
+    return values
+
+
 def solved_errors(model, exact, fields: dict | None = None) -> dict:
     """Solve ``model`` and measure it: the relative L2 errors of velocity, the
     mean-free pressure (``exact`` = (vx, vy, p) callables) and of each of

@@ -21,10 +21,8 @@ from __future__ import annotations
 
 import functools
 
-import numpy as np
-
-from fipymodel.verification.manufactured import (closed_box_model, flow_fields, solved_errors,
-                                                 stress_divergence)
+from fipymodel.verification.manufactured import (closed_box_model, flow_fields, on_cells,
+                                                 on_faces, solved_errors, stress_divergence)
 
 __all__ = ["micropolar_errors", "micropolar_model", "KAPPA", "GAMMA"]
 
@@ -67,18 +65,11 @@ def micropolar_model(n: int, *, kappa: float = KAPPA, gamma: float = GAMMA,
     exact, force, m = _fields(float(kappa), float(gamma), tuple(map(float, signs)))
     fu, fw, _, fJ, fo = exact
 
-    def spin_source(grid):
-        x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
-        return m(x, y) if couple else np.zeros_like(x)
-
-    def spin_wall_value(grid):
-        x, y = (np.asarray(c) for c in grid.mesh.faceCenters)
-        return fo(x, y)
-
     model = closed_box_model(n, (fu, fw), force, fJ,
                              scene_changes=dict(kappa=kappa, gamma=gamma, s=0.0,
                                                 spin_walls="zero", solver=solver),
-                             spin_source=spin_source, spin_wall_value=spin_wall_value)
+                             spin_source=on_cells(m, couple),
+                             spin_wall_value=on_faces(fo))
     return model, exact
 
 

@@ -23,10 +23,8 @@ from __future__ import annotations
 
 import functools
 
-import numpy as np
-
-from fipymodel.verification.manufactured import (closed_box_model, flow_fields, solved_errors,
-                                                 stress_divergence)
+from fipymodel.verification.manufactured import (closed_box_model, flow_fields, on_cells,
+                                                 on_faces, solved_errors, stress_divergence)
 
 __all__ = ["thermal_errors", "thermal_model", "PE", "EC", "BETA"]
 
@@ -73,18 +71,11 @@ def thermal_model(n: int, *, pe: float = PE, ec: float = EC, beta: float = BETA,
                               float(beta if source_beta is None else source_beta))
     fu, fw, _, fJ, fT = exact
 
-    def heat_source(grid):
-        x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
-        return q(x, y) if heat else np.zeros_like(x)
-
-    def heat_wall_value(grid):
-        x, y = (np.asarray(c) for c in grid.mesh.faceCenters)
-        return fT(x, y)
-
     model = closed_box_model(n, (fu, fw), force, fJ,
                              scene_changes=dict(energy=True, Pe=pe, Ec=ec, beta=beta,
                                                 thermal_scheme=scheme, solver=solver),
-                             heat_source=heat_source, heat_wall_value=heat_wall_value)
+                             heat_source=on_cells(q, heat),
+                             heat_wall_value=on_faces(fT))
     return model, exact
 
 

@@ -27,14 +27,18 @@ from fipymodel.scenes.parameters import PARAMETERS
 from fipymodel.scenes.scene import SCENES, Scene, dimensional_scene, scene
 from fipymodel.scenes.files import scene_from_attrs, scene_from_toml, scene_to_toml
 from fipymodel.output.dataset import state_dataset
+from fipymodel.output.derived import balance, outlet, wall
+from fipymodel.output.provenance import open_result
 from fipymodel.sweeps.sweep import sweep
 from fipymodel.output import plotting
+from fipymodel.output.selection import select_case
+from fipymodel.output.vtk import to_vtk
 from fipymodel.runner import solve, solve_steady
 
 __all__ = ["FLUX", "Balance", "Funnel", "GeometryError", "InexactGridWarning", "Linearization",
            "Model", "PARAMETERS", "Parameter", "ParameterError", "Rows", "SCENES", "Scene",
-           "SolveReport", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
+           "SolveReport", "balance", "open_result", "outlet", "wall", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
            "State", "StepContext", "Tolerances", "TransientReport", "Unknown", "build_grid", "dimensional_scene",
            "plotting", "scale_free_norm", "scene", "scene_from_attrs", "scene_from_toml",
-           "scene_to_toml", "solve", "solve_steady", "state_dataset", "sweep", "term_matrix",
+           "scene_to_toml", "solve", "solve_steady", "select_case", "state_dataset", "sweep", "term_matrix", "to_vtk",
            "__version__"]

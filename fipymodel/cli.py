@@ -1,13 +1,16 @@
-"""Command line: ``fipymodel run | scenes | describe``.
+"""Command line: solve scenes and studies, list and describe them, plot, animate and export results.
 
     fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
-                  [--save-scene FILE.toml]
+                  [--save-scene FILE.toml]   (default --out: SCENE_nN.nc here, never overwritten)
     fipymodel study SPEC.toml [--out study.nc] [--workers N] [--scheduler ADDRESS] [--store DIR]
                     [--dask-timeout SECONDS]   (exit 3 if any case failed)
     fipymodel scenes
     fipymodel parameters
     fipymodel describe [SCENE] [--set NAME=VALUE ...]
-    fipymodel plot FILE.nc [--field NAME] [--out FILE.png] [--streamlines]
+    fipymodel plot FILE.nc [--field NAME] [--out FILE.png] [--streamlines] [--sel NAME=VALUE ...]
+                   [--time T] [--cmap NAME]
+    fipymodel animate FILE.nc [--field NAME] [--out FILE.gif] [--sel NAME=VALUE ...] [--cmap NAME]
+    fipymodel export FILE.nc --vtk OUT.vtu [--sel NAME=VALUE ...] [--time T]
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +32,10 @@ from fipymodel.geometry.gridcheck import InexactGridWarning
 from fipymodel.parameter import parameter_table
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
 from fipymodel.scenes.scene import SCENES, scene as make_scene
-from fipymodel.output.storage import OutputError, check_output_path, write_netcdf, write_text
+from fipymodel.output.provenance import command_line
+from fipymodel.output.storage import (OutputError, check_output_path, write_netcdf,
+                                      write_netcdf_new, write_text)
+from fipymodel.scenes.files import study_from_toml
 
 __all__ = ["main"]
 
@@ -97,21 +105,29 @@ SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
                  "projected_cells_total", "continuation_steps", "coarse_failures")
 
 
+def _default_out(sc) -> Path:
+    """``SCENE_nN.nc`` in the current folder (the scene name made file-safe)."""
+    return Path(f"{re.sub(r'[^A-Za-z0-9_.+-]', '_', sc.name) or 'scene'}_n{sc.n}.nc")
+
+
 def _cmd_run(args) -> int:
     from fipymodel.runner import solve
     sc = _scene_from_args(args)
-    if args.out:
-        check_output_path(args.out)               # before solving, not after
+    check_output_path(args.out or _default_out(sc))       # before solving, not after
     if args.save_scene:
         from fipymodel.scenes.files import scene_to_toml
         check_output_path(args.save_scene, "--save-scene", example="scene.toml")
         write_text(scene_to_toml(sc), args.save_scene)
-    ds = solve(sc, progress=not args.quiet)
-    if args.out:
-        write_netcdf(ds, args.out)                 # atomic: the previous file or the new one
+    ds = solve(sc, progress=not args.quiet, history=command_line())
+    out, note = args.out, ""
+    if out:
+        write_netcdf(ds, out)                       # atomic: the previous file or the new one
+    else:
+        out = write_netcdf_new(ds, _default_out(sc))
+        if out != _default_out(sc):
+            note = f" ({_default_out(sc)} exists and is kept; --out FILE.nc names the file)"
     print(_summary(ds))
-    if args.out:
-        print(f"  written     {args.out}")
+    print(f"  written     {out}{note}")
     return 0
 
 
@@ -121,17 +137,19 @@ def _cmd_study(args) -> int:
     Exit 0 when every case converged, 3 when any failed (after writing OUT).
     """
     from fipymodel.sweeps.sweep import sweep
-    base, axes, zipped, zip_dim = _read_study_file(args.spec)
+    base, axes, zipped, zip_dim = study_from_toml(args.spec)
     check_output_path(args.out)
     store = args.store or f"{args.out}.cases"
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=workers, scheduler=args.scheduler,
-               store=store, progress=not args.quiet, dask_timeout=args.dask_timeout, **axes)
+               store=store, progress=not args.quiet, dask_timeout=args.dask_timeout,
+               history=command_line(), **axes)
     write_netcdf(ds, args.out)
     failed = ds.attrs["failed_cases"]
     print(f"{ds.attrs['cases']} cases ({failed} failed, "
           f"{ds.attrs['cases_reused']} reused from {store}) over {ds.attrs['swept']} in "
-          f"{ds.attrs['study_wall_time_s']:.1f} s; written {args.out}")
+          f"{ds.attrs['study_wall_time_s']:.1f} s (cases' own solve times "
+          f"{ds.attrs['cases_wall_time_s']:.1f} s); written {args.out}")
     if not failed:
         return 0
     errors = ds["error"]
@@ -141,32 +159,6 @@ def _cmd_study(args) -> int:
     print(f"fipymodel: {failed} of {ds.attrs['cases']} cases failed (NaN in {args.out}, "
           "messages in its variable 'error')", file=sys.stderr)
     return 3
-
-
-def _read_study_file(path):
-    """(base scene, product axes, zipped lists, zip dimension name) of a study file."""
-    from fipymodel.scenes.files import scene_from_mapping, tomllib
-    try:
-        with open(path, "rb") as fh:
-            spec = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"study file {path!r} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"study file {path!r} is not valid TOML: {exc}") from None
-    unknown = set(spec) - {"scene", "sweep", "zip"}
-    if unknown or not ({"sweep", "zip"} & set(spec)):
-        raise ParameterError(f"a study file has a [scene] table and a [sweep] table of "
-                             f"parameter = [values] (Cartesian product) and/or a [zip] table of "
-                             f"equal-length lists; found {sorted(spec)}")
-    for table in ("scene", "sweep", "zip"):
-        if not isinstance(spec.get(table, {}), dict):
-            raise ParameterError(f"{table} = {spec[table]!r} in {path!r} must be a [{table}] "
-                                 "table of name = value lines")
-    zipped = dict(spec.get("zip", {}))
-    zip_dim = zipped.pop("dim", "zip")
-    if not isinstance(zip_dim, str) or not zip_dim:
-        raise ParameterError(f"[zip] dim = {zip_dim!r} must be a name, e.g. dim = \"pair\"")
-    return scene_from_mapping(spec.get("scene", {})), spec.get("sweep", {}), zipped, zip_dim
 
 
 def _cmd_scenes(args) -> int:
@@ -205,13 +197,49 @@ def _cmd_describe(args) -> int:
     return 0
 
 
+def _selection(items) -> dict:
+    """--sel NAME=VALUE items as {NAME: 'VALUE'} (select_case reads the value's type)."""
+    sel, sources = {}, {}
+    for item in items or []:
+        if "=" not in item:
+            raise ParameterError(f"--sel {item!r} must look like NAME=VALUE, e.g. --sel lam=0.2")
+        name, text = item.split("=", 1)
+        _set_once(sel, sources, name.strip(), text.strip(), f"--sel {item}")
+    return sel
+
+
 def _cmd_plot(args) -> int:
-    """FILE.nc -> a PNG map of one field (last snapshot, first case of a sweep)."""
+    """FILE.nc -> a PNG map of one field (default: last snapshot, first case of a sweep)."""
     import matplotlib
     matplotlib.use("Agg")
     from fipymodel.output.plotting import plot_file
-    out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines)
+    out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines,
+                    sel=_selection(args.sel), time=args.time, cmap=args.cmap)
     print(f"written {out}")
+    return 0
+
+
+def _cmd_animate(args) -> int:
+    """FILE.nc (a transient) -> a GIF, one frame per snapshot."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from fipymodel.output.animation import animate
+    from fipymodel.output.selection import read_result
+    ds = read_result(args.file)
+    out = animate(ds, args.field, args.out or Path(args.file).with_suffix(".gif"),
+                  sel=_selection(args.sel), cmap=args.cmap)
+    print(f"written {out} ({ds.sizes['time']} frames)")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    """FILE.nc -> VTK files for ParaView (a .vtu, or a series and its .pvd)."""
+    from fipymodel.output.selection import read_result
+    from fipymodel.output.vtk import to_vtk
+    ds = read_result(args.file)
+    out = to_vtk(ds, args.vtk, sel=_selection(args.sel), time=args.time)
+    print(f"written {out}" + (f" (a collection of {ds.sizes['time']} .vtu files beside it)"
+                              if out.suffix == ".pvd" else ""))
     return 0
 
 
@@ -228,9 +256,30 @@ def _parser():
         sp.add_argument("--set", action="append", metavar="NAME=VALUE",
                         help=f"change one parameter (repeatable); names: {names}")
 
+    def result_args(sp, image: str = "", time: str = ""):
+        """FILE.nc and --sel; --time if ``time`` (its help); --field, --out, --cmap for an image."""
+        sp.add_argument("file", metavar="FILE.nc", help="a result written by run or study")
+        sp.add_argument("--sel", action="append", metavar="NAME=VALUE",
+                        help="one case of a study: a swept parameter and its value (nearest "
+                             "for numbers; repeatable, one per swept dimension)")
+        if time:
+            sp.add_argument("--time", type=float, metavar="T", help=time)
+        if image:
+            sp.add_argument("--field", default=None,
+                            help="a variable (vx, vy, p, J, eta, half_vorticity; omega, T, Phi "
+                                 "when solved) or speed, |vx|, |vy|; "
+                                 "default: J if the result has it, else speed")
+            sp.add_argument("--out", metavar=f"FILE.{image}",
+                            help=f"default: FILE.{image} beside FILE.nc")
+            sp.add_argument("--cmap", metavar="NAME",
+                            help="a matplotlib colour map (default: viridis; RdBu_r centred on 0 "
+                                 "for p, vx, omega and fields of both signs)")
+
     run = sub.add_parser("run", help="solve a scene and write its dataset")
     scene_args(run)
-    run.add_argument("--out", metavar="FILE.nc", help="write the dataset to netCDF")
+    run.add_argument("--out", metavar="FILE.nc",
+                     help="write the dataset to netCDF (replacing FILE.nc); default: "
+                          "SCENE_nN.nc in the current folder, or SCENE_nN-1.nc, ... if it exists")
     run.add_argument("--save-scene", metavar="FILE.toml",
                      help="write the scene as run (every parameter) to a scene file")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -260,14 +309,18 @@ def _parser():
     scene_args(describe)
     describe.set_defaults(func=_cmd_describe)
     plot = sub.add_parser("plot", help="map one field of a result file to a PNG")
-    plot.add_argument("file", metavar="FILE.nc", help="a result written by run or study")
-    plot.add_argument("--field", default=None,
-                      help="a variable (vx, vy, p, J, eta, half_vorticity; omega, T, Phi "
-                           "when solved) or speed, |vx|, |vy|; "
-                           "default: J if the result has it, else speed")
-    plot.add_argument("--out", metavar="FILE.png", help="default: FILE.png beside FILE.nc")
+    result_args(plot, "png", time="the snapshot nearest T of a transient (default: the last)")
     plot.add_argument("--streamlines", action="store_true", help="draw streamlines of (vx, vy)")
     plot.set_defaults(func=_cmd_plot)
+    animation = sub.add_parser("animate", help="animate one field of a transient result to a GIF, "
+                                                "one frame per snapshot")
+    result_args(animation, "gif")
+    animation.set_defaults(func=_cmd_animate)
+    export = sub.add_parser("export", help="export a result to VTK files for ParaView")
+    result_args(export, time="export only the snapshot nearest T of a transient")
+    export.add_argument("--vtk", required=True, metavar="OUT.vtu",
+                        help="the .vtu to write; a transient writes OUT_0000.vtu, ... and OUT.pvd")
+    export.set_defaults(func=_cmd_export)
     return p
 
 

@@ -33,11 +33,77 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
     return solve_with(model, steady_strategy(model.scene, sequencing), state, progress)
 
 
-def solve(scene: Scene, *, progress: bool = False, extra_balances=()):
-    """Solve ``scene`` (steady or transient) and return an ``xarray.Dataset``.
+def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: str | None = None):
+    """Solve ``scene`` (steady or transient) and return its result as an ``xarray.Dataset``.
 
-    Raises :class:`~fipymodel.solvers.convergence.SolverDivergedError` (with the
-    reason, iteration, residuals and a hint) instead of returning a wrong field.
+    Parameters
+    ----------
+    scene : fipymodel.Scene
+        What to solve (``fm.scene("paper", n=100)``, ``fm.Scene(...)``, a scene file
+        through ``fm.scene_from_toml``).
+    progress : bool
+        Show a progress bar (iterations or time steps, worst residual).
+    extra_balances : sequence of fipymodel.Balance
+        Balances written outside the package, solved coupled with the others.
+    history : str, optional
+        What made the result, for its ``history`` attribute (default: this call).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dimensions ``(y, x)`` (cell centres; NaN outside the medium), ``time``
+        for a transient, and the face dimensions ``inlet_face``, ``outlet_face``,
+        ``wall_face``.  Every variable has ``long_name`` and ``units``.
+
+        Fields (y, x): ``vx``, ``vy``, ``p``, ``eta``, ``half_vorticity``, ``mask``
+        (flags ``outside_medium inside_medium``); ``J`` with grinding,
+        ``omega`` with the spin balance, ``T`` and ``Phi`` with the energy
+        balance, and each extra balance's unknowns.
+
+        Faces: ``inlet_flux`` and ``outlet_flux`` (volume fluxes into and out of
+        the medium; coordinates ``inlet_x``, ``outlet_x``), ``wall_p``,
+        ``wall_traction_x``, ``wall_traction_y``, ``wall_shear_stress``,
+        ``wall_length``, ``wall_normal_x``, ``wall_normal_y`` (coordinates
+        ``wall_x``, ``wall_y``).  :func:`fipymodel.outlet`, :func:`fipymodel.wall`
+        and :func:`fipymodel.balance` reduce them to the reported numbers.
+
+        Transients also: ``snapshot_reason``, ``worst_residual``,
+        ``steps_taken``, ``newton_iterations`` along ``time``.
+
+        Coordinates ``x``, ``y`` (and ``time``) carry ``axis``.
+
+        Attributes: every scene parameter by name (``mask`` as
+        ``mask_parameter``; ``name``, ``description``, ``J_field``,
+        ``dimensional``, ``user_parameters``) and ``scene`` (the scene file that
+        re-runs it).  The solver's report: ``reason``, ``converged``,
+        ``iterations``, ``residual_<balance>``, ``wall_time_s``, ``time_*_s``,
+        ``solver_path``, ``linear_*``, events (``damped_steps``,
+        ``direct_solves``, ``gmres_fallbacks``, ``nonfinite_trial_steps``,
+        ``projected_cells_last_iteration``, ``projected_cells_total``),
+        ``coarse_*``, ``continuation_*``, ``thermal_branch`` and
+        ``heating_continuation_*`` (thermal scenes); a transient's ``steps``,
+        ``largest_dt``, ``initial_state``, ``relative_change_last_snapshots``,
+        ``relative_change_times``.  Headline numbers: ``inflow_rate``,
+        ``outflow_rate``, ``mass_balance_error``, ``outlet_mean_J``,
+        ``wall_force_x``, ``wall_force_y``, ``max_p``, ``min_p``,
+        ``max_abs_vx``, ``max_abs_vy``, ``fraction_p_negative``; with J
+        ``min_J``, ``max_J``, ``J_lower_bound``, ``fraction_J_outside``; with
+        temperature ``outlet_mean_T``, ``max_T``, ``dissipated_power``.  The
+        grid: ``h``, ``number_of_cells``, ``outlet_width_represented``,
+        ``outlet_width_error``, ``channel_width_represented``, ``grid_note``;
+        ``balances``, ``transported`` (the fields the flow carries out).  CF
+        provenance: ``title``, ``history``, ``date_created``, ``source``,
+        ``references``, ``Conventions``, ``format_version``,
+        ``fipymodel_version``, ``fipy_version``.
+
+    Raises
+    ------
+    fipymodel.SolverDivergedError
+        With the reason, iteration, residuals and a hint, instead of returning a
+        wrong field (``SolverNotConvergedError``, ``SolverStagnatedError`` and a
+        thermal scene's ``NoSteadyStateError`` are kinds of it).
+    fipymodel.ParameterError, fipymodel.GeometryError
+        A scene that cannot be built.
     """
     model = Model(scene, extra_balances=list(extra_balances))
     bar = _ProgressBar(scene) if progress else None
@@ -50,9 +116,9 @@ def solve(scene: Scene, *, progress: bool = False, extra_balances=()):
                                    adaptive_dt=scene.adaptive_dt, tolerance=scene.tolerance,
                                    initial=scene.initial, linear_backend=scene.linear_solver,
                                    progress=bar)
-            return transient_dataset(model, states, report)
+            return transient_dataset(model, states, report, history)
         state, report = solve_steady(model, progress=bar)
-        return state_dataset(model, state, report)
+        return state_dataset(model, state, report, history)
     finally:
         if bar is not None:
             bar.close()

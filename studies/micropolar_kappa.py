@@ -33,9 +33,8 @@ ELL = 0.03
 
 
 def outlet_J(ds) -> np.ndarray:
-    """Flux-weighted mean J over the outlet row, per case."""
-    flux = -ds["vy"].isel(y=0)
-    return ((ds["J"].isel(y=0) * flux).sum("x") / flux.sum("x")).values
+    """Flux-weighted mean J over the outlet faces, per case (``fm.outlet``)."""
+    return fm.outlet(ds)["mean_J"].values
 
 
 def main(argv=None) -> None:

@@ -141,7 +141,7 @@ def _reason(ds: xr.Dataset) -> str:
     if "converged" in ds.data_vars:          # a sweep: one flag per case
         return f"{int(np.nansum(ds['converged'].values))}/{ds['converged'].size} converged"
     if "reason" in ds.data_vars:             # a transient: one reason per snapshot
-        done = int(np.sum(ds["reason"].values == "converged"))
+        done = int(np.sum(ds["snapshot_reason"].values == "converged"))
         return f"{ds.attrs.get('reason', '?')} ({done}/{ds['reason'].size} snapshots converged)"
     return str(ds.attrs.get("reason", "?"))
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import xarray as xr
 from matplotlib.collections import LineCollection, QuadMesh
-from matplotlib.colors import LogNorm
+from matplotlib.colors import LogNorm, TwoSlopeNorm
+from PIL import Image
 
 import fipymodel as fm
 from fipymodel import plotting
@@ -46,6 +47,12 @@ def close_figures():
 
 def quadmesh(ax):
     return next(c for c in ax.collections if isinstance(c, QuadMesh))
+
+
+def drawn(ax, ds):
+    """The drawn (y, x) values, NaN where nothing is drawn."""
+    values = np.ma.asarray(quadmesh(ax).get_array()).reshape(ds.sizes["y"], ds.sizes["x"])
+    return values.filled(np.nan)
 
 
 def grid_walls(ax):
@@ -153,6 +160,79 @@ def test_map_errors_name_the_problem(paper, swept):
         plotting.field_map(paper, "p", time=1.0)
 
 
+# -- colours ---------------------------------------------------------------------
+
+def test_signed_fields_are_centred_at_zero(paper):
+    ax = plotting.field_map(paper, "p")
+    mesh, p = quadmesh(ax), paper["p"].values
+    assert np.nanmin(p) > 0                          # one-signed here: centred all the same
+    assert isinstance(mesh.norm, TwoSlopeNorm) and mesh.norm.vcenter == 0.0
+    assert mesh.norm(0.0) == 0.5 and mesh.cmap.name == "RdBu_r"
+    assert mesh.norm.vmin == -mesh.norm.vmax == -np.nanmax(np.abs(p))
+    # any field taking both signs is centred too; a one-signed one keeps its range
+    shifted = paper.assign(J=paper["J"] - float(paper["J"].mean()))
+    assert quadmesh(plotting.field_map(shifted, "J")).norm(0.0) == 0.5
+    mesh = quadmesh(plotting.field_map(paper, "J"))
+    assert mesh.cmap.name == "viridis" and not isinstance(mesh.norm, TwoSlopeNorm)
+    assert (mesh.norm.vmin, mesh.norm.vmax) == (np.nanmin(paper["J"]), np.nanmax(paper["J"]))
+
+
+def test_vmin_vmax_cmap_and_colorbar_are_honoured(paper):
+    ax = plotting.field_map(paper, "J", vmin=2.0, vmax=5.0, cmap="magma")
+    mesh = quadmesh(ax)
+    assert (mesh.norm.vmin, mesh.norm.vmax, mesh.cmap.name) == (2.0, 5.0, "magma")
+    assert len(ax.figure.axes) == 2                                     # the map and its colorbar
+    ax = plotting.field_map(paper, "p", vmin=-0.01, vmax=0.03, colorbar=False)
+    mesh = quadmesh(ax)
+    assert (mesh.norm.vmin, mesh.norm.vmax, mesh.norm(0.0)) == (-0.01, 0.03, 0.5)
+    assert ax.figure.axes == [ax]
+    assert quadmesh(plotting.field_map(paper, "p", vmax=0.02)).norm.vmin == -0.02   # mirrored
+    # a map given by name draws over the data's range, uncentred
+    mesh = quadmesh(plotting.field_map(paper, "p", cmap="inferno"))
+    assert (mesh.norm.vmin, mesh.norm.vmax) == (np.nanmin(paper["p"]), np.nanmax(paper["p"]))
+    with pytest.raises(fm.ParameterError, match=r"cmap='nope' is not a matplotlib colour map; "
+                                                r"allowed: .*viridis"):
+        plotting.field_map(paper, "p", cmap="nope")
+    with pytest.raises(fm.ParameterError, match=r"vmin=3.0 must be below vmax=2.0"):
+        plotting.field_map(paper, "J", vmin=3.0, vmax=2.0)
+
+
+def test_labels_carry_units_and_the_aspect_is_equal(paper):
+    ax = plotting.field_map(paper, "half_vorticity")
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_aspect()) == ("x [1]", "y [1]", 1.0)
+    label = ax.figure.axes[-1].get_ylabel()
+    assert label.endswith("[1]") and max(len(line) for line in label.splitlines()) <= 40
+
+
+# -- selection -------------------------------------------------------------------
+
+def test_select_case_by_value(swept, startup):
+    pick = fm.select_case(swept, {"eta0": 0.9})                        # nearest: 1.0
+    xr.testing.assert_identical(pick, swept.isel(eta0=1))
+    assert fm.select_case(swept, {"eta0": "2"})["eta0"].item() == 2.0  # text, as from --sel
+    along = swept.assign_coords(g=("eta0", [1.0, 2.0, 3.0]))           # a zipped parameter
+    assert fm.select_case(along, {"g": 3.0})["eta0"].item() == 2.0
+    with pytest.raises(fm.ParameterError, match="choose different cases along 'eta0'"):
+        fm.select_case(along, {"g": 3.0, "eta0": 0.5})
+    with pytest.raises(fm.ParameterError, match=r"eta0=7.0 is not a value of eta0; "
+                                                r"allowed: 0.5, 1, 2"):
+        fm.select_case(swept, {"eta0": 7.0})
+    with pytest.raises(fm.ParameterError, match=r"'lam' is not a case dimension of this result; "
+                                                r"its cases: eta0 = 0.5, 1, 2 \(g = 1, 2, 3\)"):
+        fm.select_case(along, {"lam": 0.2})
+    with pytest.raises(fm.ParameterError, match=r"holds 3 cases \(eta0 = 0.5, 1, 2\)"):
+        fm.select_case(swept)
+    failed = swept.assign(error=("eta0", ["", "diverged: NaN in p", ""]))
+    with pytest.raises(fm.ParameterError, match=r"the case eta0=1.0 failed in its study: "
+                                                r"diverged: NaN in p"):
+        fm.select_case(failed, {"eta0": 1.0})
+    late = fm.select_case(startup, time=0.013)                           # nearest: 0.01
+    assert late["time"].item() == 0.01 and "time" not in late.dims
+    with pytest.raises(fm.ParameterError, match=r"time=5.0 is not a value of time; "
+                                                r"allowed: 0.01, 0.02"):
+        fm.select_case(startup, time=5.0)
+
+
 # -- sections --------------------------------------------------------------------
 
 @pytest.mark.parametrize("y", [0.5, 0.33, 0.1])
@@ -175,7 +255,7 @@ def test_vertical_section_and_argument_check(paper):
     line = ax.lines[-1]
     column = paper["J"].sel(x=0.125)
     np.testing.assert_array_equal(line.get_ydata(), column.dropna("y").values)
-    assert line.get_label() == "centre-ish" and ax.get_xlabel() == "y"
+    assert line.get_label() == "centre-ish" and ax.get_xlabel() == "y [1]"
     with pytest.raises(fm.ParameterError, match="exactly one of y="):
         plotting.section(paper, "J")
     with pytest.raises(fm.ParameterError, match="exactly one of y="):
@@ -246,3 +326,73 @@ def test_cli_plot(tmp_path, capsys):
     assert main(["plot", str(nc), "--field", "pressure"]) == 2
     err = capsys.readouterr().err
     assert "field 'pressure' is not in this dataset" in err and "available: vx, vy, p, J" in err
+
+
+def figures_saved_by(monkeypatch) -> list:
+    """The figures plotting.save is given from now on (the files are still written)."""
+    figures, real_save = [], plotting.save
+    monkeypatch.setattr(plotting, "save",
+                        lambda fig, path: (figures.append(fig), real_save(fig, path))[1])
+    return figures
+
+
+def test_cli_plot_selects_case_time_and_cmap(swept, startup, tmp_path, monkeypatch, capsys):
+    swept.to_netcdf(tmp_path / "swept.nc")
+    startup.to_netcdf(tmp_path / "startup.nc")
+    figures = figures_saved_by(monkeypatch)
+    assert main(["plot", str(tmp_path / "swept.nc"), "--field", "p", "--sel", "eta0=0.9",
+                 "--cmap", "PuOr", "--out", str(tmp_path / "a.png")]) == 0
+    ax = figures[-1].axes[0]
+    np.testing.assert_array_equal(drawn(ax, swept), swept["p"].sel(eta0=1.0).values)
+    assert quadmesh(ax).cmap.name == "PuOr" and "eta0 = 1" in ax.get_title()
+    assert main(["plot", str(tmp_path / "startup.nc"), "--field", "J", "--time", "0.011",
+                 "--out", str(tmp_path / "b.png")]) == 0
+    ax = figures[-1].axes[0]
+    np.testing.assert_array_equal(drawn(ax, startup), startup["J"].sel(time=0.01).values)
+    assert "t = 0.01" in ax.get_title() and "snapshots" not in ax.get_title()
+    capsys.readouterr()
+    for argv, words in [(["--sel", "eta0=7"], "eta0=7.0 is not a value of eta0; "
+                                              "allowed: 0.5, 1, 2"),
+                        (["--sel", "lam=0.2"], "'lam' is not a case dimension of this result; "
+                                               "its cases: eta0 = 0.5, 1, 2"),
+                        (["--sel", "eta0"], "--sel 'eta0' must look like NAME=VALUE"),
+                        (["--time", "1"], "no time dimension (a steady result)")]:
+        assert main(["plot", str(tmp_path / "swept.nc"), "--out", str(tmp_path / "c.png"),
+                     *argv]) == 2
+        assert words in capsys.readouterr().err
+    assert not (tmp_path / "c.png").exists()
+
+
+# -- animation -------------------------------------------------------------------
+
+def test_animation_one_frame_per_snapshot_on_one_colour_range(startup, tmp_path, monkeypatch):
+    frames, real_map = [], plotting.field_map
+
+    def recording_map(*args, **kwargs):
+        ax = real_map(*args, **kwargs)
+        frames.append((quadmesh(ax).norm.vmin, quadmesh(ax).norm.vmax, ax.get_title(),
+                       drawn(ax, startup)))
+        return ax
+
+    monkeypatch.setattr(plotting, "field_map", recording_map)
+    out = plotting.animate(startup, "p", tmp_path / "p.gif")
+    assert out == tmp_path / "p.gif"
+    with Image.open(out) as gif:
+        assert gif.n_frames == startup.sizes["time"] == 2
+    limit = float(np.nanmax(np.abs(startup["p"].values)))                 # over all frames
+    for (vmin, vmax, title, values), t in zip(frames, startup["time"].values):
+        assert (vmin, vmax) == (-limit, limit) and f"t = {t:.4g}" in title
+        np.testing.assert_array_equal(values, startup["p"].sel(time=t).values)
+    with pytest.raises(fm.ParameterError, match="animate needs a transient result"):
+        plotting.animate(startup.isel(time=0), "vy", tmp_path / "steady.gif")
+    with pytest.raises(fm.ParameterError, match="give a file name ending in .gif"):
+        plotting.animate(startup, "vy", tmp_path / "vy.mp4")
+
+
+def test_cli_animate(startup, tmp_path, capsys):
+    startup.to_netcdf(tmp_path / "startup.nc")
+    assert main(["animate", str(tmp_path / "startup.nc"), "--field", "J"]) == 0
+    gif = tmp_path / "startup.gif"
+    assert f"written {gif} (2 frames)" in capsys.readouterr().out
+    with Image.open(gif) as image:
+        assert image.n_frames == 2

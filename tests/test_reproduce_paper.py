@@ -87,7 +87,7 @@ def test_datasets_are_the_requested_scenes(datasets):
         float(constant.attrs["eta0"])
     np.testing.assert_allclose(lam["lam"].values, LAMS)
     np.testing.assert_allclose(transient["time"].values, [0.00105, 0.0525, 0.105, 105.0, 120.0])
-    assert list(transient["reason"].values) == ["converged"] * 5
+    assert list(transient["snapshot_reason"].values) == ["converged"] * 5
     assert bool(steady.attrs["converged"]) and bool(constant.attrs["converged"])
     assert np.all(lam["converged"].values == 1)
 

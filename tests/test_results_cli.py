@@ -1,5 +1,6 @@
 """Datasets are self-describing and round-trip through netCDF; the CLI rejects bad input."""
 
+import re
 import subprocess
 import sys
 
@@ -18,7 +19,7 @@ def channel_ds():
 
 def test_dataset_layout(channel_ds):
     ds = channel_ds
-    assert ds["vy"].dims == ("y", "x") and ds.sizes == {"y": 10, "x": 10}
+    assert ds["vy"].dims == ("y", "x") and (ds.sizes["y"], ds.sizes["x"]) == (10, 10)
     for name in ("vx", "vy", "p", "eta", "mask"):
         assert "long_name" in ds[name].attrs and ds[name].attrs["units"] == "1"
     for name in fm.PARAMETERS:
@@ -118,3 +119,53 @@ def test_every_built_in_scene_runs_from_the_cli(name, tmp_path, capsys):
     ds = xr.load_dataset(out)
     assert ds.attrs["converged"] == 1 and ds.attrs["name"] == name
     assert np.all(np.isfinite(ds["vy"].values[np.broadcast_to(ds["mask"].values == 1, ds["vy"].shape)]))
+
+
+def test_run_without_out_names_the_file_and_never_overwrites(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "channel", "--n", "10", "--quiet"]) == 0
+    assert "  written     channel_n10.nc\n" in capsys.readouterr().out
+    first = (tmp_path / "channel_n10.nc").read_bytes()
+    assert xr.load_dataset(tmp_path / "channel_n10.nc").attrs["n"] == 10
+    for k in (1, 2):
+        assert main(["run", "channel", "--n", "10", "--set", "eta0=2", "--quiet"]) == 0
+        assert (f"written     channel_n10-{k}.nc (channel_n10.nc exists and is kept; "
+                "--out FILE.nc names the file)") in capsys.readouterr().out
+        assert xr.load_dataset(tmp_path / f"channel_n10-{k}.nc").attrs["eta0"] == 2.0
+    assert (tmp_path / "channel_n10.nc").read_bytes() == first
+    # an explicit --out replaces its file, as before
+    (tmp_path / "mine.nc").write_text("old")
+    assert main(["run", "channel", "--n", "10", "--quiet", "--out", "mine.nc"]) == 0
+    assert xr.load_dataset(tmp_path / "mine.nc").attrs["name"] == "channel"
+    assert sorted(p.name for p in tmp_path.iterdir()) == \
+        ["channel_n10-1.nc", "channel_n10-2.nc", "channel_n10.nc", "mine.nc"]
+
+
+def test_a_failed_default_write_leaves_no_empty_file(tmp_path, monkeypatch, capsys):
+    import fipymodel.output.storage as storage
+    from fipymodel.output.storage import OutputError
+
+    def full_disk(ds, path, check=None):
+        raise OutputError(f"no space left on device writing {path}")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(storage, "write_netcdf", full_disk)
+    assert main(["run", "channel", "--n", "10", "--quiet"]) == 2
+    assert "no space left on device writing channel_n10.nc" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_top_level_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit):
+        main(["no-such-command"])
+    registered = re.search(r"invalid choice: '?no-such-command'? \(choose from (.*)\)",
+                           capsys.readouterr().err).group(1)
+    names = [name.strip(" '") for name in registered.split(",")]
+    assert {"run", "study", "plot", "animate", "export"} <= set(names)
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    listed = dict(re.findall(r"^    (\S+) +(\S.*)$", text, flags=re.MULTILINE))
+    for name in names:
+        assert listed.get(name), f"{name} has no line in fipymodel --help"

@@ -71,7 +71,7 @@ def test_a_result_made_with_a_user_mask_cannot_be_rerun_from_its_attributes(tmp_
     path = tmp_path / "masked.nc"
     fm.solve(fm.scene("channel", n=10, mask=wedge)).to_netcdf(path)
     attrs = xr.load_dataset(path).attrs
-    assert attrs["mask"] == "user:wedge"
+    assert attrs["mask_parameter"] == "user:wedge"   # "mask" is the variable
     with pytest.raises(fm.ParameterError, match="mask=user:wedge"):
         fm.scene_from_attrs(attrs)
 

@@ -29,7 +29,7 @@ def test_snapshots_and_time_dimension(startup):
 
 def test_reason_is_recorded_per_snapshot(startup):
     ds = startup
-    assert list(ds["reason"].values) == ["converged"] * 5
+    assert list(ds["snapshot_reason"].values) == ["converged"] * 5
     assert np.all(ds["worst_residual"].values <= ds.attrs["tolerance"])
     assert np.all(np.diff(ds["steps_taken"].values) > 0)
     assert ds["steps_taken"].values[-1] == ds.attrs["steps"]
@@ -62,7 +62,7 @@ def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
     monkeypatch.setattr(transient, "implicit_euler_step", second_step_fails)
     ds = fm.solve(fm.scene("paper-startup", n=10, dt=0.01, adaptive_dt=False, t_end=0.03,
                            snapshots=(0.01, 0.02, 0.03)))
-    assert list(ds["reason"].values) == ["converged", expected, expected]
+    assert list(ds["snapshot_reason"].values) == ["converged", expected, expected]
     assert ds.attrs["reason"] == expected and ds.attrs["converged"] == 0
     assert ds["worst_residual"].values[0] <= 1e-8 < ds["worst_residual"].values[-1]
 

@@ -32,22 +32,39 @@ import numbers
 from typing import Mapping
 
 import numpy as np
-import sympy
 
 from fipymodel.parameter import ParameterError
 
 __all__ = ["FIELDS", "FUNCTIONS", "LawExpression", "LawExpressionError", "parse_law"]
 
+
+
+class _LazySympy:
+    """sympy, imported on first use: only laws declared as text need it, so
+    ``import fipymodel`` does not pay for it (about 0.4 s)."""
+
+    def __getattr__(self, name):
+        import sympy as module
+        return getattr(module, name)
+
+
+sympy = _LazySympy()
+
+
+def _sympy_function(name: str):
+    return lambda *args: getattr(sympy, name)(*args)
+
+
 #: the functions a law may call, by the name it is written with
-FUNCTIONS = {"exp": sympy.exp, "log": sympy.log, "sqrt": sympy.sqrt, "sin": sympy.sin,
-             "cos": sympy.cos, "tan": sympy.tan, "sinh": sympy.sinh, "cosh": sympy.cosh,
-             "tanh": sympy.tanh, "Abs": sympy.Abs, "abs": sympy.Abs, "Max": sympy.Max,
-             "max": sympy.Max, "Min": sympy.Min, "min": sympy.Min,
+FUNCTIONS = {**{name: _sympy_function(target) for name, target in (
+    ("exp", "exp"), ("log", "log"), ("sqrt", "sqrt"), ("sin", "sin"), ("cos", "cos"),
+    ("tan", "tan"), ("sinh", "sinh"), ("cosh", "cosh"), ("tanh", "tanh"), ("Abs", "Abs"),
+    ("abs", "Abs"), ("Max", "Max"), ("max", "Max"), ("Min", "Min"), ("min", "Min"))},
              "Heaviside": lambda x: sympy.Heaviside(x, 0)}
 #: functions of any number (>= 1) of arguments; the others take exactly one
 VARIADIC = ("Max", "max", "Min", "min")
-#: constants a law may use when no symbol of that name is declared
-CONSTANTS = {"pi": sympy.pi}
+#: constants a law may use when no symbol of that name is declared (sympy's)
+CONSTANTS = ("pi",)
 #: every field of the model a law might name, and what it is
 FIELDS = {"vx": "horizontal velocity", "vy": "vertical velocity", "p": "pressure",
           "J": "microinertia", "T": "temperature (energy balance)",
@@ -60,7 +77,13 @@ COORDINATES = ("x", "y", "t")
 _NUMPY = {"law_max": lambda *a: functools.reduce(np.maximum, a),
           "law_min": lambda *a: functools.reduce(np.minimum, a),
           "law_step": lambda x: np.heaviside(x, 0.0)}
-_MAX, _MIN, _STEP = (sympy.Function(name) for name in _NUMPY)
+
+
+@functools.cache
+def _numpy_functions():
+    """The sympy functions that lambdify prints as the :data:`_NUMPY` ones: max, min, step."""
+    return tuple(sympy.Function(name) for name in _NUMPY)
+
 
 _OPERATORS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _OTHER_OPERATORS = {ast.FloorDiv: "//", ast.Mod: "%", ast.MatMult: "@",
@@ -136,7 +159,7 @@ class _Builder:
         if name in self.symbols:
             return self.symbols[name]
         if name in CONSTANTS:
-            return CONSTANTS[name]
+            return getattr(sympy, name)
         if name in FUNCTIONS:
             raise self.fail(node, f"the function {name!r} needs its argument: {name}(...)")
         if name in FIELDS:
@@ -224,9 +247,10 @@ def parse_law(text: str, *, fields: tuple[str, ...], parameters, what: str = "la
 
 def _numeric(expr):
     """``expr`` with the functions lambdify prints badly replaced by :data:`_NUMPY` ones."""
+    law_max, law_min, law_step = _numpy_functions()
     expr = expr.replace(sympy.DiracDelta, lambda *a: sympy.Integer(0))  # derivative a.e.
-    expr = expr.replace(sympy.Heaviside, lambda *a: _STEP(a[0]))
-    return expr.replace(sympy.Max, _MAX).replace(sympy.Min, _MIN)
+    expr = expr.replace(sympy.Heaviside, lambda *a: law_step(a[0]))
+    return expr.replace(sympy.Max, law_max).replace(sympy.Min, law_min)
 
 
 @functools.lru_cache(maxsize=256)

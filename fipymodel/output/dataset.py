@@ -15,11 +15,15 @@ import numpy as np
 import xarray as xr
 
 from fipymodel.balances.microinertia import bound_margin
-from fipymodel.scenes.files import scene_attribute
+from fipymodel.output.derived import boundary_variables, headline_numbers
+from fipymodel.output.provenance import call_history, global_attrs, without_coordinate_fill
+from fipymodel.scenes.files import RENAMED_ATTRS, scene_attribute
 from fipymodel.solvers.report import SolveReport, TransientReport
 
 __all__ = ["state_dataset", "transient_dataset", "FIELD_META", "diagnostics", "report_attrs"]
 
+#: the flow's unknowns (every other unknown is carried by the flow)
+FLOW_UNKNOWNS = ("vx", "vy", "p")
 #: long name and units of the derived fields (the unknowns' come from their balance)
 FIELD_META = {
     "vx": ("horizontal velocity", "1"),
@@ -135,41 +139,53 @@ def _fields(model, state) -> dict:
             for name, values in fields.items()}
 
 
-def _dataset(model, state, solver_attrs: dict) -> xr.Dataset:
-    import fipy
-    from fipymodel import __version__
-
+def _dataset(model, state, solver_attrs: dict, history: str | None = None) -> xr.Dataset:
     grid = model.grid
     data = _fields(model, state)
     data["mask"] = (("y", "x"), grid.mask.astype(np.int8),
-                    {"long_name": "1 inside the medium, 0 outside", "units": "1"})
-    coords = {"x": ("x", grid.x, {"long_name": "horizontal position (cell centre)", "units": "1"}),
-              "y": ("y", grid.y, {"long_name": "height (cell centre)", "units": "1"})}
-    attrs = {k: _attr(v) for k, v in model.scene.parameters().items()}
-    attrs["scene"] = scene_attribute(model.scene)          # the scene file that re-runs this
+                    {"long_name": "where the medium is", "units": "1",
+                     "flag_values": np.array([0, 1], dtype=np.int8),
+                     "flag_meanings": "outside_medium inside_medium"})
+    coords = {"x": ("x", grid.x, {"long_name": "horizontal position (cell centre)", "units": "1",
+                                  "axis": "X"}),
+              "y": ("y", grid.y, {"long_name": "height (cell centre)", "units": "1",
+                                  "axis": "Y"})}
+    faces, face_coords = boundary_variables(model, state)
+    data.update(faces)
+    coords.update(face_coords)
+    sc = model.scene
+    attrs = global_attrs(f"fipymodel scene {sc.name}: {sc.description}",
+                         history or call_history(sc))
+    attrs.update({RENAMED_ATTRS.get(k, k): _attr(v) for k, v in sc.parameters().items()})
+    attrs["scene"] = scene_attribute(sc)          # the scene file that re-runs this
     attrs.update({k: _attr(v) for k, v in solver_attrs.items()})
     attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})
     attrs.update({"h": grid.h, "number_of_cells": grid.number_of_cells,
                   **grid.representation_attrs(),       # outlet_width_represented, grid_note
                   "balances": ", ".join(b.name for b in model.balances),
-                  "fipymodel_version": __version__, "fipy_version": fipy.__version__,
-                  "Conventions": "CF-1.8"})
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+                  "transported": ", ".join(u.name for u in model.unknowns
+                                           if u.name not in FLOW_UNKNOWNS)})
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    ds.attrs.update(headline_numbers(ds))
+    return without_coordinate_fill(ds)
 
 
-def state_dataset(model, state, report: SolveReport) -> xr.Dataset:
-    """One solved state as a Dataset (see the module docstring)."""
-    return _dataset(model, state, report_attrs(report))
+def state_dataset(model, state, report: SolveReport, history: str | None = None) -> xr.Dataset:
+    """One solved state as a Dataset (see the module docstring); ``history``: the
+    call or command line that made it (default: a ``fipymodel.solve`` call)."""
+    return _dataset(model, state, report_attrs(report), history)
 
 
 #: the per-snapshot records of a transient: name, long_name, dtype
-RECORDS = (("reason", "why the steps up to this snapshot stopped ('converged' if all did)", str),
+RECORDS = (("snapshot_reason", "why the steps up to this snapshot stopped ('converged' if all "
+                               "did)", str),
            ("worst_residual", "largest final scale-free residual of any step so far", float),
            ("steps_taken", "time steps taken so far", np.int32),
            ("newton_iterations", "Newton iterations so far (all steps)", np.int32))
 
 
-def transient_dataset(model, states: list, report: TransientReport) -> xr.Dataset:
+def transient_dataset(model, states: list, report: TransientReport,
+                      history: str | None = None) -> xr.Dataset:
     """The snapshots along ``time``, the per-snapshot records, and the attributes
     of the last snapshot (its ``reason``/``converged`` hold for the whole run)."""
     snaps = []
@@ -178,14 +194,14 @@ def transient_dataset(model, states: list, report: TransientReport) -> xr.Datase
                  "iterations": record.newton_iterations, "wall_time_s": record.wall_time,
                  "solver_path": report.solver,
                  **{f"residual_{k}": float(v) for k, v in record.residuals.items()}}
-        snaps.append(_dataset(model, state, attrs))
+        snaps.append(_dataset(model, state, attrs, history))
     fields = [snap.drop_vars("mask").expand_dims(time=[r.time])
               for snap, r in zip(snaps, report.snapshots)]
     ds = xr.concat(fields, dim="time", combine_attrs="override")  # variables keep long_name, units
     ds["mask"] = snaps[-1]["mask"]
     ds.attrs = dict(snaps[-1].attrs)               # diagnostics of the last snapshot
     ds["time"].attrs.update(long_name="time", units="1")
-    values = {"reason": [r.reason for r in report.snapshots],
+    values = {"snapshot_reason": [r.reason for r in report.snapshots],
               "worst_residual": [r.worst_residual for r in report.snapshots],
               "steps_taken": [r.steps for r in report.snapshots],
               "newton_iterations": [r.newton_iterations for r in report.snapshots]}
@@ -200,4 +216,4 @@ def transient_dataset(model, states: list, report: TransientReport) -> xr.Datase
                      "initial_state": report.initial_state, "wall_time_s": report.wall_time,
                      "linear_backend": lin.backend, "linear_factorizations": lin.factorizations,
                      "linear_solves": lin.solves})
-    return ds
+    return without_coordinate_fill(ds)

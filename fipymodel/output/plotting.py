@@ -13,11 +13,16 @@ returns the Axes.  Nothing calls ``plt.show``::
     plotting.save(ax.figure, "out/speed.png")
 
 Besides the data variables, the derived fields ``speed``, ``|vx|`` and
-``|vy|`` can be plotted.
+``|vy|`` can be plotted.  Signed fields (``SIGNED_FIELDS`` and any field
+taking both signs) are drawn on a diverging map centred on 0.  One case of a
+study or one time of a transient is chosen with
+:func:`fipymodel.output.selection.select_case`; :func:`animate` writes a GIF
+of a transient.
 """
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -25,72 +30,21 @@ import xarray as xr
 
 from fipymodel.geometry.shapes import Funnel, GeometryError
 from fipymodel.scenes.parameters import ParameterError
+from fipymodel.output.animation import animate
 from fipymodel.output.dataset import FIELD_META
+from fipymodel.output.selection import (GRID_DIMS, case_dims, cell_edges, default_field,
+                                        field_array, field_names, field_plane, medium_mask,
+                                        read_result, select_case)
 
-__all__ = ["field_names", "field_array", "field_map", "draw_geometry", "section_data",
-           "section", "sweep_sections", "draw_sections", "save", "plot_file"]
+__all__ = ["field_names", "field_array", "field_map", "colour_scale", "draw_geometry",
+           "section_data", "section", "sweep_sections", "draw_sections", "save", "plot_file",
+           "animate", "SIGNED_FIELDS"]
 
-#: derived fields: name -> (long name, function of the Dataset)
-DERIVED = {
-    "speed": ("speed |v|", lambda ds: np.hypot(ds["vx"], ds["vy"])),
-    "|vx|": ("|horizontal velocity|", lambda ds: abs(ds["vx"])),
-    "|vy|": ("|vertical velocity|", lambda ds: abs(ds["vy"])),
-}
-GRID_DIMS = ("y", "x")
-
-
-# -- data access -----------------------------------------------------------------
-
-def field_names(ds: xr.Dataset) -> list[str]:
-    """The fields that can be plotted: gridded variables and derived ones."""
-    names = [str(v) for v in ds.data_vars
-             if v != "mask" and set(GRID_DIMS) <= set(ds[v].dims)]
-    if "vx" in names and "vy" in names:
-        names += list(DERIVED)
-    return names
+#: fields whose sign is their meaning: a diverging map centred on 0 even when one-signed
+SIGNED_FIELDS = ("p", "vx", "omega", "half_vorticity")
 
 
-def field_array(ds: xr.Dataset, field: str) -> xr.DataArray:
-    """The field as a DataArray with ``long_name`` and ``units``, or ParameterError."""
-    available = field_names(ds)
-    if field not in available:
-        raise ParameterError(f"field {field!r} is not in this dataset; "
-                             f"available: {', '.join(available)}")
-    if field in DERIVED:
-        long_name, compute = DERIVED[field]
-        da = compute(ds)
-        da.attrs = {"long_name": long_name, "units": ds["vx"].attrs.get("units", "1")}
-        return da.rename(field)
-    return ds[field]
-
-
-def _plane(da: xr.DataArray, time=None) -> xr.DataArray:
-    """One (y, x) plane: the snapshot nearest ``time`` (default: the last)."""
-    if "time" in da.dims:
-        da = da.isel(time=-1) if time is None else da.sel(time=time, method="nearest")
-    elif time is not None:
-        raise ParameterError(f"time={time!r} given, but the dataset has no time dimension "
-                             "(a steady result)")
-    extra = [d for d in da.dims if d not in GRID_DIMS]
-    if extra:
-        raise ParameterError(
-            f"{da.name!r} has the extra dimensions {extra}: select one case first, "
-            f"e.g. ds.isel({extra[0]}=0), or use sweep_sections")
-    return da.transpose(*GRID_DIMS)
-
-
-def _mask(ds: xr.Dataset) -> np.ndarray:
-    """The (y, x) medium mask as booleans (the same for every time and case)."""
-    mask = ds["mask"]
-    return mask.isel({d: 0 for d in mask.dims if d not in GRID_DIMS}).transpose(
-        *GRID_DIMS).values.astype(bool)
-
-
-def _edges(centres: np.ndarray) -> np.ndarray:
-    """Cell edges of a uniform grid from its cell centres."""
-    h = centres[1] - centres[0]
-    return np.concatenate([[centres[0] - h / 2], centres + h / 2])
-
+# -- cells and labels -----------------------------------------------------------
 
 def _nearest(centres: np.ndarray, value: float) -> int:
     """Index of the cell centre nearest ``value``; a tie (a cell edge) goes to the lower one."""
@@ -104,7 +58,14 @@ def _long_name(da: xr.DataArray) -> str:
 
 
 def _label(da: xr.DataArray) -> str:
-    return f"{_long_name(da)} [{da.attrs.get('units', '1')}]"
+    """``long name [units]``, wrapped to fit beside a colour bar."""
+    return textwrap.fill(f"{_long_name(da)} [{da.attrs.get('units', '1')}]", 40)
+
+
+def _axis_label(data, name: str) -> str:
+    """A coordinate's name with its units, e.g. ``x [m]``."""
+    units = data[name].attrs.get("units") if name in data.coords else None
+    return f"{name} [{units}]" if units else name
 
 
 def _fmt(value) -> str:
@@ -134,8 +95,9 @@ def _outline(attrs) -> np.ndarray | None:
     """Closed polygon of the scene's geometry (the ``shape`` attribute's vertices, JSON
     text, else the funnel of H, L, L0, H1), None for a user mask."""
     from fipymodel.geometry.polygon import Polygon
-    if str(attrs.get("mask", "none")) != "none":
-        return None
+    from fipymodel.scenes.files import RENAMED_ATTRS
+    if str(attrs.get(RENAMED_ATTRS.get("mask", "mask"), attrs.get("mask", "none"))) != "none":
+        return None                                                  # a user mask
     try:
         vertices = Polygon.vertices_from_text(str(attrs.get("shape", "none")))
     except (TypeError, ValueError):
@@ -156,8 +118,8 @@ def _outline(attrs) -> np.ndarray | None:
 
 def _mask_walls(ds: xr.Dataset) -> np.ndarray:
     """Segments ``(k, 2, 2)`` of the faces between medium and non-medium cells."""
-    padded = np.pad(_mask(ds), 1)
-    xe, ye = _edges(ds["x"].values), _edges(ds["y"].values)
+    padded = np.pad(medium_mask(ds), 1)
+    xe, ye = cell_edges(ds["x"].values), cell_edges(ds["y"].values)
     j, i = np.nonzero(padded[1:-1, 1:] != padded[1:-1, :-1])      # vertical faces
     vertical = np.stack([np.c_[xe[i], ye[j]], np.c_[xe[i], ye[j + 1]]], axis=1)
     j, i = np.nonzero(padded[1:, 1:-1] != padded[:-1, 1:-1])      # horizontal faces
@@ -175,49 +137,87 @@ def draw_geometry(ds: xr.Dataset, ax=None, color="k"):
     if outline is not None:
         ax.plot(outline[:, 0], outline[:, 1], color=color, linestyle="--", linewidth=0.8,
                 label="geometry")
-    xe, ye = _edges(ds["x"].values), _edges(ds["y"].values)
+    xe, ye = cell_edges(ds["x"].values), cell_edges(ds["y"].values)
     ax.set_xlim(xe[0], xe[-1])
     ax.set_ylim(ye[0], ye[-1])
     ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    ax.set_xlabel(_axis_label(ds, "x"))
+    ax.set_ylabel(_axis_label(ds, "y"))
     return ax
 
 
 # -- maps ------------------------------------------------------------------------
 
-#: fields whose sign is their meaning: drawn on a diverging map centred on 0
-SIGNED_FIELDS = ("omega", "half_vorticity")
+def colour_scale(field: str, values, vmin: float | None = None, vmax: float | None = None,
+                 cmap: str | None = None) -> tuple[float, float, str, bool]:
+    """``(vmin, vmax, cmap, centred)`` for drawing ``values`` (NaN ignored) of ``field``.
+
+    Without ``cmap``, a signed field (in ``SIGNED_FIELDS`` or taking both
+    signs) gets ``RdBu_r`` centred on 0: a missing limit mirrors the other
+    one, or both are +-max|values|.  Otherwise (any other field, or a ``cmap``
+    given) the missing limits are the data's range and the map is ``cmap``
+    (default ``viridis``); symmetric ``vmin``/``vmax`` centre any map.
+    """
+    _check_cmap(cmap)
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    low, high = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    signed = cmap is None and (field in SIGNED_FIELDS or low < 0 < high)
+    if signed:
+        limits = [abs(v) for v in (vmin, vmax) if v is not None]
+        limit = (limits[0] if limits else max(abs(low), abs(high))) or 1.0
+        low, high = -limit, limit
+    given = vmin is not None or vmax is not None
+    vmin = low if vmin is None else float(vmin)
+    vmax = high if vmax is None else float(vmax)
+    if not vmin < vmax:
+        if given:
+            raise ParameterError(f"vmin={vmin!r} must be below vmax={vmax!r}")
+        vmin, vmax = vmin - 0.5, vmax + 0.5                  # a constant field
+    return vmin, vmax, cmap or ("RdBu_r" if signed else "viridis"), signed and vmin < 0 < vmax
+
+
+def _check_cmap(cmap) -> None:
+    """None, a Colormap or a registered name; else ParameterError listing the names."""
+    import matplotlib
+    if cmap is None or isinstance(cmap, matplotlib.colors.Colormap) or cmap in matplotlib.colormaps:
+        return
+    names = sorted((n for n in matplotlib.colormaps if not n.endswith("_r")), key=str.lower)
+    raise ParameterError(f"cmap={cmap!r} is not a matplotlib colour map; allowed: "
+                         f"{', '.join(names)} (each also reversed, with _r)")
 
 
 def field_map(ds: xr.Dataset, field: str, ax=None, time=None, streamlines: bool = False,
-              cmap: str | None = None, log: bool = False, title: str | None = None):
+              cmap: str | None = None, log: bool = False, title: str | None = None,
+              vmin: float | None = None, vmax: float | None = None, colorbar: bool = True):
     """Colour map of ``field`` on the masked grid with the walls and a colorbar.
 
     ``time``: the snapshot nearest this time (default: the last) of a
     transient; ``log``: logarithmic colours (non-positive values left blank);
-    ``streamlines``: streamlines of (vx, vy) on top; ``cmap``: default
-    ``viridis``, and for the signed fields (``SIGNED_FIELDS``: omega, half_vorticity) ``RdBu_r``
-    with limits symmetric about 0.
+    ``streamlines``: streamlines of (vx, vy) on top; ``vmin``, ``vmax``,
+    ``cmap``: the colour range and map, defaults as :func:`colour_scale`
+    (signed fields on ``RdBu_r`` centred on 0, a ``TwoSlopeNorm``);
+    ``colorbar=False``: no colour bar.
     """
-    from matplotlib.colors import LogNorm, Normalize
-    da = _plane(field_array(ds, field), time)
+    from matplotlib.colors import LogNorm, Normalize, TwoSlopeNorm
+    da = field_plane(field_array(ds, field), time)
     ax = _axes(ax)
     values = np.ma.masked_invalid(da.values)
-    norm = None
-    if field in SIGNED_FIELDS and not log and values.count():
-        cmap = cmap or "RdBu_r"
-        limit = float(np.abs(values).max()) or 1.0
-        norm = Normalize(vmin=-limit, vmax=limit)
-    cmap = cmap or "viridis"
     if log:
+        _check_cmap(cmap)
         values = np.ma.masked_less_equal(values, 0.0)
         if values.count() == 0:
             raise ParameterError(f"log=True needs positive values, but {field!r} has none")
-        norm = LogNorm(vmin=values.min(), vmax=values.max())
-    mesh = ax.pcolormesh(_edges(da["x"].values), _edges(da["y"].values), values,
+        norm = LogNorm(vmin=values.min() if vmin is None else vmin,
+                       vmax=values.max() if vmax is None else vmax)
+        cmap = cmap or "viridis"
+    else:
+        vmin, vmax, cmap, centred = colour_scale(field, values.filled(np.nan), vmin, vmax, cmap)
+        norm = TwoSlopeNorm(0.0, vmin, vmax) if centred else Normalize(vmin, vmax)
+    mesh = ax.pcolormesh(cell_edges(da["x"].values), cell_edges(da["y"].values), values,
                          cmap=cmap, norm=norm, shading="flat")
-    ax.figure.colorbar(mesh, ax=ax, label=_label(da))
+    if colorbar:
+        ax.figure.colorbar(mesh, ax=ax, label=_label(da))
     if streamlines:
         _streamlines(ds, ax, time)
     draw_geometry(ds, ax)
@@ -230,7 +230,7 @@ def _streamlines(ds: xr.Dataset, ax, time=None):
     if "vx" not in ds or "vy" not in ds:
         raise ParameterError("streamlines need the fields vx and vy; "
                              f"available: {', '.join(field_names(ds))}")
-    vx, vy = (_plane(ds[name], time) for name in ("vx", "vy"))
+    vx, vy = (field_plane(ds[name], time) for name in ("vx", "vy"))
     ax.streamplot(vx["x"].values, vx["y"].values, np.ma.masked_invalid(vx.values),
                   np.ma.masked_invalid(vy.values), color="w", density=1.2,
                   linewidth=0.7, arrowsize=0.7)
@@ -248,7 +248,7 @@ def section_data(ds: xr.Dataset, field: str, y=None, x=None, right_half: bool = 
     if (y is None) == (x is None):
         raise ParameterError("give exactly one of y= (horizontal section) "
                              "or x= (vertical section)")
-    da = _plane(field_array(ds, field), time)
+    da = field_plane(field_array(ds, field), time)
     if y is not None:
         line = da.isel(y=_nearest(da["y"].values, y))
         if right_half:
@@ -274,7 +274,7 @@ def section(ds: xr.Dataset, field: str, y=None, x=None, ax=None, label: str | No
         label = f"{across} = {line[across].item():.3g}"
     ax = _axes(ax)
     ax.plot(line[along].values, line.values, label=label, **kw)
-    ax.set_xlabel(along)
+    ax.set_xlabel(_axis_label(line, along))
     ax.set_ylabel(_label(line))
     return ax
 
@@ -295,9 +295,9 @@ def sweep_sections(ds: xr.Dataset, field: str, dim: str, y=None, x=None, ax=None
 def draw_sections(ds: xr.Dataset, ys=(), xs=(), ax=None):
     """The section lines (nearest cell rows and columns) drawn over the geometry."""
     ax = draw_geometry(ds, ax)
-    mask = _mask(ds)
+    mask = medium_mask(ds)
     x, y = ds["x"].values, ds["y"].values
-    xe, ye = _edges(x), _edges(y)
+    xe, ye = cell_edges(x), cell_edges(y)
     for value in ys:
         j = _nearest(y, value)
         cells = np.flatnonzero(mask[j])
@@ -328,46 +328,32 @@ def save(fig, path) -> Path:
     return path
 
 
-def _one_case(ds: xr.Dataset) -> tuple[xr.Dataset, list[str]]:
-    """The last snapshot and the first case of every swept dimension, and what was picked."""
-    notes = []
-    if "time" in ds.dims:
-        notes.append(f"last of {ds.sizes['time']} snapshots")
-        ds = ds.isel(time=-1)
-    for dim in [d for d in ds.dims if d not in GRID_DIMS]:
-        notes.append(f"first of {ds.sizes[dim]} values of {dim}")
-        ds = ds.isel({dim: 0})
-    return ds, notes
-
-
-def plot_file(path, field: str | None = None, out=None, streamlines: bool = False) -> Path:
+def plot_file(path, field: str | None = None, out=None, streamlines: bool = False,
+              sel: dict | None = None, time=None, cmap: str | None = None) -> Path:
     """Map of ``field`` (default: J if present, else speed) from a result file
     to a PNG (default: the same name, .png).
 
-    Transients show the last snapshot and sweeps their first case; the title
-    says which.  Returns the path written.
+    ``sel`` and ``time`` choose a case and a snapshot as
+    :func:`~fipymodel.output.selection.select_case` does; without them a
+    transient shows its last snapshot and a study the first value of each
+    case dimension not in ``sel``; the title says which.  Returns the path written.
     """
     from matplotlib.figure import Figure
     path = Path(path)
     out = path.with_suffix(".png") if out is None else Path(out)
     _check_image_path(out)
-    if not path.is_file():
-        what = "is a directory" if path.is_dir() else "does not exist"
-        raise ParameterError(f"result file {str(path)!r} {what}")
-    try:
-        with xr.open_dataset(path) as opened:
-            ds = opened.load()
-    except (OSError, ValueError) as exc:
-        raise ParameterError(f"cannot read {str(path)!r} as a netCDF result: {exc}") from None
-    if "mask" not in ds or not set(GRID_DIMS) <= set(ds["mask"].dims):
-        names = ", ".join(map(str, ds.data_vars)) or "none"
-        raise ParameterError(f"{str(path)!r} is not a fipymodel result: it has no 'mask' "
-                             f"variable on (y, x) (its variables: {names})")
-    ds, notes = _one_case(ds)
-    if field is None:
-        field = "J" if "J" in ds else "speed"
+    ds = read_result(path)
+    sel, notes = dict(sel or {}), []
+    for dim in [d for d in case_dims(ds) if d not in sel
+                and not any(ds.coords[n].dims == (d,) for n in sel if n in ds.coords)]:
+        notes.append(f"first of {ds.sizes[dim]} values of {dim}")
+        sel[dim] = ds[dim].values[0]
+    ds = select_case(ds, sel, time=time)
+    if "time" in ds.dims:
+        notes.append(f"last of {ds.sizes['time']} snapshots")
+    field = default_field(ds) if field is None else field
     fig = Figure(figsize=(6.4, 5.4))
-    ax = field_map(ds, field, ax=fig.add_subplot(), streamlines=streamlines)
+    ax = field_map(ds, field, ax=fig.add_subplot(), streamlines=streamlines, cmap=cmap)
     if notes:
         ax.set_title(f"{ax.get_title()}\n({'; '.join(notes)})")
     return save(fig, out)

@@ -306,7 +306,9 @@ def statement_8(transient: xr.Dataset, steady: xr.Dataset) -> Verdict:
     late, prev = transient.isel(time=-1), transient.isel(time=max(len(times) - 2, 0))
     t_late, t_prev = float(times[-1]), float(times[max(len(times) - 2, 0)])
     transit = scalar(steady, "H") / max(float(np.nanmax(np.abs(late["vy"].values))), 1e-300)
-    reasons = ([str(r) for r in transient["reason"].values] if "reason" in transient.variables
+    record = next((name for name in ("snapshot_reason", "reason")   # format 2, format 1
+                   if name in transient.variables), None)
+    reasons = ([str(r) for r in transient[record].values] if record is not None
                else [str(transient.attrs.get("reason", "unknown"))])
     v = Verdict(8, f"vx first in the funnel; late snapshots t = {t_prev:g} and {t_late:g} "
                    f"unchanged and at the steady state (relative max-norm change < "

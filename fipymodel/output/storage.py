@@ -14,13 +14,14 @@ from __future__ import annotations
 import contextlib
 import errno
 import glob
+import itertools
 import os
 import pathlib
 import secrets
 import shutil
 import stat
 
-__all__ = ["OutputError", "check_output_path", "write_netcdf", "write_text"]
+__all__ = ["OutputError", "check_output_path", "write_netcdf", "write_netcdf_new", "write_text"]
 
 #: free space (bytes) under which a failed write is reported as a full disk
 _FULL_DISK_MARGIN = 1 << 20
@@ -122,6 +123,25 @@ def write_netcdf(ds, path, check=None) -> pathlib.Path:
     """Write the xarray Dataset ``ds`` to ``path`` atomically (see the module docstring);
     ``check(tmp_path)``, if given, may raise to refuse the written file before the rename."""
     return _atomic(path, ds.to_netcdf, int(ds.nbytes), check)
+
+
+def write_netcdf_new(ds, base) -> pathlib.Path:
+    """Write ``ds`` to ``base``, or if that exists to ``STEM-1.nc``, ``STEM-2.nc``, ...:
+    the first free name, claimed at once by an exclusive create so that no other
+    run takes it (never overwrites; the claimed name is released if the write fails)."""
+    base = pathlib.Path(base)
+    for k in itertools.count():
+        target = base if k == 0 else base.with_name(f"{base.stem}-{k}{base.suffix}")
+        try:
+            with open(target, "x"):
+                break
+        except FileExistsError:
+            continue
+    try:
+        return write_netcdf(ds, target)
+    except BaseException:
+        target.unlink(missing_ok=True)
+        raise
 
 
 def write_text(text: str, path) -> pathlib.Path:

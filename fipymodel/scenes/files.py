@@ -41,11 +41,14 @@ try:
 except ModuleNotFoundError:          # Python 3.10
     import tomli as tomllib
 
-__all__ = ["scene_to_toml", "scene_from_toml", "scene_from_attrs", "scene_from_mapping",
-           "scene_attribute"]
+__all__ = ["RENAMED_ATTRS", "scene_to_toml", "scene_from_toml", "scene_from_attrs",
+           "scene_from_mapping", "scene_attribute", "study_from_toml"]
 
 #: scene fields that are not parameters but belong in a scene file
 _EXTRA = ("name", "description")
+#: scene parameters stored under another attribute name, because a result has
+#: a variable of the parameter's name (CF: no attribute may clash with a variable)
+RENAMED_ATTRS = {"mask": "mask_parameter"}
 #: the table of a scene file that declares user parameters
 USER_TABLE = "parameters"
 #: the table of a scene file that gives SI inputs (``scenes.dimensional``)
@@ -201,6 +204,10 @@ def scene_from_attrs(attrs: dict) -> Scene:
     text = attrs.get(SCENE_ATTR)
     if isinstance(text, str) and not text.startswith(UNSTORABLE):
         return scene_from_toml(text=text)
+    attrs = dict(attrs)
+    for name, stored in RENAMED_ATTRS.items():
+        if stored in attrs:
+            attrs[name] = attrs.pop(stored)
     lost = _unrestorable(attrs)
     if lost:
         raise ParameterError(f"this result was made with Python callables that its attributes "
@@ -230,3 +237,29 @@ def _from_attr(parameter: Parameter | None, value):
     if parameter is not None and parameter.kind is int:
         return int(value)
     return value.item() if isinstance(value, np.generic) else value
+
+
+def study_from_toml(path):
+    """(base scene, product axes, zipped lists, zip dimension name) of a study file:
+    a [scene] table (a scene file), [sweep] product axes and/or [zip] equal-length lists."""
+    try:
+        with open(path, "rb") as fh:
+            spec = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError(f"study file {path!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"study file {path!r} is not valid TOML: {exc}") from None
+    unknown = set(spec) - {"scene", "sweep", "zip"}
+    if unknown or not ({"sweep", "zip"} & set(spec)):
+        raise ParameterError(f"a study file has a [scene] table and a [sweep] table of "
+                             f"parameter = [values] (Cartesian product) and/or a [zip] table of "
+                             f"equal-length lists; found {sorted(spec)}")
+    for table in ("scene", "sweep", "zip"):
+        if not isinstance(spec.get(table, {}), dict):
+            raise ParameterError(f"{table} = {spec[table]!r} in {path!r} must be a [{table}] "
+                                 "table of name = value lines")
+    zipped = dict(spec.get("zip", {}))
+    zip_dim = zipped.pop("dim", "zip")
+    if not isinstance(zip_dim, str) or not zip_dim:
+        raise ParameterError(f"[zip] dim = {zip_dim!r} must be a name, e.g. dim = \"pair\"")
+    return scene_from_mapping(spec.get("scene", {})), spec.get("sweep", {}), zipped, zip_dim

@@ -34,7 +34,7 @@ import time
 
 from fipymodel.solvers.convergence import SolverDivergedError
 
-__all__ = ["ClusterError", "execute", "run_case", "CONNECT_TIMEOUT_S"]
+__all__ = ["ClusterError", "execute", "run_case", "unguarded_main_script", "CONNECT_TIMEOUT_S"]
 
 #: longest wait for a connection to a dask scheduler (seconds)
 CONNECT_TIMEOUT_S = 10.0
@@ -115,10 +115,41 @@ class _Serial:
         pass
 
 
+def unguarded_main_script() -> str | None:
+    """The path of the running script if its top level has no
+    ``if __name__ == "__main__":`` block (spawned workers re-import it and
+    would run its study again), else None (a guarded script, ``python -c``,
+    an interactive session, a notebook)."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not path or not path.endswith(".py") or not os.path.isfile(path):
+        return None
+    import ast
+    try:
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read())
+    except (OSError, SyntaxError, UnicodeDecodeError):
+        return None
+    for node in tree.body:
+        if isinstance(node, ast.If) and "__name__" in ast.unparse(node.test) \
+                and "__main__" in ast.unparse(node.test):
+            return None
+    return path
+
+
 class _Pool:
     """Spawned local worker processes that die with this one (module docstring)."""
 
     def __init__(self, workers: int):
+        script = unguarded_main_script()
+        if script is not None:
+            from fipymodel.scenes.parameters import ParameterError
+            raise ParameterError(
+                f"workers={workers} starts worker processes that import the calling script "
+                f"{script!r} again, and its top level has no `if __name__ == \"__main__\":` "
+                "block, so every worker would start the study again. Put the study under "
+                "such a block (def main(): ... ; if __name__ == \"__main__\": main()), or "
+                "use workers=1")
         self.capacity = workers
         self._context = multiprocessing.get_context("spawn")
         self._pids = self._context.SimpleQueue()

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from fipymodel.output.derived import HEADLINE
+from fipymodel.output.provenance import call_history, global_attrs, without_coordinate_fill
 from fipymodel.sweeps.casestore import CaseStore
 from fipymodel.sweeps.execution import ClusterError, execute
 from fipymodel.scenes.files import scene_attribute
@@ -51,10 +53,12 @@ log = logging.getLogger("fipymodel")
 
 GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "wall_angle", "shape", "mask", "transient", "domain",
                    "snapshots")
+#: per-case numbers kept as variables along the sweep dimensions (when the cases have them)
 STATS = ("converged", "iterations", "wall_time_s", "residual_momentum", "residual_continuity",
-         "residual_microinertia", "outflow_rate", "max_p", "min_J", "max_J")
-#: attributes that describe how a study ran, not what it computed
-EXECUTION_ATTRS = ("study_wall_time_s", "cases_run", "cases_reused", "workers", "scheduler")
+         "residual_microinertia", *HEADLINE)
+#: attributes that describe how and when a study ran, not what it computed
+EXECUTION_ATTRS = ("study_wall_time_s", "cases_run", "cases_reused", "workers", "scheduler",
+                   "history", "date_created", "cases_wall_time_s")
 
 
 @dataclass(frozen=True)
@@ -116,13 +120,15 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
     if zipped:
         _warn_repeats(f"zipped lists {sorted(zipped)}", list(zip(*zipped.values())))
     dims = {name: list(values) for name, values in axes.items()}
-    coords = {name: (name, list(values)) for name, values in axes.items()}
+    coords = {name: (name, list(values), _coordinate_attrs(name)) for name, values in axes.items()}
     per_dim = [[{name: v} for v in values] for name, values in axes.items()]
     if zipped:
         k = next(iter(lengths.values()))
         dims[zip_dim] = list(range(k))
-        coords[zip_dim] = (zip_dim, np.arange(k))
-        coords.update({name: (zip_dim, list(values)) for name, values in zipped.items()})
+        coords[zip_dim] = (zip_dim, np.arange(k), {"long_name": "position in the zipped lists",
+                                                   "units": "1"})
+        coords.update({name: (zip_dim, list(values), _coordinate_attrs(name))
+                       for name, values in zipped.items()})
         per_dim.append([{name: values[i] for name, values in zipped.items()} for i in range(k)])
     index_ranges = [range(len(values)) for values in dims.values()]
     cases = []
@@ -136,7 +142,7 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
 
 def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", workers: int = 1,
           scheduler=None, store=None, progress: bool = True, dask_timeout: float = 60.0,
-          **axes) -> xr.Dataset:
+          history: str | None = None, **axes) -> xr.Dataset:
     """Solve ``scene`` for every combination of the ``axes`` values (see the module docstring).
 
     ``workers=1`` (the default) solves in this process; ``workers=N`` starts N
@@ -145,7 +151,10 @@ def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", wor
     ``store`` (a directory) keeps finished cases so that a rerun skips them;
     without it a temporary directory is used and removed afterwards.
     ``dask_timeout``: seconds without any dask worker before the study stops
-    with :class:`~fipymodel.sweeps.execution.ClusterError`.
+    with :class:`~fipymodel.sweeps.execution.ClusterError`.  ``history``: the
+    call or command line recorded in the ``history`` attribute (default: this
+    call).  ``study_wall_time_s`` is this call's time; ``cases_wall_time_s``
+    the sum of the cases' solve times, kept from when each case was solved.
     """
     if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
         raise ParameterError(f"workers={workers!r} must be an integer >= 1")
@@ -175,10 +184,18 @@ def sweep(scene: Scene, *, zipped: dict | None = None, zip_dim: str = "zip", wor
         loaded = [_result(case_store, results, case) for case in cases]
     ds = _assemble(dims, coords, loaded, swept=[*axes, *(zipped or {})],
                    scenes=[scene_attribute(case.scene) for case in cases])
-    ds.attrs.update({"study_wall_time_s": time.perf_counter() - t0, "cases_run": run,
+    swept = ", ".join(f"{k}={list(v)!r}" for k, v in axes.items())
+    if zipped:
+        swept += f"{', ' if swept else ''}zipped={dict(zipped)!r}"
+    ds.attrs.update(global_attrs(
+        f"fipymodel study of scene {scene.name} over {ds.attrs['swept']}",
+        history or call_history(scene, "fipymodel.sweep", swept)))
+    ds.attrs.update({"study_wall_time_s": time.perf_counter() - t0,
+                     "cases_wall_time_s": float(np.nansum(ds["wall_time_s"].values))
+                     if "wall_time_s" in ds else 0.0, "cases_run": run,
                      "cases_reused": len(cases) - run, "workers": workers,
                      "scheduler": str(scheduler) if scheduler is not None else "none"})
-    return ds
+    return without_coordinate_fill(ds)
 
 
 def _run_pending(pending, store: CaseStore, results: dict, total: int, progress: bool,
@@ -214,6 +231,14 @@ def _result(store: CaseStore, results: dict, case: Case):
         results[case.key] = found if found is not None else (
             None, "its store file is missing or damaged after solving; rerun the study")
     return results[case.key]
+
+
+def _coordinate_attrs(name: str) -> dict:
+    """long_name and units of a sweep coordinate (from the parameter table)."""
+    parameter = PARAMETERS.get(name)
+    if parameter is None:
+        return {"long_name": name, "units": "1"}
+    return {"long_name": parameter.doc or name, "units": parameter.unit or "1"}
 
 
 def _label(case: Case) -> str:
@@ -255,7 +280,9 @@ def _assemble(dims: dict, coords: dict, loaded, swept, scenes) -> xr.Dataset:
     for stat in [s for s in STATS if s in keys] + varying:
         vals = [float(ds.attrs[stat]) if ds is not None and stat in ds.attrs else np.nan
                 for ds, _ in loaded]
-        data[stat] = (names, np.array(vals).reshape(shape))
+        long_name, units = HEADLINE.get(stat, (f"{stat} of each case (its attribute)", "1"))
+        data[stat] = (names, np.array(vals).reshape(shape),
+                      {"long_name": long_name, "units": units})
     data["error"] = (names, np.array([msg for _, msg in loaded], dtype=object).reshape(shape),
                      {"long_name": "error message of a failed case ('' if it ran)"})
     data["case_scene"] = (names, np.array([case_scene for case_scene in scenes],

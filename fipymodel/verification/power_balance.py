@@ -45,6 +45,7 @@ import numpy as np
 
 from fipymodel.balances.base import State
 from fipymodel.balances.dissipation import Dissipation
+from fipymodel.balances.traction import spin_traction, viscous_traction
 
 __all__ = ["PowerBalance", "power_balance"]
 
@@ -128,16 +129,15 @@ def _spin_terms(model, state: State, v_face) -> dict[str, float]:
     """The spin balance's boundary and volume powers (per face, summed)."""
     disc, ops = model.disc, model.disc.ops
     spin, coupling = model.balance("spin"), model.flow.spin
-    n, F, on = ops.normals, state.flux, ~ops.interior
+    F, on = state.flux, ~ops.interior
     omega = state["omega"]
     # omega on the boundary: the cell value where its normal gradient is
     # zero, the wall value on walls, 0 on a zero inlet
     omega_f = np.where(coupling.zero_gradient, omega[ops.id0], coupling.wall_omega(state))
     d_omega_dn = np.where(coupling.zero_gradient, 0.0, (omega_f - omega[ops.id0]) / ops.dist)
-    dv_dn = [disc.v_normal_grad[k](state[c]) for k, c in enumerate(("vx", "vy"))]
-    traction = coupling.kappa * (dv_dn[0] * v_face[0] + dv_dn[1] * v_face[1]
-                                 + omega_f * (n[1] * v_face[0] - n[0] * v_face[1]))
-    out = {"spin_traction": float(np.sum((ops.areas * traction)[on])),
+    t = spin_traction(disc, coupling, state)
+    power = t[0] * v_face[0] + t[1] * v_face[1]
+    out = {"spin_traction": float(np.sum((ops.areas * power)[on])),
            "couple_stress": float(np.sum((ops.areas * spin.gamma * omega_f * d_omega_dn)[on]))}
     if spin.s:
         grinding = model.balance("microinertia")
@@ -169,8 +169,8 @@ def power_balance(model, state: State) -> PowerBalance:
     v_face = [disc.v_face[k](v[k]) for k in (0, 1)]
     eta_face = model.flow.eta_face(state)
     grad = [[disc.face_gradients()[k][a](v[k]) for a in (0, 1)] for k in (0, 1)]
-    viscous = sum(eta_face * (grad[i][j] + grad[j][i]) * ops.normals[j] * v_face[i]
-                  for i in (0, 1) for j in (0, 1))
+    t = viscous_traction(disc, eta_face, state, symmetric=True)
+    viscous = t[0] * v_face[0] + t[1] * v_face[1]
     force = disc.body_force.copy()
     force[1] -= disc.g
     F = state.flux

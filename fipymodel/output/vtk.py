@@ -1,0 +1,100 @@
+"""VTK export for ParaView: the medium's cells as quads, every grid field as cell data.
+
+    import fipymodel as fm
+    fm.to_vtk(fm.solve(fm.scene("paper", n=50)), "paper.vtu")      # one .vtu
+    fm.to_vtk(transient, "startup.vtu")           # startup_0000.vtu, ... and startup.pvd
+    fm.to_vtk(study, "case.vtu", sel={"lam": 0.2})                  # one case of a study
+
+The cells are the medium's (``mask == 1``); the points are their corners
+(from the x, y cell centres and the spacing), a corner shared by cells
+written once; the cell data are every data variable on ``(y, x)`` except the
+mask (1 on every exported cell), in their own dtype (float64), so the
+values read back equal the Dataset's.  The files are VTK XML (``.vtu``,
+written by meshio, zlib-compressed binary).  A transient becomes one
+``.vtu`` per snapshot and a ``.pvd`` collection naming each with its time,
+the file ParaView opens as a time series; the ``.pvd`` is written here
+(meshio's ``TimeSeriesWriter`` writes XDMF, not ``.pvd``).  The case and
+time are not stored in a ``.vtu`` (meshio writes no field data there): name
+the file after them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import xarray as xr
+
+from fipymodel.scenes.parameters import ParameterError
+from fipymodel.output.selection import (GRID_DIMS, cell_edges, grid_fields, medium_mask,
+                                        select_case)
+from fipymodel.output.storage import check_output_path, write_text
+
+__all__ = ["to_vtk", "cell_quads"]
+
+
+def cell_quads(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """``(points, quads, (j, i))`` of the medium's cells.
+
+    ``points`` ``(k, 3)``: the corners used (z = 0); ``quads`` ``(m, 4)``:
+    each cell's corners counter-clockwise from the lower left; ``(j, i)``:
+    the cells' row and column indices in ``(y, x)``, in the order of ``quads``.
+    """
+    j, i = np.nonzero(medium_mask(ds))
+    xe, ye = cell_edges(ds["x"].values), cell_edges(ds["y"].values)
+    width = xe.size
+    corners = np.stack([j * width + i, j * width + i + 1,
+                        (j + 1) * width + i + 1, (j + 1) * width + i], axis=1)
+    used, inverse = np.unique(corners, return_inverse=True)
+    row, column = np.divmod(used, width)
+    points = np.column_stack([xe[column], ye[row], np.zeros(used.size)])
+    return points, inverse.reshape(corners.shape), (j, i)
+
+
+def _write_vtu(ds: xr.Dataset, path: Path, mesh) -> None:
+    import meshio
+    points, quads, (j, i) = mesh
+    cell_data = {}
+    for name in grid_fields(ds):
+        da = ds[name]
+        if set(da.dims) != set(GRID_DIMS):
+            raise ParameterError(f"{name!r} has the dimensions {da.dims}; a VTK file holds "
+                                 "one (y, x) plane per field: select one case and time first")
+        cell_data[name] = [da.transpose(*GRID_DIMS).values[j, i]]
+    meshio.write(path, meshio.Mesh(points, [("quad", quads)], cell_data=cell_data),
+                 file_format="vtu")
+
+
+def to_vtk(ds: xr.Dataset, path, sel: dict | None = None, time=None) -> Path:
+    """Write ``ds`` (one case, see :func:`~fipymodel.output.selection.select_case`) for ParaView.
+
+    ``path`` ends in ``.vtu``.  A steady result (or a transient with ``time``
+    given, the nearest snapshot) is written to ``path``; a transient to
+    ``STEM_0000.vtu``, ``STEM_0001.vtu``, ... beside it and the collection
+    ``STEM.pvd`` naming each file with its time.  A study needs ``sel``;
+    without it the message names its dimensions and values.  Returns the
+    file to open: the ``.vtu`` or the ``.pvd``.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".vtu":
+        raise ParameterError(f"path={str(path)!r} must end in .vtu (a transient is written as "
+                             "STEM_0000.vtu, ... and STEM.pvd)")
+    check_output_path(path, "path", example="result.vtu")
+    ds = select_case(ds, sel, time=time)
+    mesh = cell_quads(ds)
+    if "time" not in ds.dims:
+        _write_vtu(ds, path, mesh)
+        return path
+    times = ds["time"].values
+    digits = max(4, len(str(times.size - 1)))
+    entries = []
+    for k, t in enumerate(times):
+        name = f"{path.stem}_{k:0{digits}d}.vtu"
+        _write_vtu(ds.isel(time=k), path.with_name(name), mesh)
+        entries.append(f'    <DataSet timestep="{float(t)!r}" part="0" file={quoteattr(name)}/>')
+    pvd = path.with_suffix(".pvd")
+    write_text("\n".join(['<?xml version="1.0"?>',
+                          '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+                          "  <Collection>", *entries, "  </Collection>", "</VTKFile>", ""]), pvd)
+    return pvd

@@ -1,0 +1,129 @@
+"""fm.outlet, fm.wall, fm.balance: the numbers researchers report, from a result (or its file).
+
+The checks are exact solutions (the channel's wall shear), conservation (the
+discrete momentum balance closes over the boundary with the stored
+tractions), and agreement with numbers computed independently by the solver
+side (the energy balance's outlet mean T and dissipated power).
+"""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import fipymodel as fm
+from fipymodel.balances.traction import traction
+
+
+@pytest.fixture(scope="module")
+def channel_push():
+    """Poiseuille channel pushed by p0 = 1: S = g + p0 / H."""
+    return fm.solve(fm.scene("channel", n=10, p0=1.0))
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return fm.solve(fm.scene("paper", n=20))
+
+
+def test_channel_wall_shear_is_the_exact_s_l(channel_push):
+    ds = channel_push
+    S = ds.attrs["g"] + ds.attrs["p0"] / ds.attrs["H"]
+    w = fm.wall(ds)
+    vertical = np.abs(ds["wall_normal_x"].values) > 0.5
+    assert vertical.all()                          # a channel's walls are x = +-L
+    # each row carries S 2L h between its two walls (conservation, fully developed):
+    # the discrete shear is exact to rounding
+    np.testing.assert_allclose(w["shear_stress"].values, S * ds.attrs["L"], rtol=1e-10)
+    # the force of the medium on the walls: its weight and the inlet push, downwards
+    assert float(w["force_y"]) == pytest.approx(-S * 2 * ds.attrs["L"] * ds.attrs["H"], rel=1e-10)
+    assert abs(float(w["force_x"])) < 1e-12
+    assert ds.attrs["wall_force_y"] == pytest.approx(float(w["force_y"]), rel=1e-14)
+
+
+def _momentum_imbalance(model, state, parts=("pressure", "viscous", "spin")):
+    """Sum over the boundary of t A + gravity - momentum outflow, per component,
+    over the weight g V (zero at the steady discrete answer)."""
+    disc, ops = model.disc, model.disc.ops
+    t = traction(model.flow, state)
+    total = sum({"pressure": -t.pressure * t.normals, "viscous": t.viscous,
+                 "spin": t.spin}[p] for p in parts)
+    on, V = ~ops.interior, ops.volumes.sum()
+    out = []
+    for k, name in enumerate(("vx", "vy")):
+        flux = (state.flux * disc.v_face[k](state[name]))[on].sum() if disc.inertia else 0.0
+        out.append((np.sum((total[k] * ops.areas)[on]) - (disc.g * V if k else 0.0) - flux)
+                   / (disc.g * V))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-micropolar", "funnel-newtonian"])
+def test_tractions_close_the_discrete_momentum_balance(name):
+    """Solved to residuals 1e-11, the momentum balance closes to ~1e-12 of the
+    weight (measured: paper 4.9e-13, paper-micropolar 2.0e-12, funnel-newtonian
+    5.5e-16): the stored tractions are the solver's own boundary terms.
+    Leaving a part out breaks it (viscous part: 0.35 .. 0.46; spin part of
+    paper-micropolar: 0.043)."""
+    model = fm.Model(fm.scene(name, n=20, tolerance=1e-11))
+    state, report = fm.solve_steady(model)
+    assert report.converged
+    assert np.max(np.abs(_momentum_imbalance(model, state))) < 1e-9
+    assert np.max(np.abs(_momentum_imbalance(model, state, ("pressure", "spin")))) > 0.1
+    if name == "paper-micropolar":
+        assert np.max(np.abs(_momentum_imbalance(model, state, ("pressure", "viscous")))) > 1e-2
+
+
+def test_outlet_flux_weighted_means(paper):
+    ds = paper
+    out = fm.outlet(ds)
+    F = ds["outlet_flux"].values
+    J = ds["J"].isel(y=0).values[ds["mask"].isel(y=0).values == 1]   # the bottom-row cells
+    assert float(out["outflow_rate"]) == pytest.approx(ds.attrs["outflow_rate"], rel=1e-12)
+    assert float(out["mean_J"]) == pytest.approx(np.sum(F * J) / np.sum(F), rel=1e-12)
+    assert 1.0 < float(out["mean_J"]) < ds.attrs["J0"]
+    # the represented outlet is 2 L0 wide on this grid, centred on the axis
+    assert float(out["width"]) == pytest.approx(ds.attrs["outlet_width_represented"])
+    assert abs(float(out["centre"])) < 1e-12
+    assert out["mean_J"].attrs["long_name"] and out["mean_J"].attrs["units"] == "1"
+
+
+def test_balance_and_thermal_numbers_agree_with_the_solver_side():
+    """fm.outlet's mean T and fm.balance's dissipated power (from the file's
+    fields) against the energy balance's own diagnostics (from the model)."""
+    ds = fm.solve(fm.scene("channel-thermal", n=10))
+    b, out = fm.balance(ds), fm.outlet(ds)
+    assert float(b["mass_balance_error"]) < 1e-10
+    assert float(b["dissipated_power"]) == pytest.approx(ds.attrs["dissipated_power"], rel=1e-12)
+    assert float(out["mean_T"]) == pytest.approx(ds.attrs["outlet_mean_T"], rel=1e-12)
+
+
+def test_derived_quantities_from_a_file_and_along_time_and_sweep(paper, tmp_path):
+    path = tmp_path / "paper.nc"
+    paper.to_netcdf(path)
+    with fm.open_result(path) as back:
+        for f in (fm.outlet, fm.wall, fm.balance):
+            xr.testing.assert_allclose(f(back), f(paper))
+    study = fm.sweep(fm.scene("channel", n=10), p0=[0.0, 1.0], progress=False)
+    force = fm.wall(study)["force_y"]
+    assert force.dims == ("p0",)
+    np.testing.assert_allclose(force.values, -(study.attrs["g"] + np.array([0.0, 1.0])), rtol=1e-9)
+    assert study["wall_force_y"].attrs["long_name"].startswith("y-force")
+    assert study["outflow_rate"].attrs["units"] == "1"
+    assert study["p0"].attrs["long_name"] and study["p0"].attrs["units"] == "1"
+
+
+def test_an_old_file_is_read_and_named_and_a_newer_one_refused(paper, tmp_path):
+    old = paper.drop_vars([v for v in paper.variables
+                           if set(paper[v].dims) & set(fm.output.derived.FACE_DIMS)])
+    del old.attrs["format_version"]
+    old.to_netcdf(tmp_path / "old.nc")
+    with fm.open_result(tmp_path / "old.nc") as back:
+        with pytest.raises(KeyError, match="format_version 1.*re-run the scene"):
+            fm.outlet(back)
+    newer = paper.copy()
+    newer.attrs["format_version"] = fm.output.provenance.FORMAT_VERSION + 1
+    newer.to_netcdf(tmp_path / "new.nc")
+    with pytest.raises(fm.ParameterError, match="format_version 3.*newer fipymodel"):
+        fm.open_result(tmp_path / "new.nc")
+    xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc")
+    with pytest.raises(fm.ParameterError, match="not a fipymodel result"):
+        fm.open_result(tmp_path / "other.nc")

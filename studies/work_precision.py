@@ -4,6 +4,7 @@
     python studies/work_precision.py --quick    # grids 25, 50 (a test runs this)
     python studies/work_precision.py --problems micropolar-channel --merge
                                                 # one problem, merged into the tracked netCDF
+    python studies/work_precision_plot.py       # redraw the PNG from the netCDF, no solve
 
 Problems, each on grid levels n and on the solver paths that make sense:
 
@@ -30,8 +31,13 @@ Problems, each on grid levels n and on the solver paths that make sense:
 ``--problems`` picks some of them; ``--merge`` replaces (or adds) their rows
 in an existing ``work_precision.nc`` of the same mode and keeps the others.
 
-Writes ``studies/output/work_precision.nc`` (dims: problem/config x n) and a
-log-log plot ``work_precision.png``; prints the table.
+Timing: each point is solved ``--repeat`` times (default 3) and the least wall
+time is kept; each solver path first solves its coarsest grid once untimed, so
+no cold start (first assembly, caches) is counted in its first point.
+
+Writes ``studies/output/work_precision.nc`` (dims: problem/config x n; the
+per-case ``repeats``) and ``work_precision.png`` (``work_precision_plot.py``:
+one panel per problem); prints the table.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 import time
+from collections.abc import Callable
 
 import numpy as np
 import xarray as xr
@@ -46,15 +53,38 @@ import xarray as xr
 import fipymodel as fm
 from fipymodel.verification.exact import characteristic_J, micropolar_channel, poiseuille_vy
 from fipymodel.verification.manufactured import manufactured_errors
+from work_precision_plot import plot
 
 OUT = pathlib.Path(__file__).parent / "output"
 
 
 def timed(scene):
+    """Build and solve ``scene`` to a steady state: model, state and wall time."""
     t0 = time.perf_counter()
     model = fm.Model(scene)
     state, info = fm.solve_steady(model)
     return model, state, time.perf_counter() - t0
+
+
+def best_of(solve: Callable[[], tuple], repeat: int) -> tuple:
+    """``solve()`` returns (result, wall time); call it ``repeat`` times and
+    return the last result and the least wall time."""
+    if repeat < 1:
+        raise ValueError(f"repeat={repeat!r}: must be an integer >= 1")
+    best = np.inf
+    for _ in range(repeat):
+        result, wall = solve()
+        best = min(best, wall)
+    return result, best
+
+
+def series(point: Callable[[int], tuple], ns, repeat: int) -> list[tuple]:
+    """(n, result, least wall time) of ``point(n)`` on each grid of ``ns``; one
+    untimed warm-up solve on the first grid first, so no cold start is counted."""
+    ns = list(ns)
+    if ns:
+        point(ns[0])
+    return [(n, *best_of(lambda: point(n), repeat)) for n in ns]
 
 
 def poiseuille(n, solver):
@@ -122,69 +152,71 @@ def richardson(ns, values):
     return order, f3 + (f3 - f2) / (2 ** order - 1)
 
 
-def poiseuille_rows(ns, simplec_max):
-    return [("poiseuille", solver, n, *poiseuille(n, solver))
-            for solver in ("coupled", "simplec") for n in ns
-            if solver == "coupled" or n <= 100]
+def poiseuille_rows(ns, simplec_max, repeat=1):
+    return [("poiseuille", solver, n, e, wall) for solver in ("coupled", "simplec")
+            for n, e, wall in series(lambda m: poiseuille(m, solver),
+                                     [m for m in ns if solver == "coupled" or m <= 100], repeat)]
 
 
-def characteristic_rows(ns, simplec_max):
-    return [("characteristic", scheme, n, *characteristic(n, scheme))
-            for scheme in ("upwind", "tvd") for n in ns]
+def characteristic_rows(ns, simplec_max, repeat=1):
+    return [("characteristic", scheme, n, e, wall) for scheme in ("upwind", "tvd")
+            for n, e, wall in series(lambda m: characteristic(m, scheme), ns, repeat)]
 
 
-def manufactured_rows(ns, simplec_max):
+def manufactured_velocity(n, inertia, solver):
+    """Relative L2 error of the velocity of the manufactured solution, and the wall time."""
+    e = manufactured_errors(n, inertia=inertia, solver=solver)
+    return e["velocity"], e["wall_time_s"]
+
+
+def manufactured_rows(ns, simplec_max, repeat=1):
     rows = []
     for inertia, solver in ((False, "coupled"), (True, "coupled"), (False, "simplec")):
-        for n in ns:
-            if n > (simplec_max if solver == "simplec" else 100):
-                continue
-            e = manufactured_errors(n, inertia=inertia, solver=solver)
-            label = ("navier-stokes" if inertia else "stokes") + ("-simplec" if solver == "simplec" else "")
-            rows.append(("manufactured-velocity", label, n, e["velocity"], e["wall_time_s"]))
+        grids = [n for n in ns if n <= (simplec_max if solver == "simplec" else 100)]
+        label = ("navier-stokes" if inertia else "stokes") + ("-simplec" if solver == "simplec" else "")
+        rows += [("manufactured-velocity", label, n, e, wall) for n, e, wall in
+                 series(lambda m: manufactured_velocity(m, inertia, solver), grids, repeat)]
     return rows
 
 
-def paper_rows(ns, simplec_max):
+def paper_rows(ns, simplec_max, repeat=1):
     rows = []
-    paper = [paper_quantities(n) for n in ns]
-    paper_simplec = [paper_quantities(n, "simplec") for n in ns if n <= simplec_max]
-    if len(ns) >= 3:
-        for key in ("outflow", "max_p"):
-            vals = [q[key] for q, _ in paper]
-            order, ref = richardson(ns, vals)
-            print(f"paper {key}: values {np.round(vals, 6)}; observed order {order:.2f}; "
-                  f"Richardson estimate {ref:.6g}"
-                  + ("" if np.isfinite(ref) else " (not grid-convergent: no error estimate)"))
-            for n, (q, wall) in zip(ns, paper):
-                rows.append((f"paper-{key}", "coupled", n, abs(q[key] - ref) / abs(ref), wall))
-            for n, (q, wall) in zip(ns, paper_simplec):
-                rows.append((f"paper-{key}", "simplec", n, abs(q[key] - ref) / abs(ref), wall))
+    if len(ns) < 3:
+        return rows
+    paper = series(paper_quantities, ns, repeat)
+    paper_simplec = series(lambda m: paper_quantities(m, "simplec"),
+                           [n for n in ns if n <= simplec_max], repeat)
+    for key in ("outflow", "max_p"):
+        vals = [q[key] for _, q, _ in paper]
+        order, ref = richardson(ns, vals)
+        print(f"paper {key}: values {np.round(vals, 6)}; observed order {order:.2f}; "
+              f"Richardson estimate {ref:.6g}"
+              + ("" if np.isfinite(ref) else " (not grid-convergent: no error estimate)"))
+        rows += [(f"paper-{key}", solver, n, abs(q[key] - ref) / abs(ref), wall)
+                 for solver, points in (("coupled", paper), ("simplec", paper_simplec))
+                 for n, q, wall in points]
     return rows
 
 
-def micropolar_channel_rows(ns, simplec_max):
-    rows = []
-    for solver in ("coupled", "simplec"):
-        for n in ns:
-            if solver == "simplec" and n > simplec_max:
-                continue
-            errors, wall = micropolar_channel_errors(n, solver)
-            rows += [(f"micropolar-channel-{field}", solver, n, e, wall)
-                     for field, e in errors.items()]
-    return rows
+def micropolar_channel_rows(ns, simplec_max, repeat=1):
+    return [(f"micropolar-channel-{field}", solver, n, e, wall)
+            for solver in ("coupled", "simplec")
+            for n, errors, wall in series(lambda m: micropolar_channel_errors(m, solver),
+                                          [m for m in ns if solver == "coupled" or m <= simplec_max],
+                                          repeat)
+            for field, e in errors.items()]
 
 
-def thermal_channel_rows(ns, simplec_max):
+def thermal_channel_rows(ns, simplec_max, repeat=1):
     # SIMPLEC only in the full run (simplec_max = 50): at n = 25 it takes 14 s for the
     # coupled error to 0.2 % (6.69e-3 against 6.70e-3), too long for the quick test
     simplec = [n for n in ns if n <= simplec_max] if simplec_max >= 50 else []
-    return ([("thermal-channel", "coupled", n, *thermal_channel_error(n, "coupled")) for n in ns]
-            + [("thermal-channel", "simplec", n, *thermal_channel_error(n, "simplec"))
-               for n in simplec])
+    return [("thermal-channel", solver, n, e, wall)
+            for solver, grids in (("coupled", ns), ("simplec", simplec))
+            for n, e, wall in series(lambda m: thermal_channel_error(m, solver), grids, repeat)]
 
 
-#: problem name -> rows (problem, config, n, error, wall time) on grids ns
+#: problem name -> rows (problem, config, n, error, least wall time) on grids ns
 PROBLEMS = {"poiseuille": poiseuille_rows, "characteristic": characteristic_rows,
             "manufactured": manufactured_rows, "paper": paper_rows,
             "micropolar-channel": micropolar_channel_rows,
@@ -194,35 +226,18 @@ PROBLEMS = {"poiseuille": poiseuille_rows, "characteristic": characteristic_rows
 def merged(ds: xr.Dataset, path: pathlib.Path) -> xr.Dataset:
     """``ds``'s cases replace (or join) those of the netCDF at ``path``; the others stay."""
     old = xr.load_dataset(path)
+    if "repeats" not in old:               # written before --repeat: every point timed once
+        old["repeats"] = ("case", np.ones(old.sizes["case"], dtype=int), ds["repeats"].attrs)
     if int(old.attrs.get("quick", 0)) != int(ds.attrs["quick"]):
         raise SystemExit(f"{path} has quick={old.attrs.get('quick')}: merge only the same mode")
     keep = old.drop_sel(case=[c for c in ds["case"].values if c in old["case"].values])
     out = xr.concat([keep, ds], dim="case", join="outer", combine_attrs="override")
+    for name in ds.data_vars:
+        out[name].attrs = ds[name].attrs           # the new run's descriptions
     entries = [h for h in old.attrs.get("history", "").split("; ") if h]
     entry = f"cases {', '.join(ds['case'].values)} merged (fipymodel {fm.__version__})"
     out.attrs["history"] = "; ".join(entries + [entry] * (entry not in entries))
     return out.sortby("case")
-
-
-def plot(ds: xr.Dataset, path: pathlib.Path) -> None:
-    """Log-log error against wall time, one line per case with any finite error."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.set_prop_cycle(color=plt.cm.tab20(np.linspace(0, 1, 20)))
-    for label in ds["case"].values:
-        err, wall = ds["error"].sel(case=label).values, ds["wall_time"].sel(case=label).values
-        ok = np.isfinite(err)
-        if ok.any():
-            ax.loglog(wall[ok], err[ok], "o-", label=label)
-    ax.set_xlabel("wall time [s]")
-    ax.set_ylabel("relative error")
-    ax.set_title("work-precision")
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def main(argv=None):
@@ -232,11 +247,15 @@ def main(argv=None):
     ap.add_argument("--problems", nargs="+", choices=list(PROBLEMS), default=list(PROBLEMS))
     ap.add_argument("--merge", action="store_true",
                     help="keep the other cases of an existing work_precision.nc in --out-dir")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="solves per point; the least wall time is kept (default 3)")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f"--repeat {args.repeat}: must be at least 1")
     out = pathlib.Path(args.out_dir)
     ns = [25, 50] if args.quick else [25, 50, 100, 200]
     simplec_max = 25 if args.quick else 50     # SIMPLEC's sweeps grow like n^2
-    rows = [row for name in args.problems for row in PROBLEMS[name](ns, simplec_max)]
+    rows = [row for name in args.problems for row in PROBLEMS[name](ns, simplec_max, args.repeat)]
     configs = sorted({(r[0], r[1]) for r in rows})
     err = np.full((len(configs), len(ns)), np.nan)
     wall = np.full_like(err, np.nan)
@@ -247,7 +266,11 @@ def main(argv=None):
     labels = [f"{p}/{c}" for p, c in configs]
     ds = xr.Dataset(
         {"error": (("case", "n"), err, {"long_name": "relative error", "units": "1"}),
-         "wall_time": (("case", "n"), wall, {"long_name": "wall time", "units": "s"})},
+         "wall_time": (("case", "n"), wall, {"long_name": "least wall time of the repeats",
+                                             "units": "s"}),
+         "repeats": ("case", np.full(len(labels), args.repeat),
+                     {"long_name": "timed solves per point (after one warm-up solve)",
+                      "units": "1"})},
         coords={"case": labels, "n": ("n", ns, {"long_name": "cells per unit length"})},
         attrs={"fipymodel_version": fm.__version__, "quick": int(args.quick)})
     out.mkdir(parents=True, exist_ok=True)

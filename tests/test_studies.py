@@ -20,19 +20,21 @@ def run(script, *args, timeout=600):
     return r.stdout
 
 
-@pytest.mark.slow      # 45 s with the micropolar and thermal rows: keeps the default run < 10 min
+@pytest.mark.slow      # 33 s with the micropolar and thermal rows: keeps the default run < 10 min
 def test_work_precision_quick(tmp_path):
     """The micropolar rows are run on their own and merged into the others' netCDF
     (--problems, --merge): the file then holds every quick case."""
-    run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
+    run("work_precision.py", "--quick", "--out-dir", str(tmp_path), "--repeat", "1",
         "--problems", "poiseuille", "characteristic", "manufactured", "paper")
-    run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
+    run("work_precision.py", "--quick", "--out-dir", str(tmp_path), "--repeat", "1",
         "--problems", "micropolar-channel", "--merge")
-    run("work_precision.py", "--quick", "--out-dir", str(tmp_path),
+    run("work_precision.py", "--quick", "--out-dir", str(tmp_path), "--repeat", "2",
         "--problems", "thermal-channel", "--merge")
     assert (tmp_path / "work_precision.png").stat().st_size > 0
     ds = xr.load_dataset(tmp_path / "work_precision.nc")
     assert len(ds["case"]) == 12 and "poiseuille/simplec" in ds["case"].values
+    assert ds["repeats"].sel(case="thermal-channel/coupled") == 2      # --repeat per merged run
+    assert ds["repeats"].sel(case="poiseuille/coupled") == 1
     # channel-thermal (beta = 0) against Pe Ec S^2 (L^4 - x^4) / (12 eta), second order:
     # 4x per halving (measured n = 25 -> 50: 6.70e-3 -> 1.68e-3, ratio 3.99); the issue's
     # 0.5 % (at n = 40) holds at n = 50
@@ -63,6 +65,60 @@ def test_work_precision_quick(tmp_path):
     coupled = ds["error"].sel(case="manufactured-velocity/stokes").values[0]
     simplec = ds["error"].sel(case="manufactured-velocity/stokes-simplec").values[0]
     assert abs(simplec - coupled) < 1e-4 * coupled
+
+
+def test_work_precision_figure_has_a_panel_per_problem_and_a_colour_per_path(monkeypatch):
+    """A synthetic study (no solve): problems a, b, d drawn, c (no finite error) not; each
+    solver path keeps its colour and marker on every panel, one legend entry each, and
+    the order written at the line's end is the fitted one (error ~ n^-2 here: "2.0")."""
+    monkeypatch.syspath_prepend(str(STUDIES))
+    import matplotlib.pyplot as plt
+    from work_precision_plot import figure
+    n = np.array([25, 50, 100])
+    cases = ["a/coupled", "a/simplec", "b/coupled", "b/my-new-path", "c/coupled", "d/tvd"]
+    error = np.array([n ** -2.0, 2 * n ** -2.0, 3 * n ** -1.0, n ** -1.0, np.full(3, np.nan),
+                      n ** -1.5])
+    ds = xr.Dataset({"error": (("case", "n"), error),
+                     "wall_time": (("case", "n"), np.tile(n / 100.0, (6, 1)))},
+                    coords={"case": cases, "n": n})
+    fig = figure(ds)
+    assert [ax.get_title() for ax in fig.axes] == ["a", "b", "d"]
+    styles = {}
+    for ax in fig.axes:
+        for line in ax.get_lines():
+            styles.setdefault(line.get_label(), set()).add((line.get_color(), line.get_marker()))
+    assert set(styles) == {"coupled Newton", "SIMPLEC", "coupled, TVD J", "my-new-path"}
+    assert all(len(s) == 1 for s in styles.values())                # the same on every panel
+    assert len({s.pop() for s in styles.values()}) == 4              # and distinct paths differ
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [
+        "coupled Newton", "SIMPLEC", "coupled, TVD J", "my-new-path"]
+    assert [t.get_text() for t in fig.axes[0].texts] == ["2.0", "2.0"]
+    assert "not drawn: c" in fig.get_suptitle()
+    plt.close(fig)
+    ds["repeats"] = ("case", [3, 3, 1, 1, 1, 1])          # merged from runs with another --repeat
+    fig = figure(ds)
+    assert ("least of 3 solves per point after a warm-up for a, one solve per point for the "
+            "others") in fig.get_suptitle()
+    plt.close(fig)
+
+
+def test_work_precision_times_are_the_least_of_the_repeats_after_a_warm_up(monkeypatch):
+    """best_of keeps the last result and the least time; series solves the first grid
+    once untimed before the timed points (a cold start of 9 s is never reported)."""
+    monkeypatch.syspath_prepend(str(STUDIES))
+    import work_precision
+    walls = iter([3.0, 1.0, 2.0])
+    assert work_precision.best_of(lambda: ("result", next(walls)), 3) == ("result", 1.0)
+    calls = []
+
+    def point(n):
+        calls.append(n)
+        return f"error at {n}", 9.0 if len(calls) == 1 else n + len(calls) % 2
+    assert work_precision.series(point, [25, 50], repeat=2) == [
+        (25, "error at 25", 25.0), (50, "error at 50", 50.0)]
+    assert calls == [25, 25, 25, 50, 50]
+    with pytest.raises(ValueError, match="repeat=0"):
+        work_precision.best_of(lambda: (None, 1.0), 0)
 
 
 @pytest.mark.slow      # 122 s (micropolar rows 13 s, thermal 25 s): keeps the default run < 10 min

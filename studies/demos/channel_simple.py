@@ -12,30 +12,22 @@
 # `"coupled"` Newton solver), record its residual after every sweep, and compare
 # the velocity across the channel at y = 0.5 with the formula.
 #
-# Run as a script: `python studies/demos/channel_simple.py [--quick] [--out-dir DIR]`.
+# Run it as a script, `python studies/demos/channel_simple.py [--quick]`, or
+# as a notebook (README, "Teaching demos").  `lesson` (studies/demos/lesson.py)
+# holds the mode, where the figure goes and the numbers the tests check.
 
 # %%
-import argparse
-import sys
-
-import matplotlib
-
-if "ipykernel" not in sys.modules:
-    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
 from fipymodel.verification.exact import poiseuille_vy
+from lesson import Lesson
 
-
-parser = argparse.ArgumentParser(description="SIMPLE on the Poiseuille channel")
-parser.add_argument("--quick", action="store_true", help="smaller grids (for the tests)")
-parser.add_argument("--out-dir", default="studies/output/demos")
-args, _ = parser.parse_known_args()
-n = 16 if args.quick else 40
-n_study = (8, 16) if args.quick else (10, 20, 40)
+lesson = Lesson("channel_simple")
+n = 16 if lesson.quick else 40
+n_study = (8, 16) if lesson.quick else (10, 20, 40)
 
 # %% [markdown]
 # ## Recording the residual history
@@ -87,8 +79,9 @@ print(f"relative L2 error of vy at y = {float(row['y']):.3g}: {100 * rel_error:.
 #
 # The under-relaxed momentum predictor (relax_velocity = 0.9) removes only a
 # fraction of the error that shrinks with h^2 per sweep, so the sweep count
-# grows toward 4x per halving of h (measured: 3.4x from n = 20 to 40).  This is why the default steady solver is
-# the coupled Newton method (a few iterations at any n).
+# grows toward 4x per halving of h (the cell prints the growth measured here).
+# This is why the default steady solver is the coupled Newton method (a few
+# iterations at any n).
 
 # %%
 sweeps = {m: solve_with_history(scene.replace(n=m))[2].iterations for m in n_study}
@@ -96,10 +89,12 @@ sweeps[n] = info.iterations
 growth = sweeps[max(n_study)] / sweeps[min(n_study)]
 ratio = max(n_study) / min(n_study)
 order = float(np.log(growth) / np.log(ratio))
-print("sweeps per n:", ", ".join(f"n={m}: {k}" for m, k in sorted(sweeps.items())),
-      f"(grows like n^{order:.2f})")
-print(f"RESULT poiseuille_rel_error={rel_error:.4g} simple_sweeps={info.iterations} "
-      f"sweep_growth_exponent={order:.3g} pressure_max_error={p_error:.3g}")
+ms = sorted(sweeps)
+print("sweeps per n:", ", ".join(f"n={m}: {sweeps[m]}" for m in ms),
+      f"(grows like n^{order:.2f}); growth per refinement:",
+      ", ".join(f"{sweeps[b] / sweeps[a]:.2f}x from n = {a} to {b}" for a, b in zip(ms, ms[1:])))
+lesson.result(poiseuille_rel_error=rel_error, simple_sweeps=info.iterations,
+              sweep_growth_exponent=order, pressure_max_error=p_error)
 
 # %% [markdown]
 # ## Figure
@@ -121,7 +116,6 @@ ax_prof.plot(xs, poiseuille_vy(xs, p0=p0, g=scene.g, eta=scene.eta0, L=scene.L, 
 ax_prof.set_title(f"vy at y = 0.5: relative error {100 * rel_error:.2f} %")
 ax_prof.legend()
 
-ms = sorted(sweeps)
 ax_sweeps.loglog(ms, [sweeps[m] for m in ms], "o-", label="SIMPLE sweeps")
 ax_sweeps.loglog(ms, [sweeps[ms[0]] * (m / ms[0]) ** 2 for m in ms], "k:", label="~ n^2")
 ax_sweeps.set(xlabel="n (cells per unit length)", ylabel="sweeps to 1e-8",
@@ -129,4 +123,4 @@ ax_sweeps.set(xlabel="n (cells per unit length)", ylabel="sweeps to 1e-8",
 ax_sweeps.set_xticks(ms, [str(m) for m in ms], minor=False)
 ax_sweeps.minorticks_off()
 ax_sweeps.legend()
-print("written", plotting.save(fig, f"{args.out_dir}/channel_simple.png"))
+lesson.save(fig)

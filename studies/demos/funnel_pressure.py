@@ -14,27 +14,19 @@
 # fixed (H1 = 0.7, so the wall angle changes with L0), and compare with the
 # straight channel (L0 = L = 0.5).
 #
-# Run as a script: `python studies/demos/funnel_pressure.py [--quick] [--out-dir DIR]`.
+# Run it as a script, `python studies/demos/funnel_pressure.py [--quick]`, or as a
+# notebook (README, "Teaching demos").
 
 # %%
-import argparse
-import sys
-
-import matplotlib
-
-if "ipykernel" not in sys.modules:
-    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
+from lesson import Lesson
 
-parser = argparse.ArgumentParser(description="pressure in the funnel against the outlet width")
-parser.add_argument("--quick", action="store_true", help="smaller grid (for the tests)")
-parser.add_argument("--out-dir", default="studies/output/demos")
-args, _ = parser.parse_known_args()
-n = 20 if args.quick else 40
+lesson = Lesson("funnel_pressure")
+n = 20 if lesson.quick else 40
 L0_values = (0.1, 0.2, 0.3, 0.4, 0.5)        # 0.5 = L: the straight channel
 
 # %% [markdown]
@@ -65,21 +57,37 @@ for L0, ds in results.items():
     s = summary[L0]
     print(f"L0 = {L0:.2f}: grid outlet {s['outlet']:.2f} (2 L0 = {2 * L0:.2f}), "
           f"max p = {s['max_p']:.4f}, mean p = {s['mean_p']:.4f}, outflow = {s['outflow']:.4f}")
-print("RESULT " + " ".join(f"max_p_L0_{L0:g}={s['max_p']:.4g}" for L0, s in summary.items())
-      + " " + " ".join(f"mean_p_L0_{L0:g}={s['mean_p']:.4g}" for L0, s in summary.items()))
+lesson.result({f"{key}_L0_{L0:g}": s[key] for key in ("max_p", "mean_p") for L0, s in summary.items()})
 
 # %% [markdown]
 # ## What the numbers say
 #
-# * The channel (L0 = 0.5) has p = 0 to round-off (its map shows 1e-15 noise).
+# * The channel (L0 = 0.5) has p = 0 to round-off: its map shows only noise.
 # * The mean pressure rises steadily as the outlet narrows, toward the
-#   hydrostatic mean of a closed vessel (g H / 2 = 0.45 for a rectangle).
+#   hydrostatic mean of a closed vessel (g H / 2 for a rectangle).
 # * The *maximum* pressure saturates: it sits in the stair-step corner next to
-#   the outlet (a corner singularity of the masked grid), exceeds the
-#   hydrostatic g H there, and is not monotone at small L0: at n = 40 it is
-#   0.974 at L0 = 0.1 and 0.982 at L0 = 0.2.  Max p is a grid-dependent
-#   number; the mean pressure and the centreline profile are the robust
-#   measures.
+#   the outlet (a corner singularity of the masked grid), can exceed the
+#   hydrostatic g H there, and need not be monotone at small L0 (it depends
+#   on the grid).  Max p is a grid-dependent number; the mean pressure and the
+#   centreline profile are the robust measures.
+#
+# The cell below checks each statement on this run's grid.
+
+# %%
+narrowing = sorted(L0_values)          # from the narrowest outlet to the channel
+
+
+def falls(key):
+    """Does summary[L0][key] fall strictly as L0 grows?"""
+    return all(summary[a][key] > summary[b][key] for a, b in zip(narrowing, narrowing[1:]))
+
+
+L0_top = max(L0_values, key=lambda L0: summary[L0]["max_p"])
+print(f"n = {n}: the channel's largest |p| = {float(abs(results[0.5]['p']).max()):.1e}; "
+      f"g H = {base.g * base.H:.3f}, g H / 2 = {base.g * base.H / 2:.3f}")
+print(f"mean p falls strictly as L0 grows: {falls('mean_p')}; "
+      f"max p does: {falls('max_p')} (largest {summary[L0_top]['max_p']:.3f} at "
+      f"L0 = {L0_top:g}; above g H: {summary[L0_top]['max_p'] > base.g * base.H})")
 
 # %%
 fig = plt.figure(figsize=(16, 8))
@@ -107,4 +115,4 @@ ax_c.plot(ys, base.g * (base.H - ys), "k:", label="hydrostatic g (H - y)")
 ax_c.set_title("pressure on the centreline")
 ax_c.legend()
 fig.tight_layout()
-print("written", plotting.save(fig, f"{args.out_dir}/funnel_pressure.png"))
+lesson.save(fig)

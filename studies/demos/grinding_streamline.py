@@ -17,28 +17,20 @@
 # compare first-order upwind (`scheme="upwind"`, the default) with the van
 # Leer TVD scheme (`scheme="tvd"`, a limited second-order correction).
 #
-# Run as a script: `python studies/demos/grinding_streamline.py [--quick] [--out-dir DIR]`.
+# Run it as a script, `python studies/demos/grinding_streamline.py [--quick]`, or as a
+# notebook (README, "Teaching demos").
 
 # %%
-import argparse
-import sys
-
-import matplotlib
-
-if "ipykernel" not in sys.modules:
-    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
 from fipymodel.verification.exact import characteristic_J
+from lesson import Lesson
 
-parser = argparse.ArgumentParser(description="J equation against the characteristic solution")
-parser.add_argument("--quick", action="store_true", help="smaller grids (for the tests)")
-parser.add_argument("--out-dir", default="studies/output/demos")
-args, _ = parser.parse_known_args()
-ns = (10, 20) if args.quick else (16, 32, 64)
+lesson = Lesson("grinding_streamline")
+ns = (10, 20) if lesson.quick else (16, 32, 64)
 schemes = ("upwind", "tvd")
 
 # %% [markdown]
@@ -76,17 +68,25 @@ orders = {s: float(np.polyfit(np.log(1 / np.array(ns)), np.log([errors[s, n] for
 n = ns[-1]
 print(f"at n = {n}: TVD error is {errors['upwind', n] / errors['tvd', n]:.1f}x smaller; "
       f"observed orders: upwind {orders['upwind']:.2f}, tvd {orders['tvd']:.2f}")
-print(f"RESULT upwind_error={errors['upwind', n]:.4g} tvd_error={errors['tvd', n]:.4g} "
-      f"upwind_order={orders['upwind']:.3g} tvd_order={orders['tvd']:.3g} n={n}")
+lesson.result(upwind_error=errors["upwind", n], tvd_error=errors["tvd", n],
+              upwind_order=orders["upwind"], tvd_order=orders["tvd"], n=n)
 
 # %% [markdown]
 # Upwind adds numerical diffusion along the streamlines: J lags behind the
-# grinding and stays too high downstream (3.6 % at n = 64, first order).
-# TVD follows the characteristic solution closely and converges at second
-# order.  Upwind stays within 1 <= J <= J0.  The limited TVD correction is
-# bounded only to round-off level in 2-D: J dips below 1 by a few 1e-6 in a
-# handful of cells, and the result says so (`fraction_J_outside` > 0 in its
-# attributes; the solver does not clip it away).
+# grinding and stays too high downstream (first order).  TVD follows the
+# characteristic solution closely and converges at about second order.
+# Upwind stays within 1 <= J <= J0.  The limited TVD correction is bounded
+# only to round-off level in 2-D: J may dip below 1 by round-off in some
+# cells, and the result says so (`fraction_J_outside` in its attributes; the
+# solver does not clip it away).  The cell below prints the range of J in the
+# medium for both schemes.
+
+# %%
+for scheme in schemes:
+    ds = results[scheme, n]
+    J = ds["J"].values[ds["mask"].values == 1]
+    print(f"{scheme:>6}, n = {n}: min J - 1 = {J.min() - 1:.1e}, max J = {J.max():.4g} "
+          f"(J0 = {base.J0:g}); {int((J < 1).sum())} of {J.size} cells below 1")
 
 # %% [markdown]
 # ## Figure: the J field, and a section near the outlet
@@ -117,4 +117,4 @@ ax_err.set_xticks(ns, [str(m) for m in ns])
 ax_err.minorticks_off()
 ax_err.legend()
 fig.tight_layout()
-print("written", plotting.save(fig, f"{args.out_dir}/grinding_streamline.png"))
+lesson.save(fig)

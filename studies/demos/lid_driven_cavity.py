@@ -11,27 +11,19 @@
 # Reference: U. Ghia, K. N. Ghia, C. T. Shin, J. Comput. Phys. 48 (1982)
 # 387-411, Table I: u along the vertical line through the centre, Re = 100.
 #
-# Run as a script: `python studies/demos/lid_driven_cavity.py [--quick] [--out-dir DIR]`.
+# Run it as a script, `python studies/demos/lid_driven_cavity.py [--quick]`, or as a
+# notebook (README, "Teaching demos").
 
 # %%
-import argparse
-import sys
-
-import matplotlib
-
-if "ipykernel" not in sys.modules:
-    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
+from lesson import Lesson
 
-parser = argparse.ArgumentParser(description="lid-driven cavity, Re = 100, against Ghia et al.")
-parser.add_argument("--quick", action="store_true", help="smaller grid (for the tests)")
-parser.add_argument("--out-dir", default="studies/output/demos")
-args, _ = parser.parse_known_args()
-n = 32 if args.quick else 64
+lesson = Lesson("lid_driven_cavity")
+n = 32 if lesson.quick else 64
 
 # Ghia et al. (1982), Table I, Re = 100: (y, u) on the vertical centreline
 GHIA_Y = np.array([1.0000, 0.9766, 0.9688, 0.9609, 0.9531, 0.8516, 0.7344, 0.6172, 0.5000,
@@ -61,22 +53,38 @@ print(f"cavity n = {n}: {ds.attrs['reason']} after {ds.attrs['iterations']} iter
 # interior points (the two end points are boundary conditions).
 
 # %%
-u = ds["vx"].interp(x=0.0)
-y_full = np.r_[0.0, u["y"].values, 1.0]
-u_full = np.r_[0.0, u.values, 1.0]
-u_at_ghia = np.interp(GHIA_Y, y_full, u_full)
-interior = (GHIA_Y > 0) & (GHIA_Y < 1)
-deviation = np.abs(u_at_ghia - GHIA_U)[interior]
-worst = GHIA_Y[interior][deviation.argmax()]
-u_min = float(u.min())
+INTERIOR = (GHIA_Y > 0) & (GHIA_Y < 1)
+
+
+def centreline(ds):
+    """(y, u) on the vertical centreline, completed with the wall values."""
+    u = ds["vx"].interp(x=0.0)
+    return np.r_[0.0, u["y"].values, 1.0], np.r_[0.0, u.values, 1.0]
+
+
+def deviation_from_ghia(ds):
+    """|u - u_Ghia| at Ghia's interior points."""
+    y_full, u_full = centreline(ds)
+    return np.abs(np.interp(GHIA_Y, y_full, u_full) - GHIA_U)[INTERIOR]
+
+
+y_full, u_full = centreline(ds)
+deviation = deviation_from_ghia(ds)
+worst = GHIA_Y[INTERIOR][deviation.argmax()]
+u_min = float(u_full.min())
 print(f"max |u - u_Ghia| = {deviation.max():.4f} (at y = {worst}); min u = {u_min:.4f} "
       f"(Ghia: -0.21090, {100 * abs(u_min / -0.21090 - 1):.1f} % off)")
-print(f"RESULT cavity_max_deviation={deviation.max():.4g} cavity_min_u={u_min:.5g} n={n}")
+lesson.result(cavity_max_deviation=deviation.max(), cavity_min_u=u_min, n=n)
 
 # %% [markdown]
-# Convection is first-order upwind, so the deviation falls roughly like h:
-# measured 0.051, 0.023, 0.011 at n = 16, 32, 64; the largest deviation sits
-# at the minimum of u (y = 0.45), whose magnitude is underestimated.
+# Convection is first-order upwind, so the deviation should fall roughly like
+# h; the largest deviation sits near the minimum of u, whose magnitude is
+# underestimated.  Halving the grid shows the rate:
+
+# %%
+coarse = deviation_from_ghia(fm.solve(fm.scene("cavity", n=n // 2))).max()
+print(f"max deviation {coarse:.4f} at n = {n // 2}, {deviation.max():.4f} at n = {n}: "
+      f"{coarse / deviation.max():.2f}x smaller per halving of h (first order: 2x)")
 
 # %% [markdown]
 # ## Figure
@@ -91,4 +99,4 @@ ax_u.set(xlabel="vx on the vertical centreline", ylabel="y",
          title=f"max deviation {deviation.max():.3f}")
 ax_u.legend()
 fig.tight_layout()
-print("written", plotting.save(fig, f"{args.out_dir}/lid_driven_cavity.png"))
+lesson.save(fig)

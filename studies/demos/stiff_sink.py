@@ -17,26 +17,18 @@
 # fipymodel treats the sink implicitly (`ImplicitSourceTerm`), so the time
 # step is chosen for the flow, not for the grinding.
 #
-# Run as a script: `python studies/demos/stiff_sink.py [--quick] [--out-dir DIR]`.
+# Run it as a script, `python studies/demos/stiff_sink.py [--quick]`, or as a
+# notebook (README, "Teaching demos").
 
 # %%
-import argparse
-import sys
-
-import matplotlib
-
-if "ipykernel" not in sys.modules:
-    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import fipymodel as fm
 from fipymodel import plotting
+from lesson import Lesson
 
-parser = argparse.ArgumentParser(description="explicit vs implicit Euler on the grinding sink")
-parser.add_argument("--quick", action="store_true", help="smaller grid and shorter run (tests)")
-parser.add_argument("--out-dir", default="studies/output/demos")
-args, _ = parser.parse_known_args()
+lesson = Lesson("stiff_sink")
 
 # %% [markdown]
 # ## The 0-D model: explicit vs implicit Euler
@@ -86,7 +78,7 @@ print("explicit Euler blows up at dt / limit =",
 # (J = 0), so the bounds to check are 0 <= J <= J0: no cell may overshoot.
 
 # %%
-n, t_end = (10, 0.05) if args.quick else (20, 0.1)
+n, t_end = (10, 0.05) if lesson.quick else (20, 0.1)
 snapshots = tuple(round(t_end * k / 5, 10) for k in range(1, 6))    # multiples of dt
 scene = fm.scene("paper-startup", n=n, alpha=alpha, dt=0.01, adaptive_dt=False, t_end=t_end,
                  snapshots=snapshots)
@@ -99,11 +91,10 @@ print(f"transient n = {n}: {ds.attrs['steps']} implicit steps of dt = {scene.dt}
       f"step |1 - alpha p dt| = {abs(1 - alpha * p_max * scene.dt):.0f}); "
       f"J in [{J.min():.4g}, {J.max():.4g}], wall time {ds.attrs['wall_time_s']:.1f} s")
 bounded = bool(J.min() >= 0.0 and J.max() <= scene.J0)
-print(f"RESULT explicit_limit_dt={limit:.6g} observed_blowup_dt={observed:.6g} "
-      + " ".join(f"explicit_blows_up_at_{f:g}_limit={int(b)}" for f, b in samples.items())
-      + f" implicit_ode_bounded={int(implicit_bounded)} transient_dt_over_limit="
-      f"{scene.dt / run_limit:.3g} transient_min_J={J.min():.6g} transient_max_J={J.max():.6g}"
-      f" transient_bounded={int(bounded)}")
+lesson.result({f"explicit_blows_up_at_{f:g}_limit": b for f, b in samples.items()},
+              explicit_limit_dt=limit, observed_blowup_dt=observed,
+              implicit_ode_bounded=implicit_bounded, transient_dt_over_limit=scene.dt / run_limit,
+              transient_min_J=J.min(), transient_max_J=J.max(), transient_bounded=bounded)
 
 # %% [markdown]
 # ## Figure
@@ -147,4 +138,4 @@ plotting.field_map(ds, "J", ax=ax_map,
                    title=f"J at t = {float(ds['time'][-1]):.3g}, dt = {scene.dt} "
                          f"({scene.dt / run_limit:.0f} x explicit limit)")
 fig.tight_layout()
-print("written", plotting.save(fig, f"{args.out_dir}/stiff_sink.png"))
+lesson.save(fig)

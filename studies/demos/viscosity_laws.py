@@ -18,27 +18,18 @@
 # power law falls much faster just above J = 1: its slope there is -n_exp =
 # -0.8 against -lam = -0.125.  Where does that show in the flow?
 #
-# Run as a script: `python studies/demos/viscosity_laws.py [--quick] [--out-dir DIR]`.
+# Run it as a script, `python studies/demos/viscosity_laws.py [--quick]`, or as a
+# notebook (README, "Teaching demos").
 
 # %%
-import argparse
-import sys
-
-import matplotlib
-
-if "ipykernel" not in sys.modules:
-    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import fipymodel as fm
-from fipymodel import plotting
+from lesson import Lesson
 
-parser = argparse.ArgumentParser(description="the paper's exponential viscosity law against a power law")
-parser.add_argument("--quick", action="store_true", help="smaller grid (for the tests)")
-parser.add_argument("--out-dir", default="studies/output/demos")
-args, _ = parser.parse_known_args()
-n = 20 if args.quick else 50
+lesson = Lesson("viscosity_laws")
+n = 20 if lesson.quick else 50
 
 POWER = "eta0 + (eta_star - eta0) * J**(-n_exp)"
 scenes = {"exponential (paper)": fm.scene("paper", n=n),
@@ -79,22 +70,30 @@ axes[1].set(xlabel="J on the axis", ylabel="y", title="grinding along the axis")
 axes[2].set(xlabel="x", ylabel="-vy at the outlet", title="outflow profile")
 axes[0].legend(fontsize=8)
 fig.tight_layout()
-print("written", plotting.save(fig, f"{args.out_dir}/viscosity_laws.png"))
+lesson.save(fig)
 
 # %% [markdown]
 # ## What to read off
 #
 # The power law is the thinner of the two at every J between the ends (left),
 # most of all just above J = 1, where the medium by the walls is ground.  So
-# more flows through the same outlet (about a third more at n = 20), the
-# grains spend less time under pressure, and they leave less ground: the
-# flux-weighted J at the outlet is higher.  The shape of eta(J), not only its
-# end values, sets the throughput and the product of the crusher.
+# more flows through the same outlet, the grains spend less time under
+# pressure, and they leave less ground: the flux-weighted J at the outlet is
+# higher (the cell below prints both).  The shape of eta(J), not only its end
+# values, sets the throughput and the product of the crusher.
 
 # %%
-exp_ds, pow_ds = results.values()
-outlet_J = {k: float(np.nansum(ds["J"].isel(y=0) * -ds["vy"].isel(y=0))
-                     / np.nansum(-ds["vy"].isel(y=0))) for k, ds in zip(("exp", "power"), results.values())}
-print(f"RESULT outflow_exponential={exp_ds.attrs['outflow_rate']:.6g} "
-      f"outflow_power={pow_ds.attrs['outflow_rate']:.6g} "
-      f"outlet_J_exponential={outlet_J['exp']:.6g} outlet_J_power={outlet_J['power']:.6g}")
+def outlet_mean_J(ds):
+    """J at the outlet row weighted by the outflow -vy."""
+    out_row = ds.isel(y=0)
+    return float(np.nansum(out_row["J"] * -out_row["vy"]) / np.nansum(-out_row["vy"]))
+
+
+exp_name, pow_name = results
+outflow = {name: float(ds.attrs["outflow_rate"]) for name, ds in results.items()}
+outlet_J = {name: outlet_mean_J(ds) for name, ds in results.items()}
+print(f"n = {n}: the {pow_name} lets {100 * (outflow[pow_name] / outflow[exp_name] - 1):.0f} % "
+      f"more through (outflow {outflow[pow_name]:.4f} against {outflow[exp_name]:.4f}); "
+      f"outlet J {outlet_J[pow_name]:.2f} against {outlet_J[exp_name]:.2f}")
+lesson.result(outflow_exponential=outflow[exp_name], outflow_power=outflow[pow_name],
+              outlet_J_exponential=outlet_J[exp_name], outlet_J_power=outlet_J[pow_name])

@@ -142,7 +142,10 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     names = [u.name for u in model.unknowns]
     t = 0.0
     control = StepController(dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
-    solver = DirectSolver(backend=linear_backend)
+    # one factorisation serves many Newton iterations and steps: the last one
+    # preconditions GMRES on the new Jacobian (the step is the Newton step to
+    # GMRES's tolerance), refreshed when GMRES fails (``DirectSolver.reuse``)
+    solver = DirectSolver(backend=linear_backend, reuse=True)
     t0 = time.perf_counter()
     steps_log = StepLog(tolerance=tolerance)
     report = TransientReport(initial_state=initial)

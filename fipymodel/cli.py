@@ -1,7 +1,8 @@
 """Command line: solve scenes and studies, list and describe them, plot, animate and export results.
 
-    fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc]
-                  [--save-scene FILE.toml]   (default --out: SCENE_nN.nc here, never overwritten)
+    fipymodel run [SCENE | FILE.toml] [--n N] [--set NAME=VALUE ...] [--out FILE.nc [--resume]]
+                  [--save-scene FILE.toml]   (default --out: SCENE_nN.nc here, never overwritten;
+                  a transient's file is rewritten after every snapshot)
     fipymodel study SPEC.toml [--out study.nc] [--workers N] [--scheduler ADDRESS] [--store DIR]
                     [--dask-timeout SECONDS]   (exit 3 if any case failed)
     fipymodel scenes
@@ -33,8 +34,8 @@ from fipymodel.parameter import parameter_table
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
 from fipymodel.scenes.scene import SCENES, scene as make_scene
 from fipymodel.output.provenance import command_line
-from fipymodel.output.storage import (OutputError, check_output_path, write_netcdf,
-                                      write_netcdf_new, write_text)
+from fipymodel.output.summary import summary
+from fipymodel.output.storage import OutputError, check_output_path, write_netcdf, write_text
 from fipymodel.scenes.files import study_from_toml
 
 __all__ = ["main"]
@@ -78,55 +79,36 @@ def _scene_from_args(args):
                          f"({', '.join(SCENES)}) nor an existing scene file")
 
 
-def _summary(ds) -> str:
-    a = ds.attrs
-    lines = [f"scene {a['name']}  n={a['n']}  cells={a['number_of_cells']}  solver={a['solver_path']}",
-             f"  reason      {a['reason']} (converged={bool(a['converged'])}) after {a['iterations']} iterations"
-             + (f" (first guess from n = {', '.join(str(int(v)) for v in np.atleast_1d(a['coarse_levels']))}:"
-                f" {', '.join(str(int(v)) for v in np.atleast_1d(a['coarse_iterations']))} iterations)"
-                if "coarse_levels" in a else ""),
-             "  residuals   " + "  ".join(f"{k[9:]}={a[k]:.2e}" for k in a if k.startswith("residual_")),
-             f"  wall time   {a['wall_time_s']:.2f} s",
-             f"  outflow     {a['outflow_rate']:.6g} (inflow {a['inflow_rate']:.6g}, "
-             f"balance error {a['mass_balance_error']:.1e})",
-             f"  max |vy|    {a['max_abs_vy']:.6g}   max p {a['max_p']:.6g}   min p {a['min_p']:.4g}"]
-    if "min_J" in a:
-        lines.append(f"  J range     [{a['min_J']:.4g}, {a['max_J']:.4g}]   cells with p<0: "
-                     f"{100 * a['fraction_p_negative']:.2f} %   J outside "
-                     f"[{a.get('J_lower_bound', 1):g}, J0]: {100 * a['fraction_J_outside']:.2f} %")
-    events = {k: int(a[k]) for k in SOLVER_EVENTS if a.get(k)}
-    if events:
-        lines.append("  events      " + "  ".join(f"{k}={v}" for k, v in events.items()))
-    return "\n".join(lines)
-
-
-#: solver events worth a line in the summary when they happened
-SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
-                 "projected_cells_total", "continuation_steps", "coarse_failures")
-
-
 def _default_out(sc) -> Path:
     """``SCENE_nN.nc`` in the current folder (the scene name made file-safe)."""
     return Path(f"{re.sub(r'[^A-Za-z0-9_.+-]', '_', sc.name) or 'scene'}_n{sc.n}.nc")
 
 
 def _cmd_run(args) -> int:
+    from fipymodel.output.checkpoint import ResultFile, resumable_result
     from fipymodel.runner import solve
     sc = _scene_from_args(args)
     check_output_path(args.out or _default_out(sc))       # before solving, not after
+    if args.resume:
+        if not args.out:
+            raise ParameterError("--resume needs --out FILE.nc: the partial result to continue")
+        done = resumable_result(args.out, sc).attrs
+        if done.get("complete", 1):
+            print(f"{args.out} is complete ({done.get('snapshots_done', '?')} snapshots, "
+                  f"t = {done['t_end']:g}): nothing to resume")
+            return 0
     if args.save_scene:
         from fipymodel.scenes.files import scene_to_toml
         check_output_path(args.save_scene, "--save-scene", example="scene.toml")
         write_text(scene_to_toml(sc), args.save_scene)
-    ds = solve(sc, progress=not args.quiet, history=command_line())
-    out, note = args.out, ""
-    if out:
-        write_netcdf(ds, out)                       # atomic: the previous file or the new one
-    else:
-        out = write_netcdf_new(ds, _default_out(sc))
-        if out != _default_out(sc):
-            note = f" ({_default_out(sc)} exists and is kept; --out FILE.nc names the file)"
-    print(_summary(ds))
+    # atomic writes, a transient's after every snapshot: the previous file or the new one
+    target = ResultFile(args.out or _default_out(sc), new=not args.out)
+    ds = solve(sc, progress=not args.quiet, history=command_line(), out=target,
+               resume=args.resume)
+    out, note = target.path, ""
+    if not args.out and out != _default_out(sc):
+        note = f" ({_default_out(sc)} exists and is kept; --out FILE.nc names the file)"
+    print(summary(ds))
     print(f"  written     {out}{note}")
     return 0
 
@@ -280,6 +262,9 @@ def _parser():
     run.add_argument("--out", metavar="FILE.nc",
                      help="write the dataset to netCDF (replacing FILE.nc); default: "
                           "SCENE_nN.nc in the current folder, or SCENE_nN-1.nc, ... if it exists")
+    run.add_argument("--resume", action="store_true",
+                     help="continue the partial transient in --out FILE.nc (written snapshot by "
+                          "snapshot) from its last snapshot; its scene must be this one")
     run.add_argument("--save-scene", metavar="FILE.toml",
                      help="write the scene as run (every parameter) to a scene file")
     run.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -6,14 +6,20 @@ read a scene); ``output.dataset`` turns the solvers' reports into Datasets.
 
 from __future__ import annotations
 
+import os
+
 from fipymodel.model import Model
-from fipymodel.output.dataset import state_dataset, transient_dataset
+from fipymodel.output.checkpoint import (ResultFile, checkpoint_dataset, checkpoint_from_result,
+                                         resumable_result)
+from fipymodel.output.dataset import state_dataset
+from fipymodel.output.storage import check_output_path
+from fipymodel.scenes.parameters import ParameterError
 from fipymodel.scenes.scene import Scene
 from fipymodel.solvers.convergence import Tolerances
 from fipymodel.solvers.steady import SteadyStrategy, solve_steady as solve_with
 from fipymodel.solvers.transient import march
 
-__all__ = ["solve", "solve_steady", "steady_strategy"]
+__all__ = ["solve", "solve_steady", "snapshot_times", "steady_strategy"]
 
 
 def steady_strategy(scene: Scene, sequencing: bool | None = None) -> SteadyStrategy:
@@ -33,7 +39,8 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
     return solve_with(model, steady_strategy(model.scene, sequencing), state, progress)
 
 
-def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: str | None = None):
+def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: str | None = None,
+          out: str | os.PathLike | ResultFile | None = None, resume: bool = False):
     """Solve ``scene`` (steady or transient) and return its result as an ``xarray.Dataset``.
 
     Parameters
@@ -47,6 +54,16 @@ def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: s
         Balances written outside the package, solved coupled with the others.
     history : str, optional
         What made the result, for its ``history`` attribute (default: this call).
+    out : path or fipymodel.output.checkpoint.ResultFile, optional
+        Also write the result to this netCDF file (replaced atomically).  A
+        transient replaces it after every snapshot by the result so far, which
+        ``fm.open_result`` reads and the plots draw: ``complete = 0`` until the
+        last snapshot, and what resuming needs (``resume_*``).
+    resume : bool
+        Continue the partial transient in ``out`` from its last snapshot, with
+        the steps an uninterrupted run takes (its scene must equal ``scene``:
+        ParameterError naming the parameters otherwise, or for a steady scene
+        or a missing file).  A complete ``out`` is returned without solving.
 
     Returns
     -------
@@ -68,7 +85,9 @@ def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: s
         and :func:`fipymodel.balance` reduce them to the reported numbers.
 
         Transients also: ``snapshot_reason``, ``worst_residual``,
-        ``steps_taken``, ``newton_iterations`` along ``time``.
+        ``steps_taken``, ``newton_iterations`` along ``time``; a partial
+        result file (``out``) ``resume_face_flux`` (time, face),
+        ``resume_wall_time`` and ``resume_residual_<equation>`` along ``time``.
 
         Coordinates ``x``, ``y`` (and ``time``) carry ``axis``.
 
@@ -83,7 +102,10 @@ def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: s
         ``coarse_*``, ``continuation_*``, ``thermal_branch`` and
         ``heating_continuation_*`` (thermal scenes); a transient's ``steps``,
         ``largest_dt``, ``initial_state``, ``relative_change_last_snapshots``,
-        ``relative_change_times``.  Headline numbers: ``inflow_rate``,
+        ``relative_change_times``, ``snapshots_done``, ``snapshots_planned``,
+        ``complete`` (0 in a partial file), ``next_dt`` (the step controller's
+        next step); a partial file also ``resume_linear_factor_time_s`` and
+        ``resume_linear_solve_time_s``.  Headline numbers: ``inflow_rate``,
         ``outflow_rate``, ``mass_balance_error``, ``outlet_mean_J``,
         ``wall_force_x``, ``wall_force_y``, ``max_p``, ``min_p``,
         ``max_abs_vx``, ``max_abs_vy``, ``fraction_p_negative``; with J
@@ -105,23 +127,57 @@ def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: s
     fipymodel.ParameterError, fipymodel.GeometryError
         A scene that cannot be built.
     """
+    target = out if isinstance(out, ResultFile) or out is None else ResultFile(out)
+    if target is not None:
+        check_output_path(target.path, "out")           # before solving, not after
+    earlier = None
+    if resume:
+        if target is None:
+            raise ParameterError("resume=True needs out: the partial result file to continue")
+        earlier = resumable_result(target.path, scene)
+        if earlier.attrs.get("complete", 1):
+            return earlier
     model = Model(scene, extra_balances=list(extra_balances))
     bar = _ProgressBar(scene) if progress else None
     try:
         if scene.transient:
-            times = list(scene.snapshots) or [scene.t_end]
-            if times[-1] < scene.t_end:
-                times.append(scene.t_end)
-            states, report = march(model, times=times, dt=scene.dt, dt_max=scene.dt_max,
-                                   adaptive_dt=scene.adaptive_dt, tolerance=scene.tolerance,
-                                   initial=scene.initial, linear_backend=scene.linear_solver,
-                                   progress=bar)
-            return transient_dataset(model, states, report, history)
+            return _march(model, bar, history, target, earlier)
         state, report = solve_steady(model, progress=bar)
-        return state_dataset(model, state, report, history)
+        ds = state_dataset(model, state, report, history)
     finally:
         if bar is not None:
             bar.close()
+    if target is not None:
+        target.write(ds)
+    return ds
+
+
+def snapshot_times(scene: Scene) -> list[float]:
+    """The times a transient keeps: its ``snapshots``, then ``t_end`` if later."""
+    times = list(scene.snapshots) or [scene.t_end]
+    return times + [scene.t_end] if times[-1] < scene.t_end else times
+
+
+def _march(model: Model, bar, history, target: ResultFile | None, earlier):
+    """The transient's Dataset, written to ``target`` after every snapshot;
+    continuing the partial result ``earlier`` when given."""
+    scene, times = model.scene, snapshot_times(model.scene)
+    start = None if earlier is None else checkpoint_from_result(earlier, model, times)
+    before = None if earlier is None else earlier.attrs["history"]
+    last = {}
+
+    def snapshot(checkpoint):
+        last["checkpoint"], last["dataset"] = checkpoint, None
+        if target is not None:
+            last["dataset"] = checkpoint_dataset(model, checkpoint, history, before)
+            target.write(last["dataset"])
+
+    march(model, times=times, dt=scene.dt, dt_max=scene.dt_max, adaptive_dt=scene.adaptive_dt,
+          tolerance=scene.tolerance, initial=scene.initial, linear_backend=scene.linear_solver,
+          progress=bar, on_snapshot=snapshot, resume=start)
+    if last["dataset"] is None:
+        last["dataset"] = checkpoint_dataset(model, last["checkpoint"], history, before)
+    return last["dataset"]
 
 
 class _ProgressBar:

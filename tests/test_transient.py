@@ -67,6 +67,39 @@ def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
     assert ds["worst_residual"].values[0] <= 1e-8 < ds["worst_residual"].values[-1]
 
 
+def test_a_resumed_march_takes_the_same_steps_and_keeps_the_first_failure(monkeypatch):
+    """march(resume=) from the checkpoint of the second snapshot: the step
+    controller's dt (0.02 there, not the initial 0.01) and the counters carry on,
+    so the last snapshot equals the uninterrupted march's (the same arithmetic:
+    exact), and step 2's not-converged reason sticks to it."""
+    real, calls = transient.implicit_euler_step, []
+
+    def second_step_fails(*args, **kwargs):
+        result = real(*args, **kwargs)
+        calls.append(1)
+        if len(calls) == 2:
+            result.residuals = {k: 1e3 * kwargs["tolerance"] for k in result.residuals}
+        return result
+
+    monkeypatch.setattr(transient, "implicit_euler_step", second_step_fails)
+    model = fm.Model(fm.scene("paper-startup", n=10))
+    kw = dict(dt=0.01, dt_max=10.0, adaptive_dt=True, tolerance=1e-8, initial="empty")
+    checkpoints = []
+    states, report = transient.march(model, times=[0.01, 0.02, 0.04], **kw,
+                                     on_snapshot=checkpoints.append)
+    assert [(c.snapshots_done, c.complete) for c in checkpoints] == [(1, False), (2, False),
+                                                                     (3, True)]
+    assert checkpoints[1].dt == 0.02 and checkpoints[1].log.reason == "not-converged"
+    again, resumed = transient.march(model, times=[0.01, 0.02, 0.04], **kw,
+                                     resume=checkpoints[1])
+    assert len(checkpoints[1].report.snapshots) == 2            # the march changed a copy
+    assert (resumed.steps, resumed.reason) == (report.steps, "not-converged") == (3, report.reason)
+    for name in again[-1].fields:
+        np.testing.assert_array_equal(again[-1][name], states[-1][name], err_msg=name)
+    with pytest.raises(ValueError, match="not the first of times"):
+        transient.march(model, times=[0.01, 0.03, 0.04], **kw, resume=checkpoints[1])
+
+
 def test_statement_8_holds_on_the_startup(startup, steady):
     verdict = st.statement_8(startup, steady)
     assert verdict.holds, (verdict.failed_checks(), verdict.measured)

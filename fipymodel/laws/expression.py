@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import ast
 import functools
-import numbers
 from typing import Mapping
 
 import numpy as np

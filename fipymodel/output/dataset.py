@@ -185,9 +185,16 @@ RECORDS = (("snapshot_reason", "why the steps up to this snapshot stopped ('conv
 
 
 def transient_dataset(model, states: list, report: TransientReport,
-                      history: str | None = None) -> xr.Dataset:
+                      history: str | None = None, *, planned: int | None = None,
+                      next_dt: float | None = None) -> xr.Dataset:
     """The snapshots along ``time``, the per-snapshot records, and the attributes
-    of the last snapshot (its ``reason``/``converged`` hold for the whole run)."""
+    of the last snapshot (its ``reason``/``converged`` hold for the steps so far).
+
+    ``planned``: the number of snapshots the run will make (default: these), so
+    that a result written before the run ends says it is partial
+    (``snapshots_done``, ``snapshots_planned``, ``complete``); ``next_dt``: the
+    step controller's next step.
+    """
     snaps = []
     for state, record in zip(states, report.snapshots):
         attrs = {"reason": record.reason, "converged": int(record.reason == "converged"),
@@ -215,5 +222,10 @@ def transient_dataset(model, states: list, report: TransientReport,
                                                if report.relative_change_times else "none"),
                      "initial_state": report.initial_state, "wall_time_s": report.wall_time,
                      "linear_backend": lin.backend, "linear_factorizations": lin.factorizations,
-                     "linear_solves": lin.solves})
+                     "linear_solves": lin.solves, "linear_krylov_iterations": lin.krylov_iterations})
+    planned = len(states) if planned is None else planned
+    ds.attrs.update({"snapshots_done": len(states), "snapshots_planned": planned,
+                     "complete": int(len(states) == planned)})
+    if next_dt is not None:
+        ds.attrs["next_dt"] = float(next_dt)
     return without_coordinate_fill(ds)

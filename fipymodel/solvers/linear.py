@@ -208,7 +208,7 @@ class DirectSolver:
         self.solve_time += time.perf_counter() - t
         return x
 
-    def _krylov(self, A, b):
+    def _krylov(self, A, b, rtol: float):
         """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
         t = time.perf_counter()
         count = [0]
@@ -219,21 +219,24 @@ class DirectSolver:
 
         M = spla.LinearOperator(A.shape, matvec=precondition)
         with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
-            x, info = spla.gmres(A, b, M=M, rtol=self.krylov_rtol, atol=0.0,
+            x, info = spla.gmres(A, b, M=M, rtol=rtol, atol=0.0,
                                  restart=self.krylov_maxiter, maxiter=1)
         self.solve_time += time.perf_counter() - t
         self.krylov_iterations += count[0]
         if info != 0 or not np.all(np.isfinite(x)):
             return None
-        if np.linalg.norm(A @ x - b) > 10 * self.krylov_rtol * max(np.linalg.norm(b), 1e-300):
+        if np.linalg.norm(A @ x - b) > 10 * rtol * max(np.linalg.norm(b), 1e-300):
             return None
         return x
 
-    def solve(self, b: np.ndarray, A: sp.spmatrix | None = None) -> np.ndarray:
-        """Solve ``A x = b`` (``A=None``: with the kept factorisation)."""
+    def solve(self, b: np.ndarray, A: sp.spmatrix | None = None,
+              rtol: float | None = None) -> np.ndarray:
+        """Solve ``A x = b`` (``A=None``: with the kept factorisation); with ``reuse``,
+        GMRES stops at the relative residual ``rtol`` (default ``krylov_rtol``)."""
         x = None
         if A is not None and self.reuse and self._lu is not None:
-            x = self._krylov(A, np.asarray(b, dtype=float))
+            x = self._krylov(A, np.asarray(b, dtype=float),
+                             self.krylov_rtol if rtol is None else rtol)
         if x is None:
             if A is not None:
                 self.factorize(A)

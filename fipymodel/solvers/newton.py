@@ -26,7 +26,7 @@ from fipymodel.balances.flow import ViscosityError
 from fipymodel.laws.production import LawError
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances, law_stop
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
-from fipymodel.solvers.newton_system import NewtonSystem, assemble
+from fipymodel.solvers.newton_system import NewtonSystem, assemble, forcing_term
 from fipymodel.solvers.report import SolveReport
 
 __all__ = ["apply_correction", "solve_newton"]
@@ -133,7 +133,7 @@ class _LineSearch:
 def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = Tolerances(),
                  solver: DirectSolver | None = None, strict: bool = True, progress=None,
                  linear_backend: str = "auto", reuse: bool = True,
-                 coupled: bool = True) -> tuple[State, SolveReport]:
+                 coupled: bool = True, inexact: bool = True) -> tuple[State, SolveReport]:
     """Steady state of every balance by Newton steps: ``(state, report)``.
 
     The other balances enter through block-preconditioned GMRES (only the
@@ -141,7 +141,9 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     840 s instead of 8 s at n = 100).  ``coupled=False`` updates them by one
     segregated solve after each flow step instead (Picard: same answer, more
     iterations).  ``linear_backend`` and ``reuse`` choose the linear solver
-    (``linear.py``).  None of these change the converged answer.
+    (``linear.py``).  ``inexact``: GMRES stops at the Eisenstat-Walker forcing
+    term (``newton_system.forcing_term``) instead of 1e-10.  None of these
+    change the converged answer.
 
     Each step is backtracked (halved up to ``MAX_HALVINGS`` times while the
     worst residual grows); trial states are evaluated with floating-point
@@ -167,6 +169,7 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     system = _first_system(search, state)
     vetoes = 0                        # consecutive converged verdicts undone by projection
     iteration = 0
+    previous = eta = None             # the last worst residual and forcing term
     for iteration in range(tolerances.max_iterations + 1):
         projected = report.counters.projected_cells_last_iteration
         if monitor.check(iteration, system.residuals):
@@ -185,7 +188,10 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
                                   f"; {projected} cells were projected onto their bounds "
                                   "in the last step" if projected else "")
             break
-        state, system = _newton_iteration(search, monitor, solver, state, system, iteration)
+        if inexact:
+            worst = max(system.residuals.values())
+            eta, previous = forcing_term(worst, previous, eta), worst
+        state, system = _newton_iteration(search, monitor, solver, state, system, iteration, eta)
     report.reason = monitor.reason
     report.iterations = iteration
     report.residuals = dict(system.residuals)
@@ -223,11 +229,11 @@ def _first_system(search: _LineSearch, state: State) -> NewtonSystem:
 
 
 def _newton_iteration(search: _LineSearch, monitor: Monitor, solver: DirectSolver,
-                      state: State, system: NewtonSystem, iteration: int):
-    """One correction and its line search: the accepted (state, system)."""
+                      state: State, system: NewtonSystem, iteration: int, rtol=None):
+    """One correction (GMRES to ``rtol``) and its line search: the accepted (state, system)."""
     report = search.report
     try:
-        correction = system.correction(solver, report.timings)
+        correction = system.correction(solver, report.timings, rtol=rtol)
     except LinearSolveError as exc:
         raise SolverDivergedError("diverged-linear-solve", iteration, system.residuals,
                                   "the Jacobian is singular: check the parameters "

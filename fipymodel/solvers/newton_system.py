@@ -34,11 +34,38 @@ from fipymodel.balances.base import FLUX, State, StepContext
 from fipymodel.solvers.linear import DirectSolver, block_gauss_seidel_gmres
 from fipymodel.solvers.report import Timings
 
-__all__ = ["DIRECT_SIZE", "NewtonSystem", "assemble"]
+__all__ = ["DIRECT_SIZE", "ETA_MAX", "ETA_MIN", "NewtonSystem", "assemble", "forcing_term"]
 
 #: unknowns up to which a system whose block-GMRES failed is factorised whole
 #: (the channel-thermal and paper scenes at n = 40: 6,400 and about 18,000)
 DIRECT_SIZE = 40_000
+
+
+#: GMRES's relative tolerance on the block system when the caller gives none
+BLOCK_RTOL = 1e-10
+#: bounds of the inexact-Newton forcing term (GMRES's relative tolerance)
+ETA_MAX, ETA_MIN = 1e-3, 1e-10
+#: Eisenstat-Walker "choice 2" constants
+EW_GAMMA, EW_ALPHA = 0.9, 2.0
+
+
+def forcing_term(residual: float, previous: float | None = None,
+                 previous_eta: float | None = None) -> float:
+    """GMRES's relative tolerance for the next Newton correction (inexact Newton).
+
+    Eisenstat and Walker's choice 2, ``eta = gamma (r_k / r_{k-1})^alpha``, kept
+    from falling faster than ``gamma eta_{k-1}^alpha`` when that is above 0.1
+    (their safeguard) and clipped to [ETA_MIN, ETA_MAX]; ETA_MAX without a
+    previous residual.  A linearly converging Newton (the steady paper scene:
+    ~1/20 per iteration) needs no more accurate steps; a quadratic one gets
+    tighter tolerances as it converges.
+    """
+    if previous is None or not previous > 0 or not np.isfinite(residual):
+        return ETA_MAX
+    eta = EW_GAMMA * (residual / previous) ** EW_ALPHA
+    if previous_eta is not None and EW_GAMMA * previous_eta ** EW_ALPHA > 0.1:
+        eta = max(eta, EW_GAMMA * previous_eta ** EW_ALPHA)
+    return float(min(ETA_MAX, max(ETA_MIN, eta)))
 
 
 def _block_matrix(rows: list, cols: list, blocks: dict, sizes: dict) -> sp.csr_matrix:
@@ -107,8 +134,11 @@ class NewtonSystem:
         cols = flow_cols + other_cols
         return _block_matrix(cols, cols, blocks, sizes)
 
-    def correction(self, solver: DirectSolver, timings: Timings) -> dict[str, np.ndarray]:
-        """Solve the Newton system: the correction of each unknown by name."""
+    def correction(self, solver: DirectSolver, timings: Timings,
+                   rtol: float | None = None) -> dict[str, np.ndarray]:
+        """Solve the Newton system to GMRES's relative tolerance ``rtol`` (default:
+        1e-10 for the block system, the solver's ``krylov_rtol`` for the flow
+        alone; a direct solve is exact): the correction of each unknown by name."""
         t0 = time.perf_counter()
         flow_cols, other_cols, sizes, blocks, rhs = self._assemble()
         K = _block_matrix(flow_cols, flow_cols, blocks, sizes)
@@ -123,16 +153,19 @@ class NewtonSystem:
         timings.add("assembly", time.perf_counter() - t0)
         split = lambda x, cols: _split(x, cols, sizes)
         if coupling is None:
-            return split(solver.solve(rhs_flow, K), flow_cols)
+            return split(solver.solve(rhs_flow, K, rtol=rtol), flow_cols)
         B, C, A, r_other = coupling
+        block_rtol = BLOCK_RTOL if rtol is None else rtol
         if solver.reuse and solver.has_factorization:
             # the last factorisation of K preconditions the new system
-            result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other)
+            result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other,
+                                              rtol=block_rtol)
             if result is not None:
                 return {**split(result[0], flow_cols), **split(result[1], other_cols)}
         solver.factorize(K)
         first = solver.solve(rhs_flow)
-        result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first)
+        result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first,
+                                          rtol=block_rtol)
         limited = any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns)
         if result is None and K.shape[0] + A.shape[0] <= DIRECT_SIZE and not limited:
             # strong two-way coupling defeats the block Gauss-Seidel preconditioner:

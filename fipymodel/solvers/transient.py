@@ -13,12 +13,23 @@ Each snapshot's ``reason`` is computed from the steps that led to it:
 ``converged`` and every final residual within the tolerance; otherwise the
 first failing step's reason (the monitor's, or ``not-converged`` when a
 residual is above the tolerance) sticks to all later snapshots.
+
+After each snapshot the march hands a :class:`Checkpoint` to ``on_snapshot``
+(the result so far, and what continuing needs: the controller's dt, the
+counters); ``march(resume=checkpoint)`` continues it with the same steps.
+A resumed run's first step factorises afresh where the uninterrupted one
+preconditions GMRES with its kept factorisation; with inexact Newton steps the
+two agree below the step tolerance, not bit for bit (4e-9 in the fields on
+tests/test_resume.py's run).
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,11 +41,11 @@ from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverS
                                            law_stop)
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import apply_correction, transport_solver
-from fipymodel.solvers.newton_system import assemble
-from fipymodel.solvers.report import SnapshotRecord, Timings, TransientReport
+from fipymodel.solvers.newton_system import assemble, forcing_term
+from fipymodel.solvers.report import LinearStats, SnapshotRecord, Timings, TransientReport
 from fipymodel.solvers.timestep import StepController
 
-__all__ = ["march", "implicit_euler_step", "relative_state_change", "StepLog",
+__all__ = ["march", "implicit_euler_step", "relative_state_change", "Checkpoint", "StepLog",
            "TRANSIENT_PARAMETERS"]
 
 log = logging.getLogger("fipymodel")
@@ -65,8 +76,14 @@ class StepResult:
 
 
 def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
-                        max_iterations: int = 30, solver: DirectSolver | None = None) -> StepResult:
-    """One implicit-Euler step from ``old`` (raises the monitor's stop if it fails)."""
+                        max_iterations: int = 30, solver: DirectSolver | None = None,
+                        inexact: bool = True) -> StepResult:
+    """One implicit-Euler step from ``old`` (raises the monitor's stop if it fails).
+
+    ``inexact``: each correction's GMRES stops at the Eisenstat-Walker forcing
+    term (``newton_system.forcing_term``), not at 1e-10; the step still ends
+    at the residual ``tolerance``.
+    """
     solver = solver or DirectSolver(backend="auto")
     transport = transport_solver()
     ctx = StepContext(dt, old)
@@ -80,6 +97,7 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
     monitor = Monitor(tolerances={n: tolerance for n in names}, label=f"step dt={dt:.3g}",
                       log_every=1e9, growth_floor=1.0, hint="reduce dt (or keep adaptive_dt on)")
     projected = 0
+    previous = eta = None                 # the last worst residual and forcing term
     for it in range(max_iterations + 1):
         system = assemble(model, state, ctx)
         if monitor.check(it, system.residuals):
@@ -89,7 +107,11 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
             monitor.veto(it, f"{projected} cells were projected onto their bounds")
         if it == max_iterations:
             monitor.not_converged(it, system.residuals)
-        projected = apply_correction(model, state, system, system.correction(solver, Timings()),
+        if inexact:
+            worst = max(system.residuals.values())
+            eta, previous = forcing_term(worst, previous, eta), worst
+        projected = apply_correction(model, state, system,
+                                     system.correction(solver, Timings(), rtol=eta),
                                      ctx=ctx, solver=transport)
     raise AssertionError("unreachable")
 
@@ -129,28 +151,87 @@ class StepLog:
                 self.reason = "not-converged"
 
 
+@dataclass
+class Checkpoint:
+    """Where a march stands after a snapshot: what writing the result so far and
+    continuing the march exactly need (``march(on_snapshot=..., resume=...)``).
+
+    ``times``: every planned snapshot time; ``states``: the snapshots done;
+    ``report``: their records and the steps, largest dt, linear work and wall
+    time so far; ``dt``: the step controller's next step; ``log``: the step
+    counters and the first failing step's reason.
+    """
+
+    times: list[float]
+    states: list[State]
+    report: TransientReport
+    dt: float
+    log: StepLog
+
+    @property
+    def time(self) -> float:
+        """The time of the last snapshot (0 before the first)."""
+        return self.report.snapshots[-1].time if self.report.snapshots else 0.0
+
+    @property
+    def snapshots_done(self) -> int:
+        return len(self.states)
+
+    @property
+    def complete(self) -> bool:
+        return len(self.states) == len(self.times)
+
+
+def _check_continues(start: Checkpoint, times: list[float]) -> None:
+    """Refuse a checkpoint whose snapshots are not the first of ``times``."""
+    done = [record.time for record in start.report.snapshots]
+    if (len(done) != len(start.states) or len(done) > len(times)
+            or not np.allclose(done, times[:len(done)], rtol=1e-9, atol=0.0)):
+        raise ValueError(f"resume: the checkpoint's snapshot times {done} are not the first "
+                         f"of times={list(times)}")
+
+
+def _total(*stats: LinearStats) -> LinearStats:
+    out = LinearStats()
+    for s in stats:
+        out += s
+    return out
+
+
 def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: bool,
-          tolerance: float, initial: str, linear_backend: str = "auto",
-          progress=None) -> tuple[list[State], TransientReport]:
-    """March from the ``initial`` state through the snapshot ``times``.
+          tolerance: float, initial: str, linear_backend: str = "auto", progress=None,
+          on_snapshot: Callable[[Checkpoint], None] | None = None,
+          resume: Checkpoint | None = None) -> tuple[list[State], TransientReport]:
+    """March from the ``initial`` state (or ``resume``'s last snapshot) through the snapshot ``times``.
+
+    After each snapshot ``on_snapshot(checkpoint)`` receives a
+    :class:`Checkpoint` (a copy: the march does not change it later).
+    ``resume=checkpoint`` (one received so, or read back from a file) continues
+    from its last snapshot with the steps of the uninterrupted march: the
+    controller's dt, the counters and the wall time carry on (module docstring).
 
     Returns the state at each time and the :class:`TransientReport` (one
     :class:`SnapshotRecord` per time, the steps taken, the largest dt and the
     relative change between the last two snapshots).
     """
-    state = model.initial_state(initial)
+    start = resume or Checkpoint(list(times), [], TransientReport(initial_state=initial), dt,
+                                 StepLog(tolerance=tolerance))
+    _check_continues(start, times)
+    state = start.states[-1].copy() if start.states else model.initial_state(initial)
     names = [u.name for u in model.unknowns]
-    t = 0.0
-    control = StepController(dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
+    t = start.time
+    control = StepController(start.dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
     # one factorisation serves many Newton iterations and steps: the last one
     # preconditions GMRES on the new Jacobian (the step is the Newton step to
     # GMRES's tolerance), refreshed when GMRES fails (``DirectSolver.reuse``)
     solver = DirectSolver(backend=linear_backend, reuse=True)
-    t0 = time.perf_counter()
-    steps_log = StepLog(tolerance=tolerance)
-    report = TransientReport(initial_state=initial)
-    states, last_residuals = [], {}
-    for target in times:
+    t0 = time.perf_counter() - start.report.wall_time
+    steps_log = dataclasses.replace(start.log)
+    report = copy.deepcopy(start.report)
+    earlier_linear = report.linear
+    states = list(start.states)
+    last_residuals = dict(report.snapshots[-1].residuals) if report.snapshots else {}
+    for target in times[len(states):]:
         while t < target * (1 - 1e-12):
             step = control.step_to(t, target)
             try:
@@ -185,7 +266,9 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
                                                dict(last_residuals), wall))
         log.info("snapshot t=%.6g after %d steps (%.1f s): %s", t, steps_log.steps, wall,
                  steps_log.reason)
-    report.steps, report.largest_dt = steps_log.steps, steps_log.largest_dt
-    report.linear = solver.stats()
-    report.wall_time = time.perf_counter() - t0
+        report.steps, report.largest_dt = steps_log.steps, steps_log.largest_dt
+        report.linear, report.wall_time = _total(earlier_linear, solver.stats()), wall
+        if on_snapshot is not None:
+            on_snapshot(Checkpoint(list(times), list(states), copy.deepcopy(report), control.dt,
+                                   dataclasses.replace(steps_log)))
     return states, report

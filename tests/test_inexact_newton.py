@@ -26,6 +26,9 @@ def test_forcing_term_follows_the_convergence_rate():
     # (0.9 * 0.5^2 = 0.225, then capped at ETA_MAX); below 0.1 it does not act
     assert forcing_term(1e-8, 1e-4, previous_eta=0.5) == ETA_MAX
     assert forcing_term(1e-8, 1e-4, previous_eta=0.3) == pytest.approx(9e-9)
+    # near the tolerance the correction is solved exactly (it is likely the last one)
+    assert forcing_term(5e-6, 1e-3, tolerance=1e-8) == ETA_MIN
+    assert forcing_term(5e-4, 1e-2, tolerance=1e-8) == ETA_MAX
 
 
 def _fields_difference(a, b, names=("vx", "vy", "p", "J")) -> float:

@@ -70,8 +70,10 @@ def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
 def test_a_resumed_march_takes_the_same_steps_and_keeps_the_first_failure(monkeypatch):
     """march(resume=) from the checkpoint of the second snapshot: the step
     controller's dt (0.02 there, not the initial 0.01) and the counters carry on,
-    so the last snapshot equals the uninterrupted march's (the same arithmetic:
-    exact), and step 2's not-converged reason sticks to it."""
+    so the last snapshot equals the uninterrupted march's (to below the step
+    tolerance: the resumed step factorises afresh where the uninterrupted one
+    reuses its factorisation as GMRES's preconditioner), and step 2's
+    not-converged reason sticks to it."""
     real, calls = transient.implicit_euler_step, []
 
     def second_step_fails(*args, **kwargs):
@@ -95,7 +97,9 @@ def test_a_resumed_march_takes_the_same_steps_and_keeps_the_first_failure(monkey
     assert len(checkpoints[1].report.snapshots) == 2            # the march changed a copy
     assert (resumed.steps, resumed.reason) == (report.steps, "not-converged") == (3, report.reason)
     for name in again[-1].fields:
-        np.testing.assert_array_equal(again[-1][name], states[-1][name], err_msg=name)
+        scale = np.max(np.abs(states[-1][name]))
+        np.testing.assert_allclose(again[-1][name], states[-1][name], rtol=0, atol=1e-7 * scale,
+                                   err_msg=name)
     with pytest.raises(ValueError, match="not the first of times"):
         transient.march(model, times=[0.01, 0.03, 0.04], **kw, resume=checkpoints[1])
 

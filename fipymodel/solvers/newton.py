@@ -158,7 +158,8 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     own_solver = solver is None
     solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
     report = SolveReport(solver="coupled")
-    monitor = Monitor(tolerances=tolerances.for_residuals(_residual_names(model)),
+    limits = tolerances.for_residuals(_residual_names(model))
+    monitor = Monitor(tolerances=limits,
                       growth_limit=tolerances.growth_limit,
                       max_iterations=tolerances.max_iterations, label="coupled",
                       hint=("the Newton iteration diverged: try solver='simple' or a "
@@ -190,7 +191,7 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
             break
         if inexact:
             worst = max(system.residuals.values())
-            eta, previous = forcing_term(worst, previous, eta), worst
+            eta, previous = forcing_term(worst, previous, eta, min(limits.values())), worst
         state, system = _newton_iteration(search, monitor, solver, state, system, iteration, eta)
     report.reason = monitor.reason
     report.iterations = iteration

@@ -45,12 +45,17 @@ DIRECT_SIZE = 40_000
 BLOCK_RTOL = 1e-10
 #: bounds of the inexact-Newton forcing term (GMRES's relative tolerance)
 ETA_MAX, ETA_MIN = 1e-3, 1e-10
+#: residual (in tolerances) below which the correction is solved to ETA_MIN: the
+#: next iterate is likely the last, and solved exactly it lands where the exact
+#: Newton path does (an inexact last step leaves the answer anywhere within the
+#: tolerance, and J in slow wall cells is ill-conditioned: 1.8e-5 at n = 200)
+EXACT_BELOW = 1e3
 #: Eisenstat-Walker "choice 2" constants
 EW_GAMMA, EW_ALPHA = 0.9, 2.0
 
 
 def forcing_term(residual: float, previous: float | None = None,
-                 previous_eta: float | None = None) -> float:
+                 previous_eta: float | None = None, tolerance: float | None = None) -> float:
     """GMRES's relative tolerance for the next Newton correction (inexact Newton).
 
     Eisenstat and Walker's choice 2, ``eta = gamma (r_k / r_{k-1})^alpha``, kept
@@ -60,6 +65,8 @@ def forcing_term(residual: float, previous: float | None = None,
     ~1/20 per iteration) needs no more accurate steps; a quadratic one gets
     tighter tolerances as it converges.
     """
+    if tolerance is not None and residual <= EXACT_BELOW * tolerance:
+        return ETA_MIN
     if previous is None or not previous > 0 or not np.isfinite(residual):
         return ETA_MAX
     eta = EW_GAMMA * (residual / previous) ** EW_ALPHA

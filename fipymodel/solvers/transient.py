@@ -109,7 +109,7 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
             monitor.not_converged(it, system.residuals)
         if inexact:
             worst = max(system.residuals.values())
-            eta, previous = forcing_term(worst, previous, eta), worst
+            eta, previous = forcing_term(worst, previous, eta, tolerance), worst
         projected = apply_correction(model, state, system,
                                      system.correction(solver, Timings(), rtol=eta),
                                      ctx=ctx, solver=transport)

@@ -127,3 +127,13 @@ def test_an_old_file_is_read_and_named_and_a_newer_one_refused(paper, tmp_path):
     xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc")
     with pytest.raises(fm.ParameterError, match="not a fipymodel result"):
         fm.open_result(tmp_path / "other.nc")
+
+
+def test_a_study_whose_cases_carry_different_fields_keeps_them_all():
+    """kappa swept through 0: omega exists only where kappa > 0; fm.outlet
+    averages it (NaN in the case without spin; zero by antisymmetry with it)."""
+    study = fm.sweep(fm.scene("channel-micropolar", n=10), kappa=[0.0, 1.0], progress=False)
+    assert set(study.attrs["transported"].split(", ")) == {"omega"}
+    out = fm.outlet(study)
+    assert np.isnan(float(out["mean_omega"].sel(kappa=0.0)))
+    assert abs(float(out["mean_omega"].sel(kappa=1.0))) < 1e-12    # omega is odd in x

@@ -131,7 +131,7 @@ def outlet(ds: xr.Dataset) -> xr.Dataset:
     bottom = ds.isel(y=0)
     for name in transported_fields(ds):
         c = bottom[name].sel(x=x, method="nearest")
-        out[f"mean_{name}"] = ((F * c).sum("outlet_face") / rate,
+        out[f"mean_{name}"] = ((F * c).sum("outlet_face", skipna=False) / rate,
                                (f"flux-weighted outlet mean of {name}",
                                 ds[name].attrs.get("units", "1")))
     return _collect(out, "the outlet (y = 0)")

@@ -56,6 +56,8 @@ GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "wall_angle", "shape", "mask", "tr
 #: per-case numbers kept as variables along the sweep dimensions (when the cases have them)
 STATS = ("converged", "iterations", "wall_time_s", "residual_momentum", "residual_continuity",
          "residual_microinertia", *HEADLINE)
+#: name lists of which a study keeps the union over its cases
+UNION_ATTRS = ("balances", "transported")
 #: attributes that describe how and when a study ran, not what it computed
 EXECUTION_ATTRS = ("study_wall_time_s", "cases_run", "cases_reused", "workers", "scheduler",
                    "history", "date_created", "cases_wall_time_s")
@@ -296,6 +298,11 @@ def _assemble(dims: dict, coords: dict, loaded, swept, scenes) -> xr.Dataset:
     attrs = {k: v for k, v in template.attrs.items()
              if k not in swept and k not in STATS and k not in varying
              and all(k in d.attrs for d in present) and _same_in_all(k, present)}
+    for key in UNION_ATTRS:          # a swept kappa = 0 leaves omega out of some cases
+        names = _union([n.strip() for n in str(d.attrs.get(key, "")).split(",") if n.strip()]
+                       for d in present)
+        if names:
+            attrs[key] = ", ".join(names)
     attrs.update({"swept": ", ".join(swept), "cases": len(loaded),
                   "failed_cases": sum(bool(msg) for _, msg in loaded)})
     ds.attrs = attrs

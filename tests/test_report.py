@@ -65,4 +65,4 @@ def test_transient_report_counts_steps_and_linear_work():
     assert list(ds["steps_taken"].values) == sorted(ds["steps_taken"].values)
     assert ds.attrs["steps"] == int(ds["steps_taken"].values[-1])
     assert ds.attrs["linear_factorizations"] >= 1
-    assert np.all(ds["reason"].values == "converged")
+    assert np.all(ds["snapshot_reason"].values == "converged")

@@ -48,8 +48,9 @@ def test_no_driving_force_with_grinding_gives_rest_and_fresh_grains():
 
 
 def test_contrast_1e6_converges_at_the_jammed_flow_rate():
-    """eta*/eta0 = 1e6, lam = 2 at n = 20: converges (measured: 35 Newton iterations, 24
-    of them damped, 15 with the block GMRES failed and a Picard J step instead).  The
+    """eta*/eta0 = 1e6, lam = 2 at n = 20: converges (measured: 21 Newton iterations, 13
+    of them damped, 9 with the block GMRES failed and a Picard J step instead; with
+    every correction solved to 1e-10: 31, 21, 19; before that code: 35, 24, 15).  The
     flow is so slow that the grains are ground in the first cell row (residence time
     h/|vy| ~ 1e4 against 1/(alpha p) ~ 10): J <= 1.04, so eta lies within 8 % of eta*
     and the flow rate within 8 % of the Newtonian funnel's at eta = eta* (Stokes:
@@ -57,7 +58,7 @@ def test_contrast_1e6_converges_at_the_jammed_flow_rate():
     term (1.0006 without it), which an 8 % viscosity jump across the inlet row feeds."""
     ds = fm.solve(fm.scene("paper", n=20, eta_star=1e4, lam=2.0))
     check_sound(ds)
-    assert ds.attrs["iterations"] <= 45                       # measured 35
+    assert ds.attrs["iterations"] <= 45                       # measured 21 (31 exact)
     assert ds.attrs["gmres_fallbacks"] > 0 and ds.attrs["damped_steps"] > 0
     assert ds.attrs["max_J"] < 1.05
     newtonian = fm.solve(fm.scene("funnel-newtonian", n=20, eta0=1e4))

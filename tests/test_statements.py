@@ -251,7 +251,7 @@ def transient(snapshots, reasons=None):
     ds = xr.concat([d.drop_vars("mask").expand_dims(time=[t]) for t, d in snapshots], dim="time",
                    combine_attrs="override")
     ds["mask"] = snapshots[-1][1]["mask"]
-    ds["reason"] = ("time", np.asarray(reasons or ["converged"] * len(snapshots)))
+    ds["snapshot_reason"] = ("time", np.asarray(reasons or ["converged"] * len(snapshots)))
     return ds
 
 

@@ -154,6 +154,7 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     :class:`SolverDivergedError` with ``diverged-bounds``, and with
     ``diverged-law`` when a user law returns NaN/inf.
     """
+    warm = state is not None              # a given first guess (a coarse level's answer)
     state = state if state is not None else model.initial_state()
     own_solver = solver is None
     solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
@@ -189,9 +190,15 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
                                   f"; {projected} cells were projected onto their bounds "
                                   "in the last step" if projected else "")
             break
-        if inexact:
-            worst = max(system.residuals.values())
-            eta, previous = forcing_term(worst, previous, eta, min(limits.values())), worst
+        worst = max(system.residuals.values())
+        # inexact only from a given first guess or once Newton takes full steps: in
+        # a damped (far-off) phase an inexact correction can lead astray (eta*/eta0 =
+        # 1e6 diverged from the cold start and needed the pseudo-transient start:
+        # 413 s instead of 8.5 s)
+        full_steps = search.last_step == 1.0 if iteration > 0 else warm
+        eta = (forcing_term(worst, previous, eta, min(limits.values()))
+               if inexact and full_steps else None)
+        previous = worst
         state, system = _newton_iteration(search, monitor, solver, state, system, iteration, eta)
     report.reason = monitor.reason
     report.iterations = iteration

@@ -201,7 +201,10 @@ def test_killed_study_resumes_and_reruns_only_the_unfinished_cases(study, tmp_pa
     proc.wait()
     done = len(list(store.glob("*.nc")))
     assert 1 <= done < 4 and not out.exists(), "the kill should land mid-study"
-    locked = len(list(store.glob("*.lock")))      # the case being solved (0 between two cases)
+    # the lock of the case being solved (0 between two cases); a kill that lands
+    # between a case's file and the release of its lock leaves the finished case's
+    # lock, which the rerun never needs to break (it reuses the file)
+    locked = len([p for p in store.glob("*.lock") if not p.with_suffix(".nc").exists()])
     assert locked <= 1
     with caplog.at_level(logging.WARNING, logger="fipymodel"):
         assert main(args) == 0

@@ -42,13 +42,9 @@ def test_relative_change_attribute_names_the_late_snapshots(startup):
     assert startup.attrs["relative_change_last_snapshots"] < 1e-4
 
 
-@pytest.mark.parametrize("monitor_reason, expected", [("converged", "not-converged"),
-                                                      ("stagnated", "stagnated")])
-def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
-        monkeypatch, monitor_reason, expected):
-    """The reason is computed from the steps (the residuals and the monitor's
-    reason), not written as 'converged': the second step here ends with its
-    residuals 1e3 above the tolerance."""
+def fail_second_step(monkeypatch, monitor_reason=None):
+    """The second implicit-Euler step ends 1e3 above the tolerance (and, if given,
+    with ``monitor_reason``)."""
     real, calls = transient.implicit_euler_step, []
 
     def second_step_fails(*args, **kwargs):
@@ -56,10 +52,21 @@ def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
         calls.append(1)
         if len(calls) == 2:
             result.residuals = {k: 1e3 * kwargs["tolerance"] for k in result.residuals}
-            result.reason = monitor_reason
+            if monitor_reason is not None:
+                result.reason = monitor_reason
         return result
 
     monkeypatch.setattr(transient, "implicit_euler_step", second_step_fails)
+
+
+@pytest.mark.parametrize("monitor_reason, expected", [("converged", "not-converged"),
+                                                      ("stagnated", "stagnated")])
+def test_a_step_that_did_not_converge_marks_its_snapshot_and_all_later(
+        monkeypatch, monitor_reason, expected):
+    """The reason is computed from the steps (the residuals and the monitor's
+    reason), not written as 'converged': the second step here ends with its
+    residuals 1e3 above the tolerance."""
+    fail_second_step(monkeypatch, monitor_reason)
     ds = fm.solve(fm.scene("paper-startup", n=10, dt=0.01, adaptive_dt=False, t_end=0.03,
                            snapshots=(0.01, 0.02, 0.03)))
     assert list(ds["snapshot_reason"].values) == ["converged", expected, expected]
@@ -74,16 +81,7 @@ def test_a_resumed_march_takes_the_same_steps_and_keeps_the_first_failure(monkey
     tolerance: the resumed step factorises afresh where the uninterrupted one
     reuses its factorisation as GMRES's preconditioner), and step 2's
     not-converged reason sticks to it."""
-    real, calls = transient.implicit_euler_step, []
-
-    def second_step_fails(*args, **kwargs):
-        result = real(*args, **kwargs)
-        calls.append(1)
-        if len(calls) == 2:
-            result.residuals = {k: 1e3 * kwargs["tolerance"] for k in result.residuals}
-        return result
-
-    monkeypatch.setattr(transient, "implicit_euler_step", second_step_fails)
+    fail_second_step(monkeypatch)
     model = fm.Model(fm.scene("paper-startup", n=10))
     kw = dict(dt=0.01, dt_max=10.0, adaptive_dt=True, tolerance=1e-8, initial="empty")
     checkpoints = []

@@ -1,6 +1,7 @@
 """How a study's cases run: local workers that die with the study, dask clusters that fail
 with a message, and case locks that let concurrent studies share one store."""
 
+import gc
 import json
 import logging
 import os
@@ -84,13 +85,21 @@ def _free_port() -> int:
 ])
 def test_bad_or_unreachable_scheduler_fails_within_seconds(tmp_path, capsys, address, message):
     pytest.importorskip("distributed")
+    dask = pytest.importorskip("dask")
     port = _free_port()
     t0 = time.perf_counter()
-    code = main(["study", str(_study_file(tmp_path)), "--out", str(tmp_path / "o.nc"), "--quiet",
-                 "--scheduler", address.format(port=port), "--dask-timeout", "1"])
+    gc.disable()            # the failed client must not rely on the garbage collector to tidy up
+    try:
+        code = main(["study", str(_study_file(tmp_path)), "--out", str(tmp_path / "o.nc"),
+                     "--quiet", "--scheduler", address.format(port=port), "--dask-timeout", "1"])
+        scheduler_left = dask.config.get("scheduler", None)
+    finally:
+        gc.enable()
+    assert scheduler_left is None           # else every later to_netcdf asks for that client
     assert code == 2 and time.perf_counter() - t0 < 6
     err = capsys.readouterr().err
     assert message.format(port=port) in err and "Traceback" not in err
+    fm.sweep(fm.scene("channel", n=6), eta0=[1.0], progress=False, store=tmp_path / "after")
 
 
 def _children(pid: int) -> list[int]:

@@ -209,7 +209,10 @@ class _Dask:
             self.address = str(scheduler)
             connect = min(CONNECT_TIMEOUT_S, timeout)
             try:
-                self.client = distributed.Client(self.address, timeout=connect)
+                # not the default client: a failed connect would leave dask's global
+                # scheduler set to a client that never started (every later to_netcdf fails)
+                self.client = distributed.Client(self.address, timeout=connect,
+                                                 set_as_default=False)
             except (ValueError, TypeError) as exc:
                 raise ClusterError(f"scheduler={self.address!r} is not a dask scheduler address "
                                    f"(expected tcp://HOST:PORT): {exc}") from None

@@ -20,12 +20,15 @@ by 1/h (O(1) like the momentum rows).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
 from fipymodel.balances.flow_discretization import FlowDiscretization
+from fipymodel.geometry.ordering import unknown_ordering
 from fipymodel.laws.viscosity import VISCOSITY_LAWS, ViscosityLaw, nonpositive_viscosity_message
 from fipymodel.parameter import choice, number, switch, used_by
 
@@ -142,6 +145,16 @@ class FlowBalance(Balance):
 
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return dict(self.disc.zero_state().fields)
+
+    @functools.cached_property
+    def fill_reducing_order(self) -> np.ndarray:
+        """Nested-dissection order of the rows of :attr:`system_unknowns` (for the LU):
+        separators as wide as the Jacobian's reach, 2 cells (the Rhie-Chow flux's
+        averaged cell gradients), 1 with the compact Jacobian."""
+        grid = self.disc.grid
+        ij = np.stack([grid.cell_index % grid.nx, grid.cell_index // grid.nx], axis=1)
+        extra = sum(size for _, size in self.system_unknowns) - 3 * self.disc.nc
+        return unknown_ordering(ij, fields=3, extra=extra, width=1 if self.compact_jacobian else 2)
 
     def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
         return self.linearize(state, ctx).residuals

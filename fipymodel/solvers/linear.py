@@ -4,9 +4,10 @@ The velocity-pressure Jacobian is a saddle-point matrix whose continuity rows
 are O(h) smaller than the momentum rows; the caller scales them to O(1).
 Backends:
 
-``superlu`` (always there): SciPy's SuperLU with the ``MMD_AT_PLUS_A``
-    ordering and a small diagonal pivot threshold (FIPY_NOTES.md; measured
-    at n = 200: 7.5 s per factorisation against 14 s with COLAMD), on the
+``superlu`` (always there): SciPy's SuperLU with the caller's ordering
+    (the flow block: nested dissection on the grid, ``geometry/ordering.py``;
+    paper n = 200: 4.7 s per factorisation) or else ``MMD_AT_PLUS_A`` (8.2 s;
+    COLAMD 14 s) and a small diagonal pivot threshold (FIPY_NOTES.md), on the
     row- and column-equilibrated matrix (a viscosity contrast of 1e6 made
     the unscaled factorisation 140x slower).
 ``pardiso`` (``pip install fipymodel[fast]``): Intel MKL PARDISO through
@@ -100,9 +101,14 @@ def _equilibration(A: sp.spmatrix):
 
 
 class _SuperLU:
-    def __init__(self, A, permc_spec, diag_pivot_thresh):
+    def __init__(self, A, permc_spec, diag_pivot_thresh, ordering=None):
         self.r, self.c = _equilibration(A)
         scaled = sp.diags(self.r) @ A @ sp.diags(self.c)
+        #: a symmetric permutation given by the caller (``geometry/ordering.py``), kept by
+        #: SuperLU's NATURAL column order; None: SuperLU's own ``permc_spec``
+        self.perm = ordering
+        if ordering is not None:
+            scaled, permc_spec = sp.csr_matrix(scaled)[ordering][:, ordering], "NATURAL"
         try:
             self.lu = spla.splu(sp.csc_matrix(scaled), permc_spec=permc_spec,
                                 diag_pivot_thresh=diag_pivot_thresh,
@@ -111,7 +117,12 @@ class _SuperLU:
             raise LinearSolveError(f"sparse LU failed: {exc}") from exc
 
     def solve(self, b):
-        return self.c * self.lu.solve(self.r * b)
+        rb = self.r * b
+        if self.perm is None:
+            return self.c * self.lu.solve(rb)
+        x = np.empty_like(rb)
+        x[self.perm] = self.lu.solve(rb[self.perm])
+        return self.c * x
 
 
 class _Pardiso:
@@ -161,6 +172,9 @@ class DirectSolver:
     factorizations: int = 0
     solves: int = 0
     krylov_iterations: int = 0
+    #: a fill-reducing permutation of the unknowns for SuperLU (``geometry/ordering.py``),
+    #: used for matrices of its size; PARDISO orders by itself
+    ordering: np.ndarray | None = field(default=None, repr=False)
     _lu: object = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -185,7 +199,10 @@ class DirectSolver:
             if self.used_backend == "pardiso":
                 self._lu = _Pardiso(A)
             else:
-                self._lu = _SuperLU(A, self.permc_spec, self.diag_pivot_thresh)
+                ordering = self.ordering
+                if ordering is not None and len(ordering) != A.shape[0]:
+                    ordering = None
+                self._lu = _SuperLU(A, self.permc_spec, self.diag_pivot_thresh, ordering)
         finally:
             self.factor_time += time.perf_counter() - t
         self.factorizations += 1

@@ -149,6 +149,7 @@ class NewtonSystem:
         t0 = time.perf_counter()
         flow_cols, other_cols, sizes, blocks, rhs = self._assemble()
         K = _block_matrix(flow_cols, flow_cols, blocks, sizes)
+        solver.ordering = self.model.flow.fill_reducing_order
         rhs_flow = np.concatenate([rhs[c] for c in flow_cols])
         coupling = None
         if other_cols:

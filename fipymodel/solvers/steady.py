@@ -56,9 +56,12 @@ _DEFAULT = {p.name: p.default for p in STEADY_PARAMETERS + SIMPLE_PARAMETERS}
 
 log = logging.getLogger("fipymodel")
 
-#: a coarse level only makes a first guess: it is solved to at least this
-#: tolerance, so a tolerance below round-off stops on the requested grid
-COARSE_TOLERANCE = 1e-12
+#: a coarse level only makes a first guess: it is solved to this tolerance (or the
+#: scene's, if looser), far below its own discretisation error (~1e-2) and above
+#: round-off; the requested grid then meets the scene's tolerance.  Paper n = 200:
+#: coarse iterations 9, 5, 4 -> 7, 4, 3 against 1e-12, the same 3 fine iterations,
+#: fields equal to 4e-10 (2-3 s of 16 s)
+COARSE_TOLERANCE = 1e-5
 #: reasons a pseudo-transient start cannot cure: a broken law stays broken,
 #: and a solution outside the bounds stays outside
 NOT_RETRIED = ("diverged-law", "diverged-bounds")

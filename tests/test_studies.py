@@ -249,3 +249,20 @@ def test_thermal_study_names_the_stop(monkeypatch):
                               first_failed=1.1005)
     assert thermal_study.stop_reason(str(stop)) == "no-steady-state"
     assert thermal_study.stop_reason("") == "" and thermal_study.stop_reason("KeyError: x") == "error"
+
+
+@pytest.mark.slow      # 35 s: three paper-startup marches at n = 20
+def test_transient_time_error_quick(tmp_path):
+    """The transient rows of the error-against-run-time table: halving every step lowers
+    each snapshot's error against the dt/4 reference (measured at n = 20: 2.3e-1 -> 5.7e-2
+    at t = 0.00105, 5.1e-7 -> 3.9e-7 at t = 105), and the late snapshots' time error is
+    small (the flow has settled: < 1e-5)."""
+    out = tmp_path / "tte.nc"
+    stdout = run("transient_time_error.py", "--quick", "--out", str(out))
+    assert "RESULT scale=1 n=20" in stdout
+    ds = xr.open_dataset(out)
+    assert list(ds.scale.values) == [1.0, 0.5, 0.25]
+    err = ds["error"].values
+    assert np.all(err[0] > err[1]) and np.isnan(err[2]).all()
+    assert np.all(err[0][ds.time.values >= 105] < 1e-5)
+    assert np.all(ds.steps.values[:-1] < ds.steps.values[1:])

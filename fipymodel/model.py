@@ -18,6 +18,7 @@ from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.balances.microinertia import MicroinertiaBalance
 from fipymodel.balances.spin import SpinBalance, SpinCoupling
+from fipymodel.geometry.memory import iterative_path
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.laws.production import production_law
@@ -56,7 +57,8 @@ class Model:
                             open_faces=open_faces, transpose_term=transpose_term,
                             spin_source=spin_source, spin_wall_value=spin_wall_value,
                             heat_source=heat_source, heat_wall_value=heat_wall_value)
-        self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask)
+        self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask,
+                                      linear_solver=self._linear_path(scene))
         self.disc = disc = self._discretisation(grid, body_force, wall_velocity, open_faces)
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
         ground = scene.grinding != "none"
@@ -142,10 +144,22 @@ class Model:
 
     @staticmethod
     def _compact(scene: Scene, grid) -> bool:
-        """Whether the scene's ``jacobian`` setting asks for the compact Jacobian."""
+        """Whether the scene's ``jacobian`` setting asks for the compact Jacobian
+        (``auto``: above AUTO_COMPACT_SIZE on the direct path only; the compact
+        Jacobian saves LU fill, which the iterative path has none of, and costs
+        Newton iterations: paper n = 100, 15 instead of 4)."""
         if scene.jacobian == "auto":
-            return 3 * grid.number_of_cells > AUTO_COMPACT_SIZE
+            cells = grid.number_of_cells
+            return (3 * cells > AUTO_COMPACT_SIZE
+                    and not iterative_path(cells, Model._linear_path(scene)))
         return scene.jacobian == "compact"
+
+    @staticmethod
+    def _linear_path(scene: Scene) -> str:
+        """The scene's ``linear_solver``, as ``memory.iterative_path`` reads it: a closed
+        domain (``iterative.make_linear_solver``) and a transient (``transient.march``)
+        always take the direct path."""
+        return "superlu" if scene.domain == "cavity" or scene.transient else scene.linear_solver
 
     def at_resolution(self, n: int) -> "Model | None":
         """The same model on another grid (None if an extra is a fixed array or a balance)."""

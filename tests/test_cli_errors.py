@@ -53,9 +53,10 @@ def test_memory_check_happens_at_model_build(monkeypatch):
     """Not only in the CLI: fm.Model refuses, naming the estimate, before the mesh exists."""
     monkeypatch.setattr(memory, "available_bytes", lambda: 0.3e9)
     fm.Model(fm.scene("paper", n=50))                          # 0.24 GB estimated: fits
+    # (the direct path named: auto would take the iterative one, which fits: test_iterative.py)
     with pytest.raises(memory.InsufficientMemoryError, match=r"n=100 \(9,070 cells\) needs an "
                                                               r"estimated 0.39\d GB"):
-        fm.Model(fm.scene("paper", n=100))
+        fm.Model(fm.scene("paper", n=100, linear_solver="superlu"))
 
 
 def test_memory_estimate_matches_the_measured_peaks():

@@ -13,16 +13,26 @@ takes above 300,000 flow unknowns (the ratio of the README's n = 400 peaks,
 Scenes without J need less.  The estimate refuses grids that cannot fit
 (n = 4000: about 500 GB) before an out-of-memory kill could end the run
 without a word; it is not a budget.
+
+The iterative path (``solvers/iterative.py``: GMRES, AMG, no factorisation of
+the flow block) grows linearly, ``ITERATIVE_BASE + PER_CELL_ITERATIVE * N``
+(full Jacobian; fitted to the peaks of ``paper`` with
+``linear_solver="iterative"``: 0.219 and 0.294 GB at n = 50 and 100; about
+6.6 GB at n = 800); ``linear_solver="auto"`` takes it where the direct
+estimate exceeds ``AUTO_ITERATIVE_FRACTION`` of the memory (``iterative_path``).
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import math
 import os
 
 from fipymodel.parameter import ParameterError
 
-__all__ = ["estimate_peak_bytes", "available_bytes", "check_memory", "InsufficientMemoryError"]
+__all__ = ["estimate_peak_bytes", "estimate_iterative_peak_bytes", "available_bytes",
+           "check_memory", "iterative_path", "pyamg_available", "InsufficientMemoryError"]
 
 #: interpreter, FiPy and numpy before the first grid (bytes)
 BASE = 0.16e9
@@ -34,6 +44,14 @@ PER_CELL_LOG_COMPACT = 0.70 * PER_CELL_LOG_FULL
 PER_RECTANGLE_CELL = 200.0
 #: cells above which ``jacobian="auto"`` is compact (3 flow unknowns per cell, solve.AUTO_COMPACT_SIZE)
 COMPACT_ABOVE_CELLS = 100_000
+#: the iterative path's base (pyamg imported too: 188 MB measured) and bytes per cell (a
+#: fit: the Jacobian and its assembly ~5 kB, the GMRES basis of 61 vectors 2 kB, the rest
+#: AMG hierarchies, the transported block's LU and the allocator's fragments)
+ITERATIVE_BASE, PER_CELL_ITERATIVE = 0.19e9, 11.0e3
+#: share of the machine's memory above which ``auto`` leaves the direct path: its
+#: estimate is fitted within 3 % at n <= 200 but beyond the fits (n = 400: 3.5 GB
+#: estimated, 2.9-4.0 GB measured), and other processes share the machine
+AUTO_ITERATIVE_FRACTION = 0.8
 
 
 class InsufficientMemoryError(ParameterError):
@@ -45,6 +63,27 @@ def estimate_peak_bytes(cells: int, rectangle_cells: int = 0) -> float:
     plus the full rectangle's grid when ``rectangle_cells`` is given."""
     per = PER_CELL_LOG_COMPACT if cells > COMPACT_ABOVE_CELLS else PER_CELL_LOG_FULL
     return BASE + per * cells * math.log2(max(cells, 2)) + PER_RECTANGLE_CELL * rectangle_cells
+
+
+def estimate_iterative_peak_bytes(cells: int, rectangle_cells: int = 0) -> float:
+    """Estimated peak memory (bytes) of a coupled solve by the iterative path."""
+    return ITERATIVE_BASE + PER_CELL_ITERATIVE * cells + PER_RECTANGLE_CELL * rectangle_cells
+
+
+@functools.lru_cache(maxsize=1)
+def pyamg_available() -> bool:
+    """Whether pyamg (the iterative path's multigrid) is installed."""
+    return importlib.util.find_spec("pyamg") is not None
+
+
+def iterative_path(cells: int, linear_solver: str) -> bool:
+    """Whether a solve on ``cells`` cells takes the iterative path: by name, or for
+    ``auto`` where the direct path's estimated peak exceeds ``AUTO_ITERATIVE_FRACTION``
+    of :func:`available_bytes` and pyamg is installed."""
+    if linear_solver != "auto":
+        return linear_solver == "iterative"
+    return (estimate_peak_bytes(cells) > AUTO_ITERATIVE_FRACTION * available_bytes()
+            and pyamg_available())
 
 
 def available_bytes() -> float:
@@ -61,19 +100,27 @@ def available_bytes() -> float:
     return total
 
 
-def check_memory(cells: int, n: int, rectangle_cells: int = 0) -> None:
+def check_memory(cells: int, n: int, rectangle_cells: int = 0,
+                 linear_solver: str = "auto") -> None:
     """Raise InsufficientMemoryError when the estimated peak exceeds the machine's memory.
 
-    ``cells = 0`` checks the full rectangle's grid alone (before the mask is computed)."""
-    need, have = estimate_peak_bytes(cells, rectangle_cells), available_bytes()
+    ``cells = 0`` checks the full rectangle's grid alone (before the mask is computed);
+    ``linear_solver`` (a scene's) says which path's estimate applies."""
+    def estimate(c, r):
+        iterative = iterative_path(c, linear_solver)
+        return (estimate_iterative_peak_bytes if iterative else estimate_peak_bytes)(c, r)
+    need, have = estimate(cells, rectangle_cells), available_bytes()
     if need <= have:
         return
     largest = n
-    while largest > 4 and estimate_peak_bytes(cells * (largest / n) ** 2,
-                                              rectangle_cells * (largest / n) ** 2) > have:
+    while largest > 4 and estimate(cells * (largest / n) ** 2,
+                                   rectangle_cells * (largest / n) ** 2) > have:
         largest = int(largest * 0.95)
     what = f"{cells:,} cells" if cells else f"a rectangle of {rectangle_cells:,} cells"
+    law = (f"{ITERATIVE_BASE / 1e9:.2g} GB + {PER_CELL_ITERATIVE / 1e3:.3g} kB x N, the "
+           "iterative path"
+           if iterative_path(cells, linear_solver) else "0.16 GB + 1.3-1.9 kB x N log2 N")
     raise InsufficientMemoryError(
         f"grid n={n} ({what}) needs an estimated {need / 1e9:.3g} GB to solve "
-        f"(0.16 GB + 1.3-1.9 kB x N log2 N, fitted to measured peaks; memory.py) but this machine has "
+        f"({law}, fitted to measured peaks; memory.py) but this machine has "
         f"{have / 1e9:.3g} GB; use n <= about {largest} or a larger machine")

@@ -84,8 +84,8 @@ class MaskedGrid:
 
 
 def build_grid(geometry: Funnel | Polygon, n: int,
-               inside: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-               ) -> MaskedGrid:
+               inside: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+               linear_solver: str = "auto") -> MaskedGrid:
     """Build the masked grid of ``geometry`` at ``n`` cells per unit length.
 
     Parameters
@@ -99,7 +99,8 @@ def build_grid(geometry: Funnel | Polygon, n: int,
     Any n that fits the rectangle is built; a ``Scene`` refuses the n that
     misrepresent the funnel (``gridcheck.check_grid``).  Raises
     ``InsufficientMemoryError`` before allocating the mesh when the estimated
-    peak of a solve exceeds the machine's memory (``memory.py``).
+    peak of a solve by ``linear_solver`` (direct or iterative path) exceeds
+    the machine's memory (``memory.py``).
     """
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool):
         raise GeometryError(f"grid parameter n={n!r} must be an integer")
@@ -122,7 +123,7 @@ def build_grid(geometry: Funnel | Polygon, n: int,
     if not mask.any():
         raise GeometryError("the mask keeps no cell")
     keep = np.flatnonzero(mask.ravel())
-    check_memory(keep.size, n, rectangle_cells=nx * ny)
+    check_memory(keep.size, n, rectangle_cells=nx * ny, linear_solver=linear_solver)
     full = fipy.Grid2D(nx=nx, ny=ny, dx=h, dy=h)
 
     # Renumber faces and vertices of the kept cells (Grid2D ids run x-fastest).

@@ -12,8 +12,8 @@ SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
 
 
 def summary(ds) -> str:
-    """The lines ``fipymodel run`` prints: solver outcome, residuals, time, outflow,
-    outlet J and wall force, extremes, the solver events that happened."""
+    """The lines ``fipymodel run`` prints: solver outcome, residuals, time and linear
+    backend, outflow, outlet J and wall force, extremes, the solver events that happened."""
     a = ds.attrs
     lines = [f"scene {a['name']}  n={a['n']}  cells={a['number_of_cells']}  solver={a['solver_path']}",
              f"  reason      {a['reason']} (converged={bool(a['converged'])}) after {a['iterations']} iterations"
@@ -21,7 +21,7 @@ def summary(ds) -> str:
                 f" {', '.join(str(int(v)) for v in np.atleast_1d(a['coarse_iterations']))} iterations)"
                 if "coarse_levels" in a else ""),
              "  residuals   " + "  ".join(f"{k[9:]}={a[k]:.2e}" for k in a if k.startswith("residual_")),
-             f"  wall time   {a['wall_time_s']:.2f} s",
+             f"  wall time   {a['wall_time_s']:.2f} s" + _linear(a),
              f"  outflow     {a['outflow_rate']:.6g} (inflow {a['inflow_rate']:.6g}, "
              f"balance error {a['mass_balance_error']:.1e})",
              f"  max |vy|    {a['max_abs_vy']:.6g}   max p {a['max_p']:.6g}   min p {a['min_p']:.4g}",
@@ -36,3 +36,12 @@ def summary(ds) -> str:
     if events:
         lines.append("  events      " + "  ".join(f"{k}={v}" for k, v in events.items()))
     return "\n".join(lines)
+
+
+def _linear(a) -> str:
+    """The linear backend used and its work (``linear_solver='auto'`` chooses it)."""
+    if "linear_backend" not in a:
+        return ""
+    built = "AMG preconditioners" if a["linear_backend"] == "iterative" else "factorisations"
+    return (f"   linear {a['linear_backend']} ({int(a['linear_factorizations'])} {built}, "
+            f"{int(a['linear_krylov_iterations'])} GMRES iterations)")

@@ -25,7 +25,8 @@ import numpy as np
 from fipymodel.balances.base import State
 from fipymodel.laws.production import LawError
 from fipymodel.solvers.convergence import SolverDivergedError, law_stop
-from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.iterative import make_linear_solver
+from fipymodel.solvers.linear import LinearSolveError
 from fipymodel.solvers.report import ContinuationReport
 from fipymodel.solvers.timestep import StepController
 from fipymodel.solvers.transient import implicit_euler_step, relative_state_change
@@ -43,7 +44,7 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
     t0 = time.perf_counter()
     state = model.initial_state("filled")
     names = [u.name for u in model.unknowns]
-    solver = DirectSolver(backend=linear_backend)
+    solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed)
     control = StepController(dt0, dt_max, min_dt=1e-8)
     t, steps, failures, nonfinite = 0.0, 0, 0, 0
     change = float("inf")

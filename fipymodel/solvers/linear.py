@@ -14,7 +14,11 @@ Backends:
     pypardiso, nested-dissection ordering, both cores (2.0 s at n = 200).
 ``auto``: pardiso for systems above ``AUTO_PARDISO_SIZE`` unknowns when
     importable (below that its per-factorisation overhead loses: 3.6 s
-    against 0.6 s for the paper scene at n = 25), else superlu.
+    against 0.6 s for the paper scene at n = 25), else superlu; the
+    iterative path where the direct one would not fit
+    (``geometry.memory.iterative_path``).
+``iterative``: not a factorisation: GMRES with an AMG block preconditioner
+    (``iterative.py``; ``iterative.make_linear_solver`` builds either kind).
 
 ``reuse=True`` turns a sequence of nearby matrices (Newton iterations) into
 one factorisation plus preconditioned GMRES: the last factorisation
@@ -33,6 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fipymodel.geometry.memory import AUTO_ITERATIVE_FRACTION
 from fipymodel.parameter import choice
 from fipymodel.solvers.report import LinearStats
 
@@ -40,8 +45,11 @@ __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backe
            "block_gauss_seidel_gmres"]
 
 #: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)
-LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso"), "auto",
-                       "sparse direct solver of the coupled solver (auto: pardiso if installed)",
+LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterative"), "auto",
+                       "linear solver of the coupled solver: sparse direct (superlu, pardiso) or "
+                       "GMRES with AMG (iterative, steady only); auto: pardiso if installed, "
+                       "iterative where the direct path's memory estimate exceeds "
+                       f"{100 * AUTO_ITERATIVE_FRACTION:.0f} % of the machine's",
                        used_by="newton")
 
 
@@ -179,6 +187,9 @@ class DirectSolver:
 
     def __post_init__(self):
         LINEAR_SOLVER.check(self.backend)
+        if self.backend == "iterative":
+            raise ValueError("linear backend 'iterative' is not a direct solver: "
+                             "build it with fipymodel.solvers.iterative.make_linear_solver")
         if self.backend == "pardiso" and "pardiso" not in available_backends():
             raise ValueError("linear backend 'pardiso' needs pypardiso: "
                              "pip install 'fipymodel[fast]'")

@@ -26,6 +26,7 @@ from fipymodel.balances.flow import ViscosityError
 from fipymodel.laws.production import LawError
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances, law_stop
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.iterative import IterativeSolver, KrylovSolveError, make_linear_solver
 from fipymodel.solvers.newton_system import NewtonSystem, assemble, forcing_term
 from fipymodel.solvers.report import SolveReport
 
@@ -131,8 +132,8 @@ class _LineSearch:
 
 
 def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = Tolerances(),
-                 solver: DirectSolver | None = None, strict: bool = True, progress=None,
-                 linear_backend: str = "auto", reuse: bool = True,
+                 solver: DirectSolver | IterativeSolver | None = None, strict: bool = True,
+                 progress=None, linear_backend: str = "auto", reuse: bool = True,
                  coupled: bool = True, inexact: bool = True) -> tuple[State, SolveReport]:
     """Steady state of every balance by Newton steps: ``(state, report)``.
 
@@ -141,9 +142,10 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     840 s instead of 8 s at n = 100).  ``coupled=False`` updates them by one
     segregated solve after each flow step instead (Picard: same answer, more
     iterations).  ``linear_backend`` and ``reuse`` choose the linear solver
-    (``linear.py``).  ``inexact``: GMRES stops at the Eisenstat-Walker forcing
-    term (``newton_system.forcing_term``) instead of 1e-10.  None of these
-    change the converged answer.
+    (``linear.py``; ``iterative``: GMRES with AMG, ``iterative.py``).
+    ``inexact``: GMRES stops at the Eisenstat-Walker forcing term
+    (``newton_system.forcing_term``) instead of 1e-10.  None of these change
+    the converged answer.
 
     Each step is backtracked (halved up to ``MAX_HALVINGS`` times while the
     worst residual grows); trial states are evaluated with floating-point
@@ -157,7 +159,8 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     warm = state is not None              # a given first guess (a coarse level's answer)
     state = state if state is not None else model.initial_state()
     own_solver = solver is None
-    solver = solver or DirectSolver(backend=linear_backend, reuse=reuse)
+    solver = solver or make_linear_solver(linear_backend, reuse=reuse, cells=model.disc.nc,
+                                          closed=model.disc.closed)
     report = SolveReport(solver="coupled")
     limits = tolerances.for_residuals(_residual_names(model))
     monitor = Monitor(tolerances=limits,
@@ -236,12 +239,18 @@ def _first_system(search: _LineSearch, state: State) -> NewtonSystem:
                                   "are finite", str(exc)) from exc
 
 
-def _newton_iteration(search: _LineSearch, monitor: Monitor, solver: DirectSolver,
+def _newton_iteration(search: _LineSearch, monitor: Monitor,
+                      solver: DirectSolver | IterativeSolver,
                       state: State, system: NewtonSystem, iteration: int, rtol=None):
     """One correction (GMRES to ``rtol``) and its line search: the accepted (state, system)."""
     report = search.report
     try:
         correction = system.correction(solver, report.timings, rtol=rtol)
+    except KrylovSolveError as exc:
+        raise SolverDivergedError("diverged-linear-solve", iteration, system.residuals,
+                                  "the iterative linear solver did not converge: use "
+                                  "linear_solver='superlu' or 'pardiso' where the grid fits",
+                                  str(exc)) from exc
     except LinearSolveError as exc:
         raise SolverDivergedError("diverged-linear-solve", iteration, system.residuals,
                                   "the Jacobian is singular: check the parameters "

@@ -32,6 +32,7 @@ import scipy.sparse as sp
 
 from fipymodel.balances.base import FLUX, State, StepContext
 from fipymodel.solvers.linear import DirectSolver, block_gauss_seidel_gmres
+from fipymodel.solvers.iterative import IterativeSolver
 from fipymodel.solvers.report import Timings
 
 __all__ = ["DIRECT_SIZE", "ETA_MAX", "ETA_MIN", "NewtonSystem", "assemble", "forcing_term"]
@@ -141,15 +142,18 @@ class NewtonSystem:
         cols = flow_cols + other_cols
         return _block_matrix(cols, cols, blocks, sizes)
 
-    def correction(self, solver: DirectSolver, timings: Timings,
+    def correction(self, solver: DirectSolver | IterativeSolver, timings: Timings,
                    rtol: float | None = None) -> dict[str, np.ndarray]:
         """Solve the Newton system to GMRES's relative tolerance ``rtol`` (default:
         1e-10 for the block system, the solver's ``krylov_rtol`` for the flow
-        alone; a direct solve is exact): the correction of each unknown by name."""
+        alone; a direct solve is exact): the correction of each unknown by name.
+        An :class:`IterativeSolver` solves the whole system by block-preconditioned
+        GMRES (``iterative.py``; default ``rtol`` 1e-10)."""
         t0 = time.perf_counter()
         flow_cols, other_cols, sizes, blocks, rhs = self._assemble()
         K = _block_matrix(flow_cols, flow_cols, blocks, sizes)
-        solver.ordering = self.model.flow.fill_reducing_order
+        if isinstance(solver, DirectSolver):
+            solver.ordering = self.model.flow.fill_reducing_order
         rhs_flow = np.concatenate([rhs[c] for c in flow_cols])
         coupling = None
         if other_cols:
@@ -160,6 +164,10 @@ class NewtonSystem:
         del blocks
         timings.add("assembly", time.perf_counter() - t0)
         split = lambda x, cols: _split(x, cols, sizes)
+        if isinstance(solver, IterativeSolver):
+            x, y = solver.solve_system(K, rhs_flow, self.model.disc.nc, coupling, rtol=rtol)
+            self.gmres_fallback = coupling is not None and y is None
+            return {**split(x, flow_cols), **({} if y is None else split(y, other_cols))}
         if coupling is None:
             return split(solver.solve(rhs_flow, K, rtol=rtol), flow_cols)
         B, C, A, r_other = coupling

@@ -48,7 +48,9 @@ class Timings:
 
 @dataclass
 class LinearStats:
-    """Work of the sparse direct solver (and the Krylov iterations it preconditioned)."""
+    """Work of the sparse direct solver (and the Krylov iterations it preconditioned), or
+    of the iterative path (``backend="iterative"``: ``factorizations`` counts its
+    preconditioner setups, ``factor_time`` their time)."""
 
     backend: str = "none"
     factorizations: int = 0

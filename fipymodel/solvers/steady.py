@@ -45,7 +45,7 @@ STEADY_PARAMETERS = (
     choice("jacobian", ("auto", "full", "compact"), "auto",
            "Newton Jacobian of the coupled solver: full Rhie-Chow flux, or its 5-point "
            "pressure part only (less LU memory, more iterations, same answer); auto: "
-           "compact above 300,000 flow unknowns (n > ~330)", used_by="newton"),
+           "compact above 300,000 flow unknowns (n > ~330) on the direct path", used_by="newton"),
     switch("continuation", True,
            "retry a coupled steady solve that diverged from a cold start from a "
            "pseudo-transient start (implicit-Euler steps of growing dt)", used_by="newton"),
@@ -153,6 +153,10 @@ def _coarse_start(model, strategy: SteadyStrategy):
     scene = model.scene
     ns = coarse_levels(scene.geometry, scene.n, scene.mask is not None)
     tol = strategy.tolerances.at_least(COARSE_TOLERANCE)
+    # a named iterative solver is for the requested grid; a coarse level takes auto's
+    # choice for its size (direct where it fits, and faster on small grids: paper
+    # from rest at n = 20 and 50, 0.8 and 1.4 s direct against 0.9 and 1.8 s iterative)
+    backend = "auto" if strategy.linear_backend == "iterative" else strategy.linear_backend
     state, previous, levels = None, None, []
     for n in ns:
         coarse = model.at_resolution(n)
@@ -162,8 +166,7 @@ def _coarse_start(model, strategy: SteadyStrategy):
             state = interpolate_state(previous[0], previous[1], coarse)
         started = time.perf_counter()
         try:
-            state, report = solve_newton(coarse, state, tolerances=tol,
-                                         linear_backend=strategy.linear_backend)
+            state, report = solve_newton(coarse, state, tolerances=tol, linear_backend=backend)
         except SolverDivergedError as exc:
             # a first guess is only a help: start from the last good level (or cold)
             log.warning("coarse level n=%d stopped (%s); the requested grid starts from %s",

@@ -191,6 +191,17 @@ def test_auto_takes_the_iterative_path_where_the_direct_one_does_not_fit(monkeyp
     assert "linear iterative (" in summary(ds)                   # what fipymodel run prints
 
 
+def test_auto_takes_the_iterative_path_where_the_direct_one_needs_the_compact_jacobian(
+        monkeypatch):
+    """Above 100,000 cells (paper n = 400: 145,480) auto is iterative: there it was 69.9 s
+    and 1.5 GiB against the compact-Jacobian direct path's 102.5 s and 2.4 GiB; at n = 200
+    (36,340 cells) direct: 13.0 s against 13.8 s.  Without pyamg, direct."""
+    assert memory.iterative_path(145_480, "auto") and not memory.iterative_path(36_340, "auto")
+    assert not memory.iterative_path(145_480, "superlu")
+    monkeypatch.setattr(memory, "pyamg_available", lambda: False)
+    assert not memory.iterative_path(145_480, "auto")
+
+
 def test_coarse_levels_take_autos_choice_when_iterative_is_named(monkeypatch):
     """A coarse level only makes a first guess: direct where it fits (faster there)."""
     calls = []

@@ -18,8 +18,12 @@ The iterative path (``solvers/iterative.py``: GMRES, AMG, no factorisation of
 the flow block) grows linearly, ``ITERATIVE_BASE + PER_CELL_ITERATIVE * N``
 (full Jacobian; fitted to the peaks of ``paper`` with
 ``linear_solver="iterative"``: 0.219 and 0.294 GB at n = 50 and 100; about
-6.6 GB at n = 800); ``linear_solver="auto"`` takes it where the direct
-estimate exceeds ``AUTO_ITERATIVE_FRACTION`` of the memory (``iterative_path``).
+6.6 GB at n = 800; measured 5.45 GiB); ``linear_solver="auto"`` takes it
+above ``COMPACT_ABOVE_CELLS`` (where the direct path needs the compact
+Jacobian and is slower: paper n = 400, 69.9 s and 1.5 GiB against 102.5 s
+and 2.4 GiB; at n = 200 the direct path is faster, 13.0 s against 13.8 s)
+and where the direct estimate exceeds ``AUTO_ITERATIVE_FRACTION`` of the
+memory (``iterative_path``).
 """
 
 from __future__ import annotations
@@ -78,12 +82,14 @@ def pyamg_available() -> bool:
 
 def iterative_path(cells: int, linear_solver: str) -> bool:
     """Whether a solve on ``cells`` cells takes the iterative path: by name, or for
-    ``auto`` where the direct path's estimated peak exceeds ``AUTO_ITERATIVE_FRACTION``
-    of :func:`available_bytes` and pyamg is installed."""
+    ``auto`` (with pyamg installed) above ``COMPACT_ABOVE_CELLS`` cells or where the
+    direct path's estimated peak exceeds ``AUTO_ITERATIVE_FRACTION`` of
+    :func:`available_bytes`."""
     if linear_solver != "auto":
         return linear_solver == "iterative"
-    return (estimate_peak_bytes(cells) > AUTO_ITERATIVE_FRACTION * available_bytes()
-            and pyamg_available())
+    large = (cells > COMPACT_ABOVE_CELLS
+             or estimate_peak_bytes(cells) > AUTO_ITERATIVE_FRACTION * available_bytes())
+    return large and pyamg_available()
 
 
 def available_bytes() -> float:

@@ -15,8 +15,8 @@ Backends:
 ``auto``: pardiso for systems above ``AUTO_PARDISO_SIZE`` unknowns when
     importable (below that its per-factorisation overhead loses: 3.6 s
     against 0.6 s for the paper scene at n = 25), else superlu; the
-    iterative path where the direct one would not fit
-    (``geometry.memory.iterative_path``).
+    iterative path above 100,000 cells or where the direct one would not
+    fit (``geometry.memory.iterative_path``).
 ``iterative``: not a factorisation: GMRES with an AMG block preconditioner
     (``iterative.py``; ``iterative.make_linear_solver`` builds either kind).
 
@@ -48,7 +48,8 @@ __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backe
 LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterative"), "auto",
                        "linear solver of the coupled solver: sparse direct (superlu, pardiso) or "
                        "GMRES with AMG (iterative, steady only); auto: pardiso if installed, "
-                       "iterative where the direct path's memory estimate exceeds "
+                       "iterative above 100,000 cells or where the direct path's memory "
+                       "estimate exceeds "
                        f"{100 * AUTO_ITERATIVE_FRACTION:.0f} % of the machine's",
                        used_by="newton")
 

@@ -25,56 +25,19 @@ iterative path runs alone (no ratios, no differences).
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
-import resource
-import time
-from concurrent.futures import ProcessPoolExecutor
 
-import numpy as np
-
-FIELDS = ("vx", "vy", "p", "J")
+from benchmark_steady import best, field_difference, in_fresh_process, solve_record
 
 
 def _case(scene_name: str, n: int, linear_solver: str) -> dict:
     """Solve one case in this (fresh) process and return its measurements."""
     import fipymodel as fm
-    sc = fm.scene(scene_name, n=n, linear_solver=linear_solver)
-    t0 = time.perf_counter()
-    ds = fm.solve(sc)
-    wall = time.perf_counter() - t0
-    a = ds.attrs
-    coarse = a.get("coarse_iterations")
-    return {"wall_s": wall, "peak_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "cells": int(a["number_of_cells"]), "iterations": int(a["iterations"]),
-            "reason": str(a["reason"]), "linear": str(a["linear_backend"]),
-            "krylov": int(a["linear_krylov_iterations"]),
-            "setups": int(a["linear_factorizations"]),
-            "fallbacks": int(a.get("gmres_fallbacks", 0)),
-            "coarse": [] if coarse is None else [int(c) for c in np.atleast_1d(coarse)],
-            "assembly_s": float(a["time_assembly_s"]), "linear_s": float(a["time_linear_s"]),
-            "coarse_s": float(a.get("time_coarse_levels_s", 0.0)),
-            "fields": {f: ds[f].values for f in FIELDS if f in ds}}
+    return solve_record(fm, fm.scene(scene_name, n=n, linear_solver=linear_solver))
 
 
 def run_case(*args) -> dict:
-    """Run :func:`_case` in a fresh spawned process (its own ru_maxrss)."""
-    with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as pool:
-        return pool.submit(_case, *args).result()
-
-
-def field_difference(reference: np.ndarray, other: np.ndarray) -> float:
-    """max |other - reference| / max |reference| over the medium's cells."""
-    if reference.shape != other.shape or not np.array_equal(np.isnan(reference), np.isnan(other)):
-        return np.inf
-    scale = np.nanmax(np.abs(reference))
-    diff = np.nanmax(np.abs(other - reference))
-    return float(diff / scale) if scale > 0 else float(diff)
-
-
-def best(runs: list[dict]) -> dict:
-    """The first run, with the minimum wall time and peak memory over ``runs``."""
-    return {**runs[0], "wall_s": min(r["wall_s"] for r in runs),
-            "peak_MB": min(r["peak_MB"] for r in runs)}
+    """Run :func:`_case` in a fresh spawned process."""
+    return in_fresh_process(_case, *args)
 
 
 def row(label: str, n: int, r: dict) -> str:

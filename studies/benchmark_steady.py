@@ -70,8 +70,14 @@ def _case(scene_name: str, n: int, solver: str, linear_solver: str,
         f"fipymodel imported from {fm.__file__}, expected under {code_root}"
     changes = {"max_iterations": 100000} if solver == "simplec" else {}
     sc = fm.scene(scene_name, n=n, solver=solver, linear_solver=linear_solver, **changes)
+    return solve_record(fm, sc)
+
+
+def solve_record(fm, scene) -> dict:
+    """Solve ``scene`` with the module ``fm`` (either version's ``fipymodel``): wall
+    time, this process's peak memory, iterations, the time split and the fields."""
     t0 = time.perf_counter()
-    ds = fm.solve(sc)
+    ds = fm.solve(scene)
     wall = time.perf_counter() - t0
     a = ds.attrs
     coarse = a.get("coarse_iterations")
@@ -82,13 +88,21 @@ def _case(scene_name: str, n: int, solver: str, linear_solver: str,
             "assembly_s": float(a["time_assembly_s"]), "linear_s": float(a["time_linear_s"]),
             "J_s": float(a.get("time_microinertia_s", 0.0)),
             "coarse_s": float(a.get("time_coarse_levels_s", 0.0)),
+            "krylov": int(a.get("linear_krylov_iterations", 0)),
+            "setups": int(a.get("linear_factorizations", 0)),
+            "fallbacks": int(a.get("gmres_fallbacks", 0)),
             "fields": {f: ds[f].values for f in FIELDS if f in ds}}
 
 
-def run_case(*args) -> dict:
-    """Run :func:`_case` in a fresh spawned process (its own ru_maxrss)."""
+def in_fresh_process(function, *args) -> dict:
+    """``function(*args)`` in a fresh spawned process (its own ru_maxrss)."""
     with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn")) as pool:
-        return pool.submit(_case, *args).result()
+        return pool.submit(function, *args).result()
+
+
+def run_case(*args) -> dict:
+    """Run :func:`_case` in a fresh spawned process."""
+    return in_fresh_process(_case, *args)
 
 
 def field_difference(old: np.ndarray, new: np.ndarray) -> float:

@@ -65,6 +65,10 @@ __all__ = ["BlockPreconditioner", "IterativeSolver", "KrylovSolveError", "make_l
 #: with J) and iteration limit; the paper scene needs 10-61 iterations per
 #: correction at n = 50 ... 150
 RESTART, MAX_ITERATIONS = 60, 600
+#: the refusal of a closed domain (a solver made directly or through make_linear_solver)
+CLOSED_DOMAIN = ("linear_solver='iterative' cannot solve a closed domain (domain='cavity'): "
+                 "its mean-pressure multiplier has no preconditioner block; use "
+                 "linear_solver='auto', 'superlu' or 'pardiso'")
 #: GMRES's relative tolerance when the caller gives none (newton_system.ETA_MIN)
 DEFAULT_RTOL = 1e-10
 
@@ -157,9 +161,7 @@ class IterativeSolver:
         Raises :class:`KrylovSolveError` when GMRES on the flow stops short of ``rtol``.
         """
         if K.shape[0] != 3 * nc:
-            raise ParameterError("linear_solver='iterative' cannot solve a closed domain (its "
-                                 "mean-pressure multiplier has no preconditioner block); "
-                                 "use linear_solver='auto', 'superlu' or 'pardiso'")
+            raise ParameterError(CLOSED_DOMAIN)
         rtol = DEFAULT_RTOL if rtol is None else rtol
         if K.shape[0] > AUTO_PARDISO_SIZE:     # a large system: freed arrays go back to the OS
             fix_mmap_threshold()
@@ -217,10 +219,7 @@ def make_linear_solver(backend: str, *, cells: int, closed: bool,
     if backend == "iterative" or (backend == "auto" and not closed
                                   and memory.iterative_path(cells, backend)):
         if closed:
-            raise ParameterError("linear_solver='iterative' cannot solve a closed domain "
-                                 "(domain='cavity'): its mean-pressure multiplier has no "
-                                 "preconditioner block; use linear_solver='auto', 'superlu' "
-                                 "or 'pardiso'")
+            raise ParameterError(CLOSED_DOMAIN)
         if not memory.pyamg_available():
             raise ParameterError("linear_solver='iterative' needs pyamg: pip install pyamg")
         return IterativeSolver()

@@ -157,9 +157,8 @@ class Model:
     @staticmethod
     def _linear_path(scene: Scene) -> str:
         """The scene's ``linear_solver``, as ``memory.iterative_path`` reads it: a closed
-        domain (``iterative.make_linear_solver``) and a transient (``transient.march``)
-        always take the direct path."""
-        return "superlu" if scene.domain == "cavity" or scene.transient else scene.linear_solver
+        domain always takes the direct path (``iterative.make_linear_solver``)."""
+        return "superlu" if scene.domain == "cavity" else scene.linear_solver
 
     def at_resolution(self, n: int) -> "Model | None":
         """The same model on another grid (None if an extra is a fixed array or a balance)."""

@@ -131,6 +131,35 @@ def test_iterative_answer_equals_the_direct_one(name, fields):
     assert max(_difference(direct, krylov, fields).values()) < FIELD_BOUND
 
 
+def test_a_transient_on_the_iterative_path_equals_the_direct_one():
+    """paper-startup at n = 20 to t = 1.05 (four snapshots, 13 steps on both paths):
+    each snapshot within FIELD_BOUND of the direct path's (measured: 2.0e-7, p at
+    t = 0.105; paper-startup n = 100 to t = 120: 6e-6, p at t = 0.00105, 2e-10 at
+    t = 105, in the transient module's docstring)."""
+    steps = dict(n=20, snapshots=(0.00105, 0.0525, 0.105, 1.05), t_end=1.05, tolerance=TOL)
+    direct = fm.solve(fm.scene("paper-startup", linear_solver="superlu", **steps))
+    krylov = fm.solve(fm.scene("paper-startup", linear_solver="iterative", **steps))
+    assert krylov.attrs["linear_backend"] == "iterative"
+    assert direct.attrs["linear_backend"] == "superlu"
+    assert direct.attrs["reason"] == krylov.attrs["reason"] == "converged"
+    assert krylov.attrs["steps"] == direct.attrs["steps"]
+    assert krylov.attrs["linear_krylov_iterations"] > 0
+    for k in range(direct.sizes["time"]):
+        pair = direct.isel(time=k), krylov.isel(time=k)
+        assert max(_difference(*pair, ("vx", "vy", "p", "J")).values()) < FIELD_BOUND, k
+
+
+def test_auto_takes_the_iterative_path_for_a_large_transient(monkeypatch):
+    """A transient follows the steady rule: iterative where the direct path does not fit
+    (here: a threshold of 1e-9 of the memory), direct for a closed domain."""
+    monkeypatch.setattr(memory, "AUTO_ITERATIVE_FRACTION", 1e-9)
+    ds = fm.solve(fm.scene("paper-startup", n=20, snapshots=(0.00105,), t_end=0.00105))
+    assert ds.attrs["linear_solver"] == "auto" and ds.attrs["linear_backend"] == "iterative"
+    assert ds.attrs["reason"] == "converged"
+    cavity = fm.solve(fm.scene("cavity", n=10, transient=True, t_end=0.002, snapshots=()))
+    assert cavity.attrs["linear_backend"] == "superlu"
+
+
 @pytest.mark.slow
 def test_iterative_answer_equals_the_direct_one_at_n_100():
     """Measured: 1.1e-7 (p), 11 tolerances; 4 Newton iterations on both paths."""
@@ -241,14 +270,11 @@ def test_iterative_memory_estimate_matches_the_measured_peaks(monkeypatch):
         fm.Model(fm.scene("paper", n=150, linear_solver="iterative"))     # 20,430 cells
 
 
-@pytest.mark.parametrize("changes, words", [
-    ({"name": "cavity"}, "domain='cavity', transient=False): a closed domain's mean-pressure"),
-    ({"name": "paper-startup"}, "transient=True): it serves steady solves"),
-])
-def test_scenes_the_iterative_path_cannot_solve_are_refused(changes, words):
+def test_a_closed_domain_on_the_iterative_path_is_refused():
     with pytest.raises(fm.ParameterError, match="linear_solver='iterative' cannot solve") as err:
-        fm.scene(changes["name"], n=20, linear_solver="iterative")
-    assert words in str(err.value) and "allowed here: 'auto', 'superlu', 'pardiso'" in str(err.value)
+        fm.scene("cavity", n=20, linear_solver="iterative")
+    assert "(domain='cavity'): a closed domain's mean-pressure" in str(err.value)
+    assert "allowed here: 'auto', 'superlu', 'pardiso'" in str(err.value)
 
 
 def test_solver_level_refusals_name_the_parameter(monkeypatch):

@@ -101,13 +101,11 @@ class Scene(_SceneFields):
         if self.domain == "cavity" and self.grinding != "none":
             raise ParameterError("a cavity has no inlet for fresh grains: use grinding='none' "
                                  f"(got grinding={self.grinding!r})")
-        if self.linear_solver == "iterative" and (self.domain == "cavity" or self.transient):
-            why = ("a closed domain's mean-pressure multiplier has no block in its preconditioner"
-                   if self.domain == "cavity" else "it serves steady solves; a transient takes "
-                   "the direct path")
-            raise ParameterError(f"linear_solver='iterative' cannot solve this scene "
-                                 f"(domain={self.domain!r}, transient={self.transient}): {why}; "
-                                 "allowed here: 'auto', 'superlu', 'pardiso'")
+        if self.linear_solver == "iterative" and self.domain == "cavity":
+            raise ParameterError("linear_solver='iterative' cannot solve this scene "
+                                 "(domain='cavity'): a closed domain's mean-pressure multiplier "
+                                 "has no block in its preconditioner; allowed here: 'auto', "
+                                 "'superlu', 'pardiso'")
         if self.viscosity == "exponential-width" and self.lam <= 0:
             raise ParameterError(f"lam={self.lam} must be > 0 for viscosity='exponential-width' "
                                  "(its lam -> 0 limit is viscosity='constant', eta = eta0)")

@@ -47,7 +47,7 @@ __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backe
 #: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)
 LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterative"), "auto",
                        "linear solver of the coupled solver: sparse direct (superlu, pardiso) or "
-                       "GMRES with AMG (iterative, steady only); auto: pardiso if installed, "
+                       "GMRES with AMG (iterative; not a closed domain); auto: pardiso if installed, "
                        "iterative above 100,000 cells or where the direct path's memory "
                        "estimate exceeds "
                        f"{100 * AUTO_ITERATIVE_FRACTION:.0f} % of the machine's",

@@ -21,6 +21,14 @@ A resumed run's first step factorises afresh where the uninterrupted one
 preconditions GMRES with its kept factorisation; with inexact Newton steps the
 two agree below the step tolerance, not bit for bit (4e-9 in the fields on
 tests/test_resume.py's run).
+
+The linear systems take the scene's path (``iterative.make_linear_solver``):
+sparse direct with the kept factorisation, or the iterative path (GMRES with
+the AMG block preconditioner, rebuilt per Newton iteration) by name or, for
+``auto``, where the direct path does not fit (``memory.iterative_path``).
+paper-startup, n = 100 / 200: direct 40.8 / 231.6 s, iterative 36.8 / 244.8 s
+(82 / 83 Newton iterations against 76 / 77); snapshots within 6e-6 of each
+other (relative, p at t = 0.00105; 2e-10 at t = 105).
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ from fipymodel.laws.production import LawError
 from fipymodel.parameter import FLOATS, choice, number, switch, used_by
 from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
                                            law_stop)
+from fipymodel.solvers.iterative import IterativeSolver, make_linear_solver
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import apply_correction, transport_solver
 from fipymodel.solvers.newton_system import assemble, forcing_term
@@ -76,7 +85,8 @@ class StepResult:
 
 
 def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
-                        max_iterations: int = 30, solver: DirectSolver | None = None,
+                        max_iterations: int = 30,
+                        solver: DirectSolver | IterativeSolver | None = None,
                         inexact: bool = True) -> StepResult:
     """One implicit-Euler step from ``old`` (raises the monitor's stop if it fails).
 
@@ -221,10 +231,12 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     names = [u.name for u in model.unknowns]
     t = start.time
     control = StepController(start.dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
-    # one factorisation serves many Newton iterations and steps: the last one
-    # preconditions GMRES on the new Jacobian (the step is the Newton step to
-    # GMRES's tolerance), refreshed when GMRES fails (``DirectSolver.reuse``)
-    solver = DirectSolver(backend=linear_backend, reuse=True)
+    # direct path: one factorisation serves many Newton iterations and steps: the
+    # last one preconditions GMRES on the new Jacobian (the step is the Newton step
+    # to GMRES's tolerance), refreshed when GMRES fails (``DirectSolver.reuse``);
+    # the iterative path (by name, or ``auto`` on large grids) keeps nothing
+    solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed,
+                                reuse=True)
     t0 = time.perf_counter() - start.report.wall_time
     steps_log = dataclasses.replace(start.log)
     report = copy.deepcopy(start.report)

@@ -83,15 +83,12 @@ lesson.save(fig)
 # values, sets the throughput and the product of the crusher.
 
 # %%
-def outlet_mean_J(ds):
-    """J at the outlet row weighted by the outflow -vy."""
-    out_row = ds.isel(y=0)
-    return float(np.nansum(out_row["J"] * -out_row["vy"]) / np.nansum(-out_row["vy"]))
-
-
+# fm.outlet(ds): the outflow rate and the flux-weighted mean J over the outlet
+# faces, from the face fluxes the result stores
 exp_name, pow_name = results
-outflow = {name: float(ds.attrs["outflow_rate"]) for name, ds in results.items()}
-outlet_J = {name: outlet_mean_J(ds) for name, ds in results.items()}
+outlets = {name: fm.outlet(ds) for name, ds in results.items()}
+outflow = {name: float(o["outflow_rate"]) for name, o in outlets.items()}
+outlet_J = {name: float(o["mean_J"]) for name, o in outlets.items()}
 print(f"n = {n}: the {pow_name} lets {100 * (outflow[pow_name] / outflow[exp_name] - 1):.0f} % "
       f"more through (outflow {outflow[pow_name]:.4f} against {outflow[exp_name]:.4f}); "
       f"outlet J {outlet_J[pow_name]:.2f} against {outlet_J[exp_name]:.2f}")

@@ -14,16 +14,16 @@ ROOT = pathlib.Path(fm.__file__).parent
 #: layer -> the fipymodel layers it must not import
 FORBIDDEN = {
     "parameter": {"geometry", "fv", "laws", "balances", "solvers", "scenes", "output", "model",
-                  "runner", "sweeps", "cli", "verification"},
-    "geometry": {"fv", "laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli"},
-    "fv": {"laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli"},
-    "laws": {"balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli"},
-    "balances": {"solvers", "scenes", "output", "model", "runner", "sweeps", "cli"},
-    "solvers": {"scenes", "output", "model", "runner", "sweeps", "cli"},
-    "scenes": {"output", "model", "runner", "sweeps", "cli"},
-    "model": {"solvers", "output", "runner", "sweeps", "cli"},
-    "output": {"runner", "sweeps", "cli"},
-    "sweeps": {"cli"},
+                  "runner", "sweeps", "cli", "cli_arguments", "verification"},
+    "geometry": {"fv", "laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
+    "fv": {"laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
+    "laws": {"balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
+    "balances": {"solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
+    "solvers": {"scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
+    "scenes": {"output", "model", "runner", "sweeps", "cli", "cli_arguments"},
+    "model": {"solvers", "output", "runner", "sweeps", "cli", "cli_arguments"},
+    "output": {"runner", "sweeps", "cli", "cli_arguments"},
+    "sweeps": {"cli", "cli_arguments"},
 }
 
 

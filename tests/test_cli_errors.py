@@ -52,19 +52,19 @@ def test_n_4000_is_refused_by_its_memory_estimate_before_allocating(capsys):
 def test_memory_check_happens_at_model_build(monkeypatch):
     """Not only in the CLI: fm.Model refuses, naming the estimate, before the mesh exists."""
     monkeypatch.setattr(memory, "available_bytes", lambda: 0.3e9)
-    fm.Model(fm.scene("paper", n=50))                          # 0.24 GB estimated: fits
+    fm.Model(fm.scene("paper", n=50))                          # 0.25 GB estimated: fits
     # (the direct path named: auto would take the iterative one, which fits: test_iterative.py)
     with pytest.raises(memory.InsufficientMemoryError, match=r"n=100 \(9,070 cells\) needs an "
-                                                              r"estimated 0.39\d GB"):
+                                                              r"estimated 0.41 GB to solve \(0.204 GB \+ 0.97-1.71 kB x N log2 N"):
         fm.Model(fm.scene("paper", n=100, linear_solver="superlu"))
 
 
 def test_memory_estimate_matches_the_measured_peaks():
-    """Peaks of `fipymodel run paper --n N` (SuperLU): 0.208, 0.389, 1.219 GB; the README's n = 400
-    compact-Jacobian run peaked at 2.87 GB (PARDISO), estimated 3.5 GB (SuperLU needs more)."""
-    for cells, peak in ((2260, 0.208e9), (9070, 0.389e9), (36340, 1.219e9)):
+    """Peaks of `/usr/bin/time -v fipymodel run paper --n N` (SuperLU, nested dissection,
+    2026-12-15): 0.246, 0.411, 1.138 GB at n = 50, 100, 200 and 2.62 GB at n = 400 (compact
+    Jacobian, --set linear_solver=superlu)."""
+    for cells, peak in ((2260, 0.246e9), (9070, 0.411e9), (36340, 1.138e9), (145480, 2.62e9)):
         assert memory.estimate_peak_bytes(cells) == pytest.approx(peak, rel=0.03)
-    assert 2.87e9 < memory.estimate_peak_bytes(145480) < 4.0e9
 
 
 @pytest.mark.parametrize("content, words", [

@@ -203,12 +203,12 @@ def test_gmres_that_stops_short_ends_the_solve_with_its_reason(name):
 def test_auto_takes_the_iterative_path_where_the_direct_one_does_not_fit(monkeypatch):
     assert isinstance(make_linear_solver("auto", cells=2000, closed=False), DirectSolver)
     assert isinstance(make_linear_solver("iterative", cells=2000, closed=False), IterativeSolver)
-    # on an 8 GB machine paper n = 800 (15 GB direct) takes the iterative path and fits
+    # on an 8 GB machine paper n = 800 (11 GB direct) takes the iterative path and fits
     monkeypatch.setattr(memory, "available_bytes", lambda: 8e9)
     assert memory.iterative_path(CELLS_800, "auto") and not memory.iterative_path(CELLS_800,
                                                                                    "superlu")
     memory.check_memory(CELLS_800, 800, linear_solver="auto")
-    with pytest.raises(memory.InsufficientMemoryError, match="needs an estimated 1[45]"):
+    with pytest.raises(memory.InsufficientMemoryError, match="needs an estimated 11"):
         memory.check_memory(CELLS_800, 800, linear_solver="superlu")
     # a small threshold: paper n = 20 solved by auto on the iterative path, said so
     monkeypatch.setattr(memory, "AUTO_ITERATIVE_FRACTION", 1e-9)

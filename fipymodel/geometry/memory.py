@@ -2,14 +2,15 @@
 
 The sparse LU factors of the Newton Jacobian dominate; on a 2-D grid their
 fill grows like N log N (N cells).  Fitted to peaks measured with
-``/usr/bin/time -v fipymodel run paper --n N`` (SuperLU, the default install:
-0.208, 0.389, 1.219 GB at n = 50, 100, 200, each within 0.01 %)::
+``/usr/bin/time -v fipymodel run paper --n N`` (SuperLU with the nested-dissection
+ordering, the default install, 2026-12-15: 0.246, 0.411, 1.138 GB at n = 50, 100,
+200, each within 1 %)::
 
-    peak bytes ~ BASE + PER_CELL_LOG * N log2 N,   BASE = 0.16 GB, PER_CELL_LOG = 1.92 kB
+    peak bytes ~ BASE + PER_CELL_LOG * N log2 N,   BASE = 0.204 GB, PER_CELL_LOG = 1.71 kB
 
-and 0.70 of the factor part with the compact Jacobian that ``jacobian="auto"``
-takes above 300,000 flow unknowns (the ratio of the README's n = 400 peaks,
-2.87 GB compact and 4.0 GB full, PARDISO; the estimate for n = 400 is 3.5 GB).
+and 0.57 of the factor part with the compact Jacobian that ``jacobian="auto"``
+takes above 300,000 flow unknowns on the direct path (n = 400,
+``--set linear_solver=superlu``: 2.62 GB measured; n = 800: 11.0 GB estimated).
 Scenes without J need less.  The estimate refuses grids that cannot fit
 (n = 4000: about 500 GB) before an out-of-memory kill could end the run
 without a word; it is not a budget.
@@ -39,10 +40,10 @@ __all__ = ["estimate_peak_bytes", "estimate_iterative_peak_bytes", "available_by
            "check_memory", "iterative_path", "pyamg_available", "InsufficientMemoryError"]
 
 #: interpreter, FiPy and numpy before the first grid (bytes)
-BASE = 0.16e9
+BASE = 0.204e9
 #: bytes per N log2 N with the full / compact Jacobian (fits of the measured peaks)
-PER_CELL_LOG_FULL = 1.92e3
-PER_CELL_LOG_COMPACT = 0.70 * PER_CELL_LOG_FULL
+PER_CELL_LOG_FULL = 1.71e3
+PER_CELL_LOG_COMPACT = 0.57 * PER_CELL_LOG_FULL
 #: bytes per cell of the full rectangle: FiPy's Grid2D and the mask, before the medium is cut out
 #: (measured: Grid2D(1000 x 1000) with its id arrays, 140 MB)
 PER_RECTANGLE_CELL = 200.0
@@ -53,8 +54,8 @@ COMPACT_ABOVE_CELLS = 100_000
 #: AMG hierarchies, the transported block's LU and the allocator's fragments)
 ITERATIVE_BASE, PER_CELL_ITERATIVE = 0.19e9, 11.0e3
 #: share of the machine's memory above which ``auto`` leaves the direct path: its
-#: estimate is fitted within 3 % at n <= 200 but beyond the fits (n = 400: 3.5 GB
-#: estimated, 2.9-4.0 GB measured), and other processes share the machine
+#: estimate is fitted within 1 % at n <= 200 and at the compact n = 400, but larger
+#: grids are beyond the fits, and other processes share the machine
 AUTO_ITERATIVE_FRACTION = 0.8
 
 
@@ -125,7 +126,9 @@ def check_memory(cells: int, n: int, rectangle_cells: int = 0,
     what = f"{cells:,} cells" if cells else f"a rectangle of {rectangle_cells:,} cells"
     law = (f"{ITERATIVE_BASE / 1e9:.2g} GB + {PER_CELL_ITERATIVE / 1e3:.3g} kB x N, the "
            "iterative path"
-           if iterative_path(cells, linear_solver) else "0.16 GB + 1.3-1.9 kB x N log2 N")
+           if iterative_path(cells, linear_solver) else
+           f"{BASE / 1e9:.3g} GB + {PER_CELL_LOG_COMPACT / 1e3:.2g}-{PER_CELL_LOG_FULL / 1e3:.3g} "
+           "kB x N log2 N")
     raise InsufficientMemoryError(
         f"grid n={n} ({what}) needs an estimated {need / 1e9:.3g} GB to solve "
         f"({law}, fitted to measured peaks; memory.py) but this machine has "

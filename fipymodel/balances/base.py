@@ -115,11 +115,15 @@ class Rows:
     """A balance's rows of the Newton system: ``rhs`` (minus the residual of each
     row group, scaled like its rows) and the Jacobian ``blocks`` keyed by
     ``(row group, unknown or FLUX)``; the flux owner also gives the Jacobian
-    of the face fluxes with respect to its unknowns (``flux_jacobian``)."""
+    of the face fluxes with respect to its unknowns (``flux_jacobian``) and
+    may give a sparser stand-in for some of its parts (``preconditioner_flux``):
+    the factorised preconditioner is built with those, GMRES solves with the
+    exact ones."""
 
     rhs: dict[str, np.ndarray]
     blocks: dict[tuple[str, str], sp.spmatrix]
     flux_jacobian: dict[str, sp.spmatrix] | None = None
+    preconditioner_flux: dict[str, sp.spmatrix] | None = None
 
 
 class Linearization:

@@ -151,10 +151,19 @@ class FlowBalance(Balance):
         """Nested-dissection order of the rows of :attr:`system_unknowns` (for the LU):
         separators as wide as the Jacobian's reach, 2 cells (the Rhie-Chow flux's
         averaged cell gradients), 1 with the compact Jacobian."""
+        return self._order(width=1 if self.compact_jacobian else 2)
+
+    @functools.cached_property
+    def preconditioner_order(self) -> np.ndarray:
+        """The order of the factorised preconditioner, the compact Jacobian
+        (``Rows.preconditioner_flux``): separators 1 cell wide."""
+        return self._order(width=1)
+
+    def _order(self, width: int) -> np.ndarray:
         grid = self.disc.grid
         ij = np.stack([grid.cell_index % grid.nx, grid.cell_index // grid.nx], axis=1)
         extra = sum(size for _, size in self.system_unknowns) - 3 * self.disc.nc
-        return unknown_ordering(ij, fields=3, extra=extra, width=1 if self.compact_jacobian else 2)
+        return unknown_ordering(ij, fields=3, extra=extra, width=width)
 
     def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
         return self.linearize(state, ctx).residuals
@@ -231,12 +240,18 @@ class FlowBalance(Balance):
             for key, block in self.spin.momentum_blocks(columns).items():
                 blocks[key] = block if blocks.get(key) is None else (blocks[key] + block).tocsr()
         Fu, Fw, Fp, _ = disc.flux_operator(D)
+        # the Rhie-Chow flux without its averaged cell-gradient part: a 5-point
+        # pressure stencil, far less LU fill (paper n = 200: 23.6 M entries in L + U
+        # and 1.1 s against 57.6 M and 4.3 s); the residual keeps the full flux, so
+        # the converged answer is unchanged.  The compact Jacobian uses it in the
+        # Newton step (linear convergence); the full one only in the factorised
+        # preconditioner of GMRES (Newton's convergence, GMRES to 1e-10 in 17
+        # iterations on the first fine-grid system at n = 200)
+        compact = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
         if self.compact_jacobian:
-            # the Rhie-Chow flux without its averaged cell-gradient part: a
-            # 5-point pressure stencil, far less LU fill; the residual keeps
-            # the full flux, so the converged answer is unchanged
-            Fp = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
-        return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian})
+            return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": compact, **flux_jacobian})
+        return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian},
+                    preconditioner_flux={"p": compact})
 
     def _viscous_derivative(self, state: State, name: str):
         """d(R_x, R_y)/d(name) through eta: -S diag(A_f stress_f) interp diag(d eta/d name)."""

@@ -221,6 +221,12 @@ class DirectSolver:
         return self._lu
 
     @property
+    def factor_entries(self) -> int | None:
+        """Entries in L + U of the kept SuperLU factorisation (None: none kept, or PARDISO)."""
+        lu = getattr(self._lu, "lu", None)
+        return None if lu is None else int(lu.L.nnz + lu.U.nnz)
+
+    @property
     def has_factorization(self) -> bool:
         """Whether a factorisation is kept (to precondition the next system)."""
         return self._lu is not None
@@ -259,13 +265,18 @@ class DirectSolver:
         return x
 
     def solve(self, b: np.ndarray, A: sp.spmatrix | None = None,
-              rtol: float | None = None) -> np.ndarray:
+              rtol: float | None = None, factor: sp.spmatrix | None = None) -> np.ndarray:
         """Solve ``A x = b`` (``A=None``: with the kept factorisation); with ``reuse``,
-        GMRES stops at the relative residual ``rtol`` (default ``krylov_rtol``)."""
+        GMRES stops at the relative residual ``rtol`` (default ``krylov_rtol``),
+        preconditioned by the kept factorisation, else by a new one of ``factor``
+        (a sparser matrix near ``A``), else ``A`` is factorised and solved directly."""
         x = None
+        rtol = self.krylov_rtol if rtol is None else rtol
         if A is not None and self.reuse and self._lu is not None:
-            x = self._krylov(A, np.asarray(b, dtype=float),
-                             self.krylov_rtol if rtol is None else rtol)
+            x = self._krylov(A, np.asarray(b, dtype=float), rtol)
+        if x is None and A is not None and self.reuse and factor is not None:
+            self.factorize(factor)
+            x = self._krylov(A, np.asarray(b, dtype=float), rtol)
         if x is None:
             if A is not None:
                 self.factorize(A)

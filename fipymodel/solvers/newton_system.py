@@ -12,7 +12,10 @@ Jacobian ``dF / d(vx, vy, p)`` here, so the momentum convection, continuity
 and every transported balance reach the flow unknowns the same way.
 
 Solve: the flow block ``K`` is factorised (SuperLU/PARDISO; with ``reuse``
-the last factorisation preconditions GMRES on the new K); with other
+the last factorisation preconditions GMRES on the new K, and a new one is of
+the compact Jacobian, ``Rows.preconditioner_flux``: a quarter of the full
+one's factorisation time, while GMRES keeps Newton's step; the full K is
+factorised only when GMRES fails on it); with other
 balances the whole system goes to GMRES with the block Gauss-Seidel
 preconditioner ``[[K, 0], [C, A]]`` (one K solve and one LU solve of the
 small transport block per iteration).  If GMRES fails (a strong two-way
@@ -129,18 +132,33 @@ class NewtonSystem:
             for (row, col), block in part.blocks.items():
                 if col != FLUX:
                     blocks[(row, col)] = _add(blocks.get((row, col)), block)
+        stand_in = flow_rows.preconditioner_flux or {}
+        direct = dict(blocks)                 # the blocks without the flux chain
+        changed = {}                          # the preconditioner's blocks that differ
         for part in rows:
             for (row, col), block in part.blocks.items():
                 if col == FLUX:
                     for name, dF in flow_rows.flux_jacobian.items():
                         blocks[(row, name)] = _add(blocks.get((row, name)), block @ dF)
-        return flow_cols, other_cols, sizes, blocks, rhs
+                        if name in stand_in:
+                            changed[(row, name)] = _add(changed.get((row, name), direct.get((row, name))),
+                                                        block @ stand_in[name])
+        preconditioner = {**blocks, **changed} if stand_in else None
+        return flow_cols, other_cols, sizes, blocks, rhs, preconditioner
 
     def matrix(self) -> sp.csr_matrix:
         """The whole Jacobian (flow and other balances' unknowns, in the system's order)."""
-        flow_cols, other_cols, sizes, blocks, _ = self._assemble()
+        flow_cols, other_cols, sizes, blocks, _, _ = self._assemble()
         cols = flow_cols + other_cols
         return _block_matrix(cols, cols, blocks, sizes)
+
+    def flow_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix | None]:
+        """The flow block ``K`` and the matrix a direct solver factorises to precondition
+        GMRES on it (``K`` with the flux Jacobian's stand-in, ``Rows.preconditioner_flux``;
+        None without one)."""
+        flow_cols, _, sizes, blocks, _, stand_in = self._assemble()
+        return (_block_matrix(flow_cols, flow_cols, blocks, sizes),
+                None if stand_in is None else _block_matrix(flow_cols, flow_cols, stand_in, sizes))
 
     def correction(self, solver: DirectSolver | IterativeSolver, timings: Timings,
                    rtol: float | None = None) -> dict[str, np.ndarray]:
@@ -150,10 +168,16 @@ class NewtonSystem:
         An :class:`IterativeSolver` solves the whole system by block-preconditioned
         GMRES (``iterative.py``; default ``rtol`` 1e-10)."""
         t0 = time.perf_counter()
-        flow_cols, other_cols, sizes, blocks, rhs = self._assemble()
+        flow_cols, other_cols, sizes, blocks, rhs, stand_in = self._assemble()
         K = _block_matrix(flow_cols, flow_cols, blocks, sizes)
+        # the factorised preconditioner: the flow block with the flux Jacobian's
+        # sparser stand-in (Rows.preconditioner_flux), where GMRES corrects it
+        P = None
+        if stand_in is not None and isinstance(solver, DirectSolver) and solver.reuse:
+            P = _block_matrix(flow_cols, flow_cols, stand_in, sizes)
         if isinstance(solver, DirectSolver):
-            solver.ordering = self.model.flow.fill_reducing_order
+            flow = self.model.flow
+            solver.ordering = flow.fill_reducing_order if P is None else flow.preconditioner_order
         rhs_flow = np.concatenate([rhs[c] for c in flow_cols])
         coupling = None
         if other_cols:
@@ -169,7 +193,7 @@ class NewtonSystem:
             self.gmres_fallback = coupling is not None and y is None
             return {**split(x, flow_cols), **({} if y is None else split(y, other_cols))}
         if coupling is None:
-            return split(solver.solve(rhs_flow, K, rtol=rtol), flow_cols)
+            return split(solver.solve(rhs_flow, K, rtol=rtol, factor=P), flow_cols)
         B, C, A, r_other = coupling
         block_rtol = BLOCK_RTOL if rtol is None else rtol
         if solver.reuse and solver.has_factorization:
@@ -178,6 +202,14 @@ class NewtonSystem:
                                               rtol=block_rtol)
             if result is not None:
                 return {**split(result[0], flow_cols), **split(result[1], other_cols)}
+        result = None
+        if P is not None:
+            solver.factorize(P)
+            result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other,
+                                              rtol=block_rtol)
+        if result is not None:
+            return {**split(result[0], flow_cols), **split(result[1], other_cols)}
+        solver.ordering = self.model.flow.fill_reducing_order
         solver.factorize(K)
         first = solver.solve(rhs_flow)
         result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first,

@@ -102,3 +102,15 @@ def test_without_reuse_the_full_jacobian_is_factorised():
     solver = DirectSolver(backend="superlu", reuse=False)
     system.correction(solver, Timings())
     assert solver.factorizations == 1 and solver.krylov_iterations == 0
+
+
+def test_auto_factorises_with_superlu_even_where_pardiso_is_installed(monkeypatch):
+    """With the compact preconditioner SuperLU is the faster direct solver here (paper
+    n = 200: 8.9 s against PARDISO's 14.9 s; README "Speed"), so ``auto`` never takes
+    PARDISO; by name it still does."""
+    import scipy.sparse as sp
+    import fipymodel.solvers.linear as linear
+    monkeypatch.setattr(linear, "available_backends", lambda: ("superlu", "pardiso"))
+    solver = DirectSolver(backend="auto")
+    solver.factorize(sp.diags([-1.0, 4.0, -1.0], [-1, 0, 1], shape=(70_000, 70_000), format="csc"))
+    assert solver.used_backend == "superlu"

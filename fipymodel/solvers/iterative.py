@@ -55,7 +55,7 @@ import scipy.sparse.linalg as spla
 from fipymodel.geometry import memory
 from fipymodel.parameter import ParameterError
 from fipymodel.solvers.krylov import KrylovResult, gmres
-from fipymodel.solvers.linear import (AUTO_PARDISO_SIZE, DirectSolver, LinearSolveError,
+from fipymodel.solvers.linear import (LARGE_SYSTEM, DirectSolver, LinearSolveError,
                                       fix_mmap_threshold)
 from fipymodel.solvers.report import LinearStats
 
@@ -163,7 +163,7 @@ class IterativeSolver:
         if K.shape[0] != 3 * nc:
             raise ParameterError(CLOSED_DOMAIN)
         rtol = DEFAULT_RTOL if rtol is None else rtol
-        if K.shape[0] > AUTO_PARDISO_SIZE:     # a large system: freed arrays go back to the OS
+        if K.shape[0] > LARGE_SYSTEM:          # a large system: freed arrays go back to the OS
             fix_mmap_threshold()
         t0 = time.perf_counter()
         blocks = None if coupling is None else coupling[:3]

@@ -6,17 +6,18 @@ Backends:
 
 ``superlu`` (always there): SciPy's SuperLU with the caller's ordering
     (the flow block: nested dissection on the grid, ``geometry/ordering.py``;
-    paper n = 200: 4.7 s per factorisation) or else ``MMD_AT_PLUS_A`` (8.2 s;
+    paper n = 200: 4.7 s per factorisation of the full Jacobian, 1.1 s of the
+    compact one that preconditions it) or else ``MMD_AT_PLUS_A`` (8.2 s;
     COLAMD 14 s) and a small diagonal pivot threshold (FIPY_NOTES.md), on the
     row- and column-equilibrated matrix (a viscosity contrast of 1e6 made
     the unscaled factorisation 140x slower).
-``pardiso`` (``pip install fipymodel[fast]``): Intel MKL PARDISO through
-    pypardiso, nested-dissection ordering, both cores (2.0 s at n = 200).
-``auto``: pardiso for systems above ``AUTO_PARDISO_SIZE`` unknowns when
-    importable (below that its per-factorisation overhead loses: 3.6 s
-    against 0.6 s for the paper scene at n = 25), else superlu; the
-    iterative path above 100,000 cells or where the direct one would not
-    fit (``geometry.memory.iterative_path``).
+``pardiso`` (``pip install fipymodel[fast]``, by name only): Intel MKL
+    PARDISO through pypardiso, nested-dissection ordering, both cores (2.0 s
+    for the full Jacobian at n = 200, 1.0 s for the compact one, whose solves
+    take 50 ms against SuperLU's 39 ms: paper n = 200 steady 14.9 s against
+    8.9 s, paper-startup 307 s against 232 s).
+``auto``: superlu, or the iterative path above 100,000 cells or where the
+    direct one would not fit (``geometry.memory.iterative_path``).
 ``iterative``: not a factorisation: GMRES with an AMG block preconditioner
     (``iterative.py``; ``iterative.make_linear_solver`` builds either kind).
 
@@ -47,15 +48,15 @@ __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backe
 #: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)
 LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterative"), "auto",
                        "linear solver of the coupled solver: sparse direct (superlu, pardiso) or "
-                       "GMRES with AMG (iterative; not a closed domain); auto: pardiso if installed, "
+                       "GMRES with AMG (iterative; not a closed domain); auto: superlu, or "
                        "iterative above 100,000 cells or where the direct path's memory "
                        "estimate exceeds "
                        f"{100 * AUTO_ITERATIVE_FRACTION:.0f} % of the machine's",
                        used_by="newton")
 
 
-#: unknowns above which ``auto`` prefers PARDISO
-AUTO_PARDISO_SIZE = 60_000
+#: unknowns above which a factorisation is large (its freed memory goes back to the OS)
+LARGE_SYSTEM = 60_000
 
 #: _QUIET_KRYLOV: GMRES on the matrix of a far-off Newton iterate may overflow
 #: inside SciPy; its answer is checked (finite, residual reached) and a failed
@@ -195,18 +196,12 @@ class DirectSolver:
             raise ValueError("linear backend 'pardiso' needs pypardiso: "
                              "pip install 'fipymodel[fast]'")
 
-    def _backend_for(self, A) -> str:
-        if self.backend != "auto":
-            return self.backend
-        big = A.shape[0] > AUTO_PARDISO_SIZE
-        return "pardiso" if big and "pardiso" in available_backends() else "superlu"
-
     def factorize(self, A: sp.spmatrix):
         t = time.perf_counter()
         self.release()
-        if A.shape[0] > AUTO_PARDISO_SIZE:
+        if A.shape[0] > LARGE_SYSTEM:
             fix_mmap_threshold()
-        self.used_backend = self._backend_for(A)
+        self.used_backend = "superlu" if self.backend == "auto" else self.backend
         try:
             if self.used_backend == "pardiso":
                 self._lu = _Pardiso(A)

@@ -61,10 +61,15 @@ def test_memory_check_happens_at_model_build(monkeypatch):
 
 def test_memory_estimate_matches_the_measured_peaks():
     """Peaks of `/usr/bin/time -v fipymodel run paper --n N` (SuperLU, nested dissection,
-    2026-12-15): 0.246, 0.411, 1.138 GB at n = 50, 100, 200 and 2.62 GB at n = 400 (compact
-    Jacobian, --set linear_solver=superlu)."""
+    at 4388245, the full Jacobian factorised): 0.246, 0.411, 1.138 GB at n = 50, 100, 200 and
+    2.62 GB at n = 400 (compact Jacobian, --set linear_solver=superlu)."""
     for cells, peak in ((2260, 0.246e9), (9070, 0.411e9), (36340, 1.138e9), (145480, 2.62e9)):
         assert memory.estimate_peak_bytes(cells) == pytest.approx(peak, rel=0.03)
+    # those peaks are the full Jacobian's factorisation, which the direct path now makes only
+    # when GMRES fails on the compact preconditioner; without that fallback (b0cf4e5): 0.250,
+    # 0.409, 0.808 GB, at most the estimate plus its 3 % fit error
+    for cells, peak in ((2260, 0.250e9), (9070, 0.409e9), (36340, 0.808e9)):
+        assert peak <= 1.03 * memory.estimate_peak_bytes(cells)
 
 
 @pytest.mark.parametrize("content, words", [

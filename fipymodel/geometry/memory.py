@@ -11,6 +11,10 @@ ordering, the default install, 2026-12-15: 0.246, 0.411, 1.138 GB at n = 50, 100
 and 0.57 of the factor part with the compact Jacobian that ``jacobian="auto"``
 takes above 300,000 flow unknowns on the direct path (n = 400,
 ``--set linear_solver=superlu``: 2.62 GB measured; n = 800: 11.0 GB estimated).
+The full Jacobian's Newton step now factorises the compact Jacobian as GMRES's
+preconditioner and the full one only when that GMRES fails; the estimate keeps
+that fallback's peak (an upper bound, not a budget): without it the peaks are
+0.250, 0.409, 0.808 GB at n = 50, 100, 200 (b0cf4e5).
 Scenes without J need less.  The estimate refuses grids that cannot fit
 (n = 4000: about 500 GB) before an out-of-memory kill could end the run
 without a word; it is not a budget.

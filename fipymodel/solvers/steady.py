@@ -59,9 +59,11 @@ log = logging.getLogger("fipymodel")
 #: a coarse level only makes a first guess: it is solved to this tolerance (or the
 #: scene's, if looser), far below its own discretisation error (~1e-2) and above
 #: round-off; the requested grid then meets the scene's tolerance.  Paper n = 200:
-#: coarse iterations 9, 5, 4 -> 7, 4, 3 against 1e-12, the same 3 fine iterations,
-#: fields equal to 4e-10 (2-3 s of 16 s)
-COARSE_TOLERANCE = 1e-5
+#: coarse iterations 9, 5, 4 at 1e-8, 7, 4, 3 at 1e-5, 5, 2, 3 at 1e-3, the same 3
+#: fine iterations; fields equal to 4e-10 (1e-5) and 1.3e-10 (1e-3, against 1e-5);
+#: 9.10 -> 8.15 s from 1e-5 to 1e-3 (benchmark_steady.py --baseline a6a3d8a, paper
+#: and paper-micropolar at n = 100, 200: 0.90-0.98, the same fine iterations)
+COARSE_TOLERANCE = 1e-3
 #: reasons a pseudo-transient start cannot cure: a broken law stays broken,
 #: and a solution outside the bounds stays outside
 NOT_RETRIED = ("diverged-law", "diverged-bounds")

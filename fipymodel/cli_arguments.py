@@ -72,9 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="stop a --scheduler study when no worker is connected this long "
                             "(default 60; connecting takes at most 10 s)")
     study.add_argument("--quiet", action="store_true")
-    scenes = sub.add_parser("scenes", help="list the built-in scenes")
-    params = sub.add_parser("parameters", help="list every scene parameter: default, allowed "
-                                                "range, unit, user and meaning")
+    sub.add_parser("scenes", help="list the built-in scenes")
+    sub.add_parser("parameters", help="list every scene parameter: default, allowed range, unit, "
+                                      "user and meaning")
     describe = sub.add_parser("describe", help="print the equations as assembled")
     scene_args(describe)
     plot = sub.add_parser("plot", help="map one field of a result file to a PNG")

@@ -6,7 +6,6 @@ its fields equal the funnel's to rounding (1e-12 relative: the same matrices
 in the same order).
 """
 
-import dataclasses
 import json
 import math
 import re

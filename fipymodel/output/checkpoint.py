@@ -154,10 +154,12 @@ def checkpoint_from_result(ds: xr.Dataset, model, times: list[float]) -> Checkpo
         relative_change_last_snapshots=float(a["relative_change_last_snapshots"]),
         relative_change_times=None if isinstance(changed, str) else tuple(map(float, changed)),
         initial_state=a["initial_state"],
-        linear=LinearStats(a["linear_backend"], int(a["linear_factorizations"]),
-                           int(a["linear_solves"]), int(a["linear_krylov_iterations"]),
-                           float(a["resume_linear_factor_time_s"]),
-                           float(a["resume_linear_solve_time_s"])),
+        linear=LinearStats(backend=a["linear_backend"],
+                           factorizations=int(a["linear_factorizations"]),
+                           solves=int(a["linear_solves"]),
+                           krylov_iterations=int(a["linear_krylov_iterations"]),
+                           factor_time=float(a["resume_linear_factor_time_s"]),
+                           solve_time=float(a["resume_linear_solve_time_s"])),
         wall_time=float(a["wall_time_s"]))
     last = records[-1]
     log = StepLog(tolerance=float(a["tolerance"]), steps=report.steps,

@@ -57,7 +57,7 @@ from fipymodel.parameter import ParameterError
 from fipymodel.solvers.krylov import KrylovResult, gmres
 from fipymodel.solvers.linear import (LARGE_SYSTEM, DirectSolver, LinearSolveError,
                                       fix_mmap_threshold)
-from fipymodel.solvers.report import LinearStats
+from fipymodel.solvers.report import LinearWork
 
 __all__ = ["BlockPreconditioner", "IterativeSolver", "KrylovSolveError", "make_linear_solver"]
 
@@ -138,18 +138,13 @@ class BlockPreconditioner:
 
 
 @dataclass
-class IterativeSolver:
-    """GMRES with :class:`BlockPreconditioner`; the counters of :class:`LinearStats`
+class IterativeSolver(LinearWork):
+    """GMRES with :class:`BlockPreconditioner`; the counts of :class:`LinearWork`
     (a preconditioner setup counts as a factorisation)."""
 
     restart: int = RESTART
     max_iterations: int = MAX_ITERATIONS
     used_backend: str = "iterative"
-    factorizations: int = 0
-    solves: int = 0
-    krylov_iterations: int = 0
-    factor_time: float = 0.0
-    solve_time: float = 0.0
 
     def solve_system(self, K: sp.spmatrix, rhs_flow: np.ndarray, nc: int, coupling=None,
                      rtol: float | None = None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -204,10 +199,6 @@ class IterativeSolver:
 
     def release(self) -> None:
         """Nothing is kept between systems (the interface of ``DirectSolver``)."""
-
-    def stats(self) -> LinearStats:
-        return LinearStats(self.used_backend, self.factorizations, self.solves,
-                           self.krylov_iterations, self.factor_time, self.solve_time)
 
 
 def make_linear_solver(backend: str, *, cells: int, closed: bool,

@@ -40,7 +40,7 @@ import scipy.sparse.linalg as spla
 
 from fipymodel.geometry.memory import AUTO_ITERATIVE_FRACTION
 from fipymodel.parameter import choice
-from fipymodel.solvers.report import LinearStats
+from fipymodel.solvers.report import LinearWork
 
 __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
            "block_gauss_seidel_gmres"]
@@ -167,8 +167,9 @@ class _Pardiso:
 
 
 @dataclass
-class DirectSolver:
-    """Direct sparse solves, optionally reused as a GMRES preconditioner."""
+class DirectSolver(LinearWork):
+    """Direct sparse solves, optionally reused as a GMRES preconditioner; the counts of
+    :class:`LinearWork`."""
 
     backend: str = "superlu"
     permc_spec: str = "MMD_AT_PLUS_A"
@@ -176,12 +177,7 @@ class DirectSolver:
     reuse: bool = False
     krylov_rtol: float = 1e-8
     krylov_maxiter: int = 25
-    factor_time: float = 0.0
-    solve_time: float = 0.0
     used_backend: str = "none"
-    factorizations: int = 0
-    solves: int = 0
-    krylov_iterations: int = 0
     #: a fill-reducing permutation of the unknowns for SuperLU (``geometry/ordering.py``),
     #: used for matrices of its size; PARDISO orders by itself
     ordering: np.ndarray | None = field(default=None, repr=False)
@@ -287,9 +283,6 @@ class DirectSolver:
         """The kept factorisation's solve of ``b`` (a preconditioner; not counted)."""
         return self._lu.solve(np.asarray(b, dtype=float))
 
-    def stats(self) -> LinearStats:
-        return LinearStats(self.used_backend, self.factorizations, self.solves,
-                           self.krylov_iterations, self.factor_time, self.solve_time)
 
 
 def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, rhs_J, *,

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["CoarseLevel", "ContinuationReport", "Counters", "LinearStats", "SolveReport",
-           "Timings", "TransientReport", "SnapshotRecord"]
+__all__ = ["CoarseLevel", "ContinuationReport", "Counters", "LinearStats", "LinearWork",
+           "SolveReport", "Timings", "TransientReport", "SnapshotRecord"]
 
 
 def _add_fields(into, other, names):
@@ -46,23 +46,41 @@ class Timings:
                 - self.coarse_levels - self.continuation)
 
 
-@dataclass
-class LinearStats:
-    """Work of the sparse direct solver (and the Krylov iterations it preconditioned), or
-    of the iterative path (``backend="iterative"``: ``factorizations`` counts its
-    preconditioner setups, ``factor_time`` their time)."""
+#: the counts of :class:`LinearWork`
+LINEAR_COUNTS = ("factorizations", "solves", "krylov_iterations", "factor_time", "solve_time")
 
-    backend: str = "none"
+
+@dataclass
+class LinearWork:
+    """What a linear solver counts (``DirectSolver``, ``IterativeSolver``, which name the
+    backend they used as ``used_backend``); :meth:`stats` is the report of it."""
+
     factorizations: int = 0
     solves: int = 0
     krylov_iterations: int = 0
     factor_time: float = 0.0
     solve_time: float = 0.0
 
+    def stats(self) -> "LinearStats":
+        return LinearStats(backend=self.used_backend,
+                           **{name: getattr(self, name) for name in LINEAR_COUNTS})
+
+
+@dataclass
+class LinearStats(LinearWork):
+    """Work of the sparse direct solver (and the Krylov iterations it preconditioned), or
+    of the iterative path (``backend="iterative"``: ``factorizations`` counts its
+    preconditioner setups, ``factor_time`` their time)."""
+
+    backend: str = "none"
+
+    @property
+    def used_backend(self) -> str:
+        return self.backend
+
     def __iadd__(self, other: "LinearStats") -> "LinearStats":
         self.backend = other.backend if self.backend == "none" else self.backend
-        return _add_fields(self, other, ("factorizations", "solves", "krylov_iterations",
-                                         "factor_time", "solve_time"))
+        return _add_fields(self, other, LINEAR_COUNTS)
 
 
 @dataclass

@@ -237,21 +237,11 @@ class DirectSolver(LinearWork):
     def _krylov(self, A, b, rtol: float):
         """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
         t = time.perf_counter()
-        count = [0]
-
-        def precondition(r):
-            count[0] += 1
-            return self._lu.solve(np.asarray(r, dtype=float))
-
-        M = spla.LinearOperator(A.shape, matvec=precondition)
-        with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
-            x, info = spla.gmres(A, b, M=M, rtol=rtol, atol=0.0,
-                                 restart=self.krylov_maxiter, maxiter=1)
+        M = spla.LinearOperator(A.shape, matvec=lambda r: self._lu.solve(np.asarray(r, dtype=float)))
+        x, iterations = capped_gmres(A, b, M, rtol=rtol, limit=self.krylov_maxiter)
         self.solve_time += time.perf_counter() - t
-        self.krylov_iterations += count[0]
-        if info != 0 or not np.all(np.isfinite(x)):
-            return None
-        if np.linalg.norm(A @ x - b) > 10 * rtol * max(np.linalg.norm(b), 1e-300):
+        self.krylov_iterations += iterations
+        if x is None or np.linalg.norm(A @ x - b) > 10 * rtol * max(np.linalg.norm(b), 1e-300):
             return None
         return x
 
@@ -318,13 +308,46 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
     x0 = None
     if first_flow is not None:
         x0 = np.concatenate([first_flow, lu_J.solve(rhs_J - C @ first_flow)])
-    count = [0]
-    with np.errstate(over="ignore", invalid="ignore"):          # see _QUIET_KRYLOV
-        sol, info = spla.gmres(M, b, x0=x0, M=P, rtol=rtol, atol=0.0, restart=maxiter,
-                               maxiter=1, callback=lambda _: count.__setitem__(0, count[0] + 1),
-                               callback_type="pr_norm")
+    sol, iterations = capped_gmres(M, b, P, rtol=rtol, limit=maxiter, x0=x0)
     flow_solver.solve_time += time.perf_counter() - t
-    flow_solver.krylov_iterations += count[0]
-    if info != 0 or not np.all(np.isfinite(sol)):
+    flow_solver.krylov_iterations += iterations
+    if sol is None:
         return None
     return sol[:n_flow], sol[n_flow:]
+
+
+class _IterationCap(Exception):
+    """Raised from GMRES's callback when the iteration budget is spent."""
+
+
+#: restart cycles GMRES may begin within its iteration budget: SciPy's GMRES is
+#: left-preconditioned, so a cycle can end with the preconditioned residual at
+#: ``rtol`` and the true one above it; the next cycle then tightens its inner
+#: tolerance and usually ends in a few iterations (the old single cycle called
+#: that a failure and factorised afresh: paper-startup n = 100, 8 of its 14
+#: GMRES failures after 2-12 iterations)
+RESTART_CYCLES = 4
+
+
+def capped_gmres(A, b, M, *, rtol: float, limit: int, x0=None):
+    """SciPy GMRES (left preconditioner ``M``) to ``|b - A x| <= rtol |b|`` in at most
+    ``limit`` iterations (restart cycles of ``limit``, at most ``RESTART_CYCLES``).
+
+    Returns ``(x, iterations)``, ``x`` None if the budget ran out or the answer
+    is not finite."""
+    count = [0]
+
+    def tally(_):
+        count[0] += 1
+        if count[0] > limit:
+            raise _IterationCap
+
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
+            x, info = spla.gmres(A, b, x0=x0, M=M, rtol=rtol, atol=0.0, restart=limit,
+                                 maxiter=RESTART_CYCLES, callback=tally, callback_type="pr_norm")
+    except _IterationCap:
+        return None, count[0]
+    if info != 0 or not np.all(np.isfinite(x)):
+        return None, count[0]
+    return x, count[0]

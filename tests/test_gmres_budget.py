@@ -1,0 +1,52 @@
+"""GMRES with an iteration budget over several restart cycles (``linear.capped_gmres``).
+
+SciPy's GMRES is left-preconditioned: a restart cycle ends when the
+*preconditioned* residual reaches ``rtol``, and the true residual can still be
+far above it.  One cycle called that a failure (and the caller factorised
+afresh); within the budget the next cycle tightens its inner tolerance and
+finishes.  The budget is a count of iterations over all cycles.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+import fipymodel as fm
+from fipymodel.solvers.linear import RESTART_CYCLES, capped_gmres
+
+
+def _badly_scaled_preconditioner(n=100):
+    """A = I, M = diag(w): half the rows weighted 1, half 1e-6 (each within 1 %).
+
+    ``|M r|`` then hardly sees the second half's residual: the first cycle
+    stops with those rows unresolved."""
+    rng = np.random.default_rng(0)
+    w = np.where(np.arange(n) < n // 2, 1.0, 1e-6) * (1 + 1e-2 * rng.uniform(-1, 1, n))
+    return (sp.identity(n, format="csr"), spla.LinearOperator((n, n), matvec=lambda r: w * r),
+            np.ones(n))
+
+
+def test_a_second_cycle_reaches_the_true_residual():
+    A, M, b = _badly_scaled_preconditioner()
+    x, info = spla.gmres(A, b, M=M, rtol=1e-8, atol=0.0, restart=40, maxiter=1)
+    one_cycle = np.linalg.norm(A @ x - b) / np.linalg.norm(b)
+    assert info != 0 and one_cycle > 1e-4            # measured 4.4e-3: one cycle fails
+    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=40)
+    assert y is not None and iterations <= 40       # measured 21
+    assert np.linalg.norm(A @ y - b) <= 1e-8 * np.linalg.norm(b)
+
+
+def test_the_budget_counts_iterations_over_all_cycles():
+    A, M, b = _badly_scaled_preconditioner()
+    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=5)
+    assert y is None and iterations == 6              # the sixth iteration stops it
+    assert RESTART_CYCLES >= 2
+
+
+def test_the_startup_keeps_its_factorisation_through_such_cycles():
+    """paper-startup n = 20 to t = 0.105: with one cycle per GMRES call the kept
+    factorisation was replaced after cycles that ended on the preconditioned
+    residual (measured at n = 100: 15 factorisations to t = 120, 7 with the budget)."""
+    ds = fm.solve(fm.scene("paper-startup", n=20, t_end=0.105, snapshots=(0.0525, 0.105)))
+    assert ds.attrs["reason"] == "converged"
+    assert ds.attrs["linear_factorizations"] <= 3, ds.attrs["linear_factorizations"]

@@ -11,7 +11,7 @@ import pytest
 import fipymodel as fm
 import fipymodel.solvers.steady as steady
 import fipymodel.solvers.transient as transient
-from fipymodel.solvers.newton_system import ETA_MAX, ETA_MIN, LANDING, forcing_term
+from fipymodel.solvers.newton_system import ETA_MAX, ETA_MIN, forcing_term
 
 
 def test_forcing_term_follows_the_convergence_rate():
@@ -26,14 +26,9 @@ def test_forcing_term_follows_the_convergence_rate():
     # (0.9 * 0.5^2 = 0.225, then capped at ETA_MAX); below 0.1 it does not act
     assert forcing_term(1e-8, 1e-4, previous_eta=0.5) == ETA_MAX
     assert forcing_term(1e-8, 1e-4, previous_eta=0.3) == pytest.approx(9e-9)
-    # within 1e3 tolerances the correction (likely the last one) aims at the linear
-    # residual LANDING * tolerance = 1e-12: eta = 1e-12 / 5e-6; 1e-12 / 1e-5 at the
-    # threshold; a residual already at the tolerance needs no more than ETA_MAX
-    assert LANDING == 1e-4
-    assert forcing_term(5e-6, 1e-3, tolerance=1e-8) == pytest.approx(2e-7)
-    assert forcing_term(1e-5, 1e-3, tolerance=1e-8) == pytest.approx(1e-7)
-    assert forcing_term(1e-9, 1e-3, tolerance=1e-8) == ETA_MAX
-    assert forcing_term(5e-4, 1e-2, tolerance=1e-8) == ETA_MAX    # above 1e3 tolerances
+    # near the tolerance the correction is solved exactly (it is likely the last one)
+    assert forcing_term(5e-6, 1e-3, tolerance=1e-8) == ETA_MIN
+    assert forcing_term(5e-4, 1e-2, tolerance=1e-8) == ETA_MAX
 
 
 def _fields_difference(a, b, names=("vx", "vy", "p", "J")) -> float:

@@ -38,8 +38,7 @@ from fipymodel.solvers.linear import DirectSolver, block_gauss_seidel_gmres
 from fipymodel.solvers.iterative import IterativeSolver
 from fipymodel.solvers.report import Timings
 
-__all__ = ["DIRECT_SIZE", "ETA_MAX", "ETA_MIN", "LANDING", "NewtonSystem", "assemble",
-           "forcing_term"]
+__all__ = ["DIRECT_SIZE", "ETA_MAX", "ETA_MIN", "NewtonSystem", "assemble", "forcing_term"]
 
 #: unknowns up to which a system whose block-GMRES failed is factorised whole
 #: (the channel-thermal and paper scenes at n = 40: 6,400 and about 18,000)
@@ -50,16 +49,11 @@ DIRECT_SIZE = 40_000
 BLOCK_RTOL = 1e-10
 #: bounds of the inexact-Newton forcing term (GMRES's relative tolerance)
 ETA_MAX, ETA_MIN = 1e-3, 1e-10
-#: residual (in tolerances) below which the correction is solved accurately: the
-#: next iterate is likely the last, and it should land where the exact Newton
-#: path does (an inexact last step leaves the answer anywhere within the
+#: residual (in tolerances) below which the correction is solved to ETA_MIN: the
+#: next iterate is likely the last, and solved exactly it lands where the exact
+#: Newton path does (an inexact last step leaves the answer anywhere within the
 #: tolerance, and J in slow wall cells is ill-conditioned: 1.8e-5 at n = 200)
 EXACT_BELOW = 1e3
-#: there GMRES aims at the linear residual LANDING * tolerance (the forcing term
-#: LANDING * tolerance / residual, within [ETA_MIN, ETA_MAX]), far below the
-#: tolerance (paper-startup n = 100: snapshots within 3.2e-8 of those solved to
-#: ETA_MIN, in 0.91 of the time; LANDING = 1e-2 moved J by 8.7e-7)
-LANDING = 1e-4
 #: Eisenstat-Walker "choice 2" constants
 EW_GAMMA, EW_ALPHA = 0.9, 2.0
 
@@ -71,14 +65,12 @@ def forcing_term(residual: float, previous: float | None = None,
     Eisenstat and Walker's choice 2, ``eta = gamma (r_k / r_{k-1})^alpha``, kept
     from falling faster than ``gamma eta_{k-1}^alpha`` when that is above 0.1
     (their safeguard) and clipped to [ETA_MIN, ETA_MAX]; ETA_MAX without a
-    previous residual.  Within ``EXACT_BELOW`` tolerances of convergence the
-    correction aims at the linear residual ``LANDING * tolerance`` instead.
-    A linearly converging Newton (the steady paper scene: ~1/20 per
-    iteration) needs no more accurate steps; a quadratic one gets tighter
-    tolerances as it converges.
+    previous residual.  A linearly converging Newton (the steady paper scene:
+    ~1/20 per iteration) needs no more accurate steps; a quadratic one gets
+    tighter tolerances as it converges.
     """
     if tolerance is not None and residual <= EXACT_BELOW * tolerance:
-        return float(min(ETA_MAX, max(ETA_MIN, LANDING * tolerance / residual)))
+        return ETA_MIN
     if previous is None or not previous > 0 or not np.isfinite(residual):
         return ETA_MAX
     eta = EW_GAMMA * (residual / previous) ** EW_ALPHA

@@ -1,4 +1,5 @@
-"""GMRES with an iteration budget over several restart cycles (``linear.capped_gmres``).
+"""GMRES with an iteration budget over several restart cycles (``linear.capped_gmres``),
+and the kept factorisation's convergence-rate test (``DirectSolver.count_krylov``).
 
 SciPy's GMRES is left-preconditioned: a restart cycle ends when the
 *preconditioned* residual reaches ``rtol``, and the true residual can still be
@@ -12,7 +13,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import fipymodel as fm
-from fipymodel.solvers.linear import RESTART_CYCLES, capped_gmres
+from fipymodel.solvers.linear import (REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN, RESTART_CYCLES,
+                                      DirectSolver, capped_gmres)
 
 
 def _badly_scaled_preconditioner(n=100):
@@ -50,3 +52,42 @@ def test_the_startup_keeps_its_factorisation_through_such_cycles():
     ds = fm.solve(fm.scene("paper-startup", n=20, t_end=0.105, snapshots=(0.0525, 0.105)))
     assert ds.attrs["reason"] == "converged"
     assert ds.attrs["linear_factorizations"] <= 3, ds.attrs["linear_factorizations"]
+
+
+def test_a_slow_gmres_marks_the_kept_factorisation_stale():
+    """The convergence-rate test: the first solve after a factorisation sets the
+    rate (iterations per decade of rtol); one REFRESH_FACTOR times slower, and above
+    REFRESH_MIN iterations, makes the next system factorise afresh."""
+    solver = DirectSolver(reuse=True)
+    A = sp.csc_matrix(sp.diags(np.linspace(1.0, 2.0, 50)))
+    solver.factorize(A)
+    assert solver.has_factorization
+    solver.count_krylov(14, 1e-10)                  # fresh: 1.4 per decade
+    solver.count_krylov(27, 1e-10)                  # 2.7 < 2 x 1.5 (the floor): kept
+    assert solver.has_factorization
+    solver.count_krylov(31, 1e-10)                  # 3.1 > 3: stale
+    assert not solver.has_factorization
+    solver.factorize(A)                             # a fresh factorisation clears it
+    assert solver.has_factorization
+    solver.count_krylov(5, 1e-3)                    # fresh: 1.7 per decade
+    solver.count_krylov(REFRESH_MIN, 1e-3)          # 3.3 per decade, but only REFRESH_MIN
+    assert solver.has_factorization
+    solver.count_krylov(REFRESH_MIN + 1, 1e-3)
+    assert not solver.has_factorization
+    assert solver.krylov_iterations == 14 + 27 + 31 + 5 + 2 * REFRESH_MIN + 1
+    assert REFRESH_FACTOR == 2.0 and REFRESH_FLOOR == 1.5
+
+
+def test_a_stale_factorisation_is_not_used_by_solve():
+    """DirectSolver.solve with a stale kept factorisation factorises the new matrix."""
+    solver = DirectSolver(reuse=True)
+    A = sp.csc_matrix(sp.diags(np.linspace(1.0, 2.0, 50)) + sp.eye(50, k=1) * 0.1)
+    b = np.ones(50)
+    x = solver.solve(b, A)
+    assert solver.factorizations == 1
+    solver.solve(b, A)                              # the kept one serves: GMRES
+    assert solver.factorizations == 1
+    solver.refresh_due = True
+    y = solver.solve(b, A)
+    assert solver.factorizations == 2
+    assert np.allclose(A @ x, b) and np.allclose(A @ y, b)

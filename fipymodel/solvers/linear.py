@@ -55,6 +55,14 @@ LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterativ
                        used_by="newton")
 
 
+#: a kept factorisation is replaced after a GMRES solve that took more than
+#: REFRESH_FACTOR times as many iterations per decade of residual reduction as
+#: its first solve (at least REFRESH_FLOOR per decade) and more than REFRESH_MIN
+#: iterations: paper-startup n = 200, the compact factorisation's first solves
+#: take 1.2-2 iterations per decade, a stale one 3-5, and then one fails at the
+#: budget (41 iterations, 2.9 s, then a factorisation all the same)
+REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN = 2.0, 1.5, 10
+
 #: unknowns above which a factorisation is large (its freed memory goes back to the OS)
 LARGE_SYSTEM = 60_000
 
@@ -181,6 +189,10 @@ class DirectSolver(LinearWork):
     #: a fill-reducing permutation of the unknowns for SuperLU (``geometry/ordering.py``),
     #: used for matrices of its size; PARDISO orders by itself
     ordering: np.ndarray | None = field(default=None, repr=False)
+    #: the kept factorisation's last GMRES was slow (``count_krylov``)
+    refresh_due: bool = field(default=False, repr=False)
+    #: iterations per decade of the first GMRES after the last factorisation
+    _fresh_rate: float | None = field(default=None, repr=False)
     _lu: object = field(default=None, repr=False)
 
     def __post_init__(self):
@@ -209,6 +221,7 @@ class DirectSolver(LinearWork):
         finally:
             self.factor_time += time.perf_counter() - t
         self.factorizations += 1
+        self.refresh_due, self._fresh_rate = False, None
         return self._lu
 
     @property
@@ -219,8 +232,23 @@ class DirectSolver(LinearWork):
 
     @property
     def has_factorization(self) -> bool:
-        """Whether a factorisation is kept (to precondition the next system)."""
-        return self._lu is not None
+        """Whether a kept factorisation preconditions the next system: one is kept
+        and its last GMRES was not slow (:meth:`count_krylov`)."""
+        return self._lu is not None and not self.refresh_due
+
+    def count_krylov(self, iterations: int, rtol: float) -> None:
+        """Count a GMRES solve preconditioned by the kept factorisation.  One that took
+        ``REFRESH_FACTOR`` times as many iterations per decade of ``rtol`` as the
+        factorisation's first solve (and more than ``REFRESH_MIN``) marks it stale:
+        the next system factorises afresh instead of running GMRES into its budget
+        (a modified Newton's convergence-rate test)."""
+        self.krylov_iterations += iterations
+        rate = iterations / max(-np.log10(max(rtol, 1e-16)), 1.0)
+        if self._fresh_rate is None:
+            self._fresh_rate = rate
+        elif iterations > REFRESH_MIN and rate > REFRESH_FACTOR * max(self._fresh_rate,
+                                                                       REFRESH_FLOOR):
+            self.refresh_due = True
 
     def release(self):
         """Drop the kept factorisation (before making the next: one in memory at a time)."""
@@ -240,7 +268,7 @@ class DirectSolver(LinearWork):
         M = spla.LinearOperator(A.shape, matvec=lambda r: self._lu.solve(np.asarray(r, dtype=float)))
         x, iterations = capped_gmres(A, b, M, rtol=rtol, limit=self.krylov_maxiter)
         self.solve_time += time.perf_counter() - t
-        self.krylov_iterations += iterations
+        self.count_krylov(iterations, rtol)
         if x is None or np.linalg.norm(A @ x - b) > 10 * rtol * max(np.linalg.norm(b), 1e-300):
             return None
         return x
@@ -253,7 +281,7 @@ class DirectSolver(LinearWork):
         (a sparser matrix near ``A``), else ``A`` is factorised and solved directly."""
         x = None
         rtol = self.krylov_rtol if rtol is None else rtol
-        if A is not None and self.reuse and self._lu is not None:
+        if A is not None and self.reuse and self.has_factorization:
             x = self._krylov(A, np.asarray(b, dtype=float), rtol)
         if x is None and A is not None and self.reuse and factor is not None:
             self.factorize(factor)
@@ -310,7 +338,7 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
         x0 = np.concatenate([first_flow, lu_J.solve(rhs_J - C @ first_flow)])
     sol, iterations = capped_gmres(M, b, P, rtol=rtol, limit=maxiter, x0=x0)
     flow_solver.solve_time += time.perf_counter() - t
-    flow_solver.krylov_iterations += iterations
+    flow_solver.count_krylov(iterations, rtol)
     if sol is None:
         return None
     return sol[:n_flow], sol[n_flow:]

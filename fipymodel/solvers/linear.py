@@ -23,8 +23,10 @@ Backends:
 
 ``reuse=True`` turns a sequence of nearby matrices (Newton iterations) into
 one factorisation plus preconditioned GMRES: the last factorisation
-preconditions the new matrix, and a fresh factorisation is made only when
-GMRES does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations.
+preconditions the new matrix, and a fresh factorisation is made when GMRES
+does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations (over up
+to ``RESTART_CYCLES`` restart cycles: ``capped_gmres``) or when the last solve
+was slow against the factorisation's first (``DirectSolver.count_krylov``).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from fipymodel.geometry.memory import AUTO_ITERATIVE_FRACTION
 from fipymodel.parameter import choice
 from fipymodel.solvers.report import LinearWork
 
-__all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
+__all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends", "capped_gmres",
            "block_gauss_seidel_gmres"]
 
 #: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)

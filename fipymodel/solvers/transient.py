@@ -28,7 +28,9 @@ the AMG block preconditioner, rebuilt per Newton iteration) by name or, for
 ``auto``, where the direct path does not fit (``memory.iterative_path``).
 paper-startup, n = 100 / 200: direct 40.8 / 231.6 s, iterative 36.8 / 244.8 s
 (82 / 83 Newton iterations against 76 / 77); snapshots within 6e-6 of each
-other (relative, p at t = 0.00105; 2e-10 at t = 105).
+other (relative, p at t = 0.00105; 2e-10 at t = 105).  Since the GMRES budget and the
+convergence-rate refresh (``linear.capped_gmres``, ``DirectSolver.count_krylov``)
+the direct path takes 172 s at n = 200 (9 factorisations instead of 21).
 """
 
 from __future__ import annotations
@@ -233,7 +235,8 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     control = StepController(start.dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
     # direct path: one factorisation serves many Newton iterations and steps: the
     # last one preconditions GMRES on the new Jacobian (the step is the Newton step
-    # to GMRES's tolerance), refreshed when GMRES fails (``DirectSolver.reuse``);
+    # to GMRES's tolerance), refreshed when its GMRES gets slow or fails
+    # (``DirectSolver.count_krylov``, ``DirectSolver.reuse``);
     # the iterative path (by name, or ``auto`` on large grids) keeps nothing
     solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed,
                                 reuse=True)

@@ -44,8 +44,8 @@ from fipymodel.geometry.memory import AUTO_ITERATIVE_FRACTION
 from fipymodel.parameter import choice
 from fipymodel.solvers.report import LinearWork
 
-__all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends", "capped_gmres",
-           "block_gauss_seidel_gmres"]
+__all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
+           "block_gauss_seidel_gmres", "capped_gmres"]
 
 #: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)
 LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterative"), "auto",
@@ -267,7 +267,7 @@ class DirectSolver(LinearWork):
     def _krylov(self, A, b, rtol: float):
         """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
         t = time.perf_counter()
-        M = spla.LinearOperator(A.shape, matvec=lambda r: self._lu.solve(np.asarray(r, dtype=float)))
+        M = spla.LinearOperator(A.shape, matvec=self.apply_factorization)
         x, iterations = capped_gmres(A, b, M, rtol=rtol, limit=self.krylov_maxiter)
         self.solve_time += time.perf_counter() - t
         self.count_krylov(iterations, rtol)

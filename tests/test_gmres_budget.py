@@ -5,7 +5,8 @@ SciPy's GMRES is left-preconditioned: a restart cycle ends when the
 *preconditioned* residual reaches ``rtol``, and the true residual can still be
 far above it.  One cycle called that a failure (and the caller factorised
 afresh); within the budget the next cycle tightens its inner tolerance and
-finishes.  The budget is a count of iterations over all cycles.
+finishes.  The budget is a count of iterations over all cycles.  A time
+march runs ``RESTART_CYCLES`` cycles; steady solves keep one (linear.py says why).
 """
 
 import numpy as np
@@ -13,6 +14,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import fipymodel as fm
+from fipymodel.solvers.iterative import make_linear_solver
 from fipymodel.solvers.linear import (REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN, RESTART_CYCLES,
                                       DirectSolver, capped_gmres)
 
@@ -33,16 +35,24 @@ def test_a_second_cycle_reaches_the_true_residual():
     x, info = spla.gmres(A, b, M=M, rtol=1e-8, atol=0.0, restart=40, maxiter=1)
     one_cycle = np.linalg.norm(A @ x - b) / np.linalg.norm(b)
     assert info != 0 and one_cycle > 1e-4            # measured 4.4e-3: one cycle fails
-    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=40)
+    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=40, cycles=RESTART_CYCLES)
     assert y is not None and iterations <= 40       # measured 21
     assert np.linalg.norm(A @ y - b) <= 1e-8 * np.linalg.norm(b)
+    # one cycle (the steady solver's): the same failure as SciPy's single cycle
+    assert capped_gmres(A, b, M, rtol=1e-8, limit=40, cycles=1)[0] is None
 
 
 def test_the_budget_counts_iterations_over_all_cycles():
     A, M, b = _badly_scaled_preconditioner()
-    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=5)
+    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=5, cycles=RESTART_CYCLES)
     assert y is None and iterations == 6              # the sixth iteration stops it
     assert RESTART_CYCLES >= 2
+
+
+def test_only_the_march_runs_several_cycles():
+    assert DirectSolver().krylov_cycles == 1
+    assert make_linear_solver("auto", cells=1000, closed=False, reuse=True,
+                              krylov_cycles=RESTART_CYCLES).krylov_cycles == RESTART_CYCLES
 
 
 def test_the_startup_keeps_its_factorisation_through_such_cycles():

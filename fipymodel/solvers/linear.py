@@ -25,7 +25,7 @@ Backends:
 one factorisation plus preconditioned GMRES: the last factorisation
 preconditions the new matrix, and a fresh factorisation is made when GMRES
 does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations (over up
-to ``RESTART_CYCLES`` restart cycles: ``capped_gmres``) or when the last solve
+to ``krylov_cycles`` restart cycles: ``capped_gmres``) or when the last solve
 was slow against the factorisation's first (``DirectSolver.count_krylov``).
 """
 
@@ -187,6 +187,8 @@ class DirectSolver(LinearWork):
     reuse: bool = False
     krylov_rtol: float = 1e-8
     krylov_maxiter: int = 25
+    #: restart cycles of GMRES within its budget (``RESTART_CYCLES`` in a time march)
+    krylov_cycles: int = 1
     used_backend: str = "none"
     #: a fill-reducing permutation of the unknowns for SuperLU (``geometry/ordering.py``),
     #: used for matrices of its size; PARDISO orders by itself
@@ -268,7 +270,8 @@ class DirectSolver(LinearWork):
         """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
         t = time.perf_counter()
         M = spla.LinearOperator(A.shape, matvec=self.apply_factorization)
-        x, iterations = capped_gmres(A, b, M, rtol=rtol, limit=self.krylov_maxiter)
+        x, iterations = capped_gmres(A, b, M, rtol=rtol, limit=self.krylov_maxiter,
+                                     cycles=self.krylov_cycles)
         self.solve_time += time.perf_counter() - t
         self.count_krylov(iterations, rtol)
         if x is None or np.linalg.norm(A @ x - b) > 10 * rtol * max(np.linalg.norm(b), 1e-300):
@@ -338,7 +341,8 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
     x0 = None
     if first_flow is not None:
         x0 = np.concatenate([first_flow, lu_J.solve(rhs_J - C @ first_flow)])
-    sol, iterations = capped_gmres(M, b, P, rtol=rtol, limit=maxiter, x0=x0)
+    sol, iterations = capped_gmres(M, b, P, rtol=rtol, limit=maxiter,
+                                   cycles=flow_solver.krylov_cycles, x0=x0)
     flow_solver.solve_time += time.perf_counter() - t
     flow_solver.count_krylov(iterations, rtol)
     if sol is None:
@@ -350,18 +354,23 @@ class _IterationCap(Exception):
     """Raised from GMRES's callback when the iteration budget is spent."""
 
 
-#: restart cycles GMRES may begin within its iteration budget: SciPy's GMRES is
-#: left-preconditioned, so a cycle can end with the preconditioned residual at
-#: ``rtol`` and the true one above it; the next cycle then tightens its inner
-#: tolerance and usually ends in a few iterations (the old single cycle called
-#: that a failure and factorised afresh: paper-startup n = 100, 8 of its 14
-#: GMRES failures after 2-12 iterations)
+#: restart cycles GMRES may begin within its iteration budget in a time march
+#: (``DirectSolver.krylov_cycles``): SciPy's GMRES is left-preconditioned, so a
+#: cycle can end with the preconditioned residual at ``rtol`` and the true one
+#: above it; the next cycle then tightens its inner tolerance and usually ends
+#: in a few iterations (one cycle calls that a failure and factorises afresh:
+#: paper-startup n = 100, 8 of its 14 GMRES failures after 2-12 iterations).
+#: Steady solves keep one cycle: there such a failure leads, through the full
+#: factorisation, to the segregated J update, which some stiff steady cases
+#: need (with 4 cycles the literal law's inverted funnel, tests/test_grinding.py,
+#: took 72 Newton iterations instead of 8, and 200 with the refresh; a wrong-sign
+#: user law was stopped at iteration 54 instead of 3)
 RESTART_CYCLES = 4
 
 
-def capped_gmres(A, b, M, *, rtol: float, limit: int, x0=None):
+def capped_gmres(A, b, M, *, rtol: float, limit: int, cycles: int = 1, x0=None):
     """SciPy GMRES (left preconditioner ``M``) to ``|b - A x| <= rtol |b|`` in at most
-    ``limit`` iterations (restart cycles of ``limit``, at most ``RESTART_CYCLES``).
+    ``limit`` iterations (restart cycles of ``limit``, at most ``cycles``).
 
     Returns ``(x, iterations)``, ``x`` None if the budget ran out or the answer
     is not finite."""
@@ -375,7 +384,7 @@ def capped_gmres(A, b, M, *, rtol: float, limit: int, x0=None):
     try:
         with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
             x, info = spla.gmres(A, b, x0=x0, M=M, rtol=rtol, atol=0.0, restart=limit,
-                                 maxiter=RESTART_CYCLES, callback=tally, callback_type="pr_norm")
+                                 maxiter=cycles, callback=tally, callback_type="pr_norm")
     except _IterationCap:
         return None, count[0]
     if info != 0 or not np.all(np.isfinite(x)):

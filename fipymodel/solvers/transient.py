@@ -50,7 +50,7 @@ from fipymodel.parameter import FLOATS, choice, number, switch, used_by
 from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
                                            law_stop)
 from fipymodel.solvers.iterative import IterativeSolver, make_linear_solver
-from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.linear import RESTART_CYCLES, DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import apply_correction, transport_solver
 from fipymodel.solvers.newton_system import assemble, forcing_term
 from fipymodel.solvers.report import LinearStats, SnapshotRecord, Timings, TransientReport
@@ -239,7 +239,7 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     # (``DirectSolver.count_krylov``, ``DirectSolver.reuse``);
     # the iterative path (by name, or ``auto`` on large grids) keeps nothing
     solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed,
-                                reuse=True)
+                                reuse=True, krylov_cycles=RESTART_CYCLES)
     t0 = time.perf_counter() - start.report.wall_time
     steps_log = dataclasses.replace(start.log)
     report = copy.deepcopy(start.report)

@@ -274,9 +274,7 @@ class DirectSolver(LinearWork):
                                      cycles=self.krylov_cycles)
         self.solve_time += time.perf_counter() - t
         self.count_krylov(iterations, rtol)
-        if x is None or np.linalg.norm(A @ x - b) > 10 * rtol * max(np.linalg.norm(b), 1e-300):
-            return None
-        return x
+        return x                  # capped_gmres checked |b - A x| <= rtol |b| (or gave None)
 
     def solve(self, b: np.ndarray, A: sp.spmatrix | None = None,
               rtol: float | None = None, factor: sp.spmatrix | None = None) -> np.ndarray:

@@ -36,6 +36,9 @@ STAGNATION_RATIO = 0.5
 #: a Gram-Schmidt pass that leaves less than this share of the vector's norm is repeated
 #: (Daniel, Gragg, Kaufman and Stewart's criterion, 1/sqrt(2))
 REORTHOGONALIZE = 0.7071
+#: a new basis vector (or a pivot) at or below this share of its column's norm is round-off:
+#: the Krylov space is invariant
+BREAKDOWN = 1e-14
 
 
 @dataclass
@@ -117,7 +120,7 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
             iterations += 1
             # breakdown: the Krylov space is invariant (exact if H[k, k] != 0; else
             # singular, and the zero pivot leaves its component out)
-            breakdown = wnorm <= 1e-14 * float(np.linalg.norm(H[:k + 1, k]))
+            breakdown = wnorm <= BREAKDOWN * float(np.linalg.norm(H[:k + 1, k]))
             if not breakdown:
                 V[k + 1] = w / wnorm
             if abs(g[k + 1]) <= rtol * bnorm or iterations >= maxiter or breakdown:
@@ -129,9 +132,18 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
 
 
 def _back_substitute(R: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """``R y = g`` for an upper-triangular ``R`` (a zero pivot leaves its component 0)."""
+    """``R y = g`` for an upper-triangular ``R``; a zero pivot leaves its component 0.
+
+    A pivot counts as zero at or below ``BREAKDOWN`` times the largest one: at
+    a breakdown on a singular operator the pivot is round-off (2e-19 against
+    1 seen with one BLAS, exactly 0 with another), and dividing by it would
+    throw the iterate far off instead of leaving that direction out.
+    """
     y = np.zeros_like(g)
+    if R.size == 0:
+        return y
+    tiny = BREAKDOWN * float(np.max(np.abs(np.diag(R))))
     for i in range(g.size - 1, -1, -1):
-        if R[i, i] != 0.0:
+        if abs(R[i, i]) > tiny:
             y[i] = (g[i] - R[i, i + 1:] @ y[i + 1:]) / R[i, i]
     return y

@@ -8,10 +8,15 @@ arrays and the attributes; a file that cannot be read or fails its checksum
 ``KEY.nc.damaged`` with a warning, and the case is solved again.
 
 ``KEY.lock`` marks a case being solved, so that concurrent studies on one
-store never solve the same case twice.  A lock names its holder (host, pid);
-the holder refreshes its time stamp every ``HEARTBEAT_S`` seconds.  A lock is
-stale, and removed with a warning, when its holder ran on this host and is
-gone, or when it was not refreshed for ``STALE_S`` seconds (another host).
+store never solve the same case twice.  A lock names its holder (host, pid,
+a token) and is created complete (a hard link of a written file, or one
+write where the file system has no hard links); the holder refreshes its
+time stamp (the heartbeat) every ``HEARTBEAT_S`` seconds while it works.  A
+lock is stale, and taken over at once with a warning, when it names no
+holder (an empty or unreadable file, e.g. left by a crash or copied) or when
+its holder ran on this host and is gone; any other lock is stale when its
+heartbeat stopped for ``STALE_S`` seconds, five heartbeat periods (a holder
+on another host that died, a hung one, a reused pid).
 """
 
 from __future__ import annotations
@@ -37,8 +42,10 @@ log = logging.getLogger("fipymodel")
 
 CHECKSUM_ATTR = "fipymodel_case_checksum"
 FAILED_HEADER = "fipymodel-case-failed"
-HEARTBEAT_S = 60.0
-STALE_S = 600.0
+#: seconds between two refreshes of a held lock's time stamp
+HEARTBEAT_S = 10.0
+#: a lock of another host not refreshed this long is stale (five heartbeat periods)
+STALE_S = 5 * HEARTBEAT_S
 
 
 def _plain(value):
@@ -87,12 +94,14 @@ class CaseLock:
 
 
 def _read_lock(path: pathlib.Path) -> dict | None:
+    """The holder a lock names, {} if it names none (empty, unreadable), None if it is gone."""
     try:
-        return json.loads(path.read_text())
+        holder = json.loads(path.read_text())
     except FileNotFoundError:
         return None
     except (OSError, ValueError):
         return {}
+    return holder if isinstance(holder, dict) else {}
 
 
 def _alive(pid) -> bool:
@@ -208,9 +217,10 @@ class CaseStore:
             holder = _read_lock(path)
             if holder is None:
                 continue                                  # released meanwhile: try again
-            if not self._stale(path, holder):
+            why = self._why_stale(path, holder)
+            if why is None:
                 return None
-            self._break(path, holder)
+            self._break(path, holder, why)
         return None
 
     def locked(self, case) -> bool:
@@ -233,22 +243,30 @@ class CaseStore:
                 fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
             except FileExistsError:
                 return False
-            with os.fdopen(fd, "w") as fh:
-                fh.write(json.dumps(content))
+            with os.fdopen(fd, "wb") as fh:      # one write: an empty lock is stale
+                fh.write(json.dumps(content).encode())
             return True
         finally:
             tmp.unlink(missing_ok=True)
 
     def _stale(self, path: pathlib.Path, holder: dict) -> bool:
-        if holder.get("host") == self.host and "pid" in holder:
-            if not _alive(holder["pid"]):
-                return True
-        try:
-            return time.time() - path.stat().st_mtime > STALE_S
-        except FileNotFoundError:
-            return False
+        return self._why_stale(path, holder) is not None
 
-    def _break(self, path: pathlib.Path, holder: dict) -> None:
+    def _why_stale(self, path: pathlib.Path, holder: dict) -> str | None:
+        """Why the lock ``holder`` read from ``path`` is stale, or None if it is held."""
+        if not isinstance(holder, dict) or not holder.get("host") or "pid" not in holder:
+            return "it names no holder (an empty or unreadable lock, e.g. left by a crash)"
+        if holder["host"] == self.host and not _alive(holder["pid"]):
+            return "that process is no longer running"
+        try:
+            age = time.time() - path.stat().st_mtime
+        except FileNotFoundError:
+            return None
+        if age > STALE_S:
+            return f"not refreshed for {age:.0f} s (its heartbeat is every {HEARTBEAT_S:g} s)"
+        return None
+
+    def _break(self, path: pathlib.Path, holder: dict, why: str) -> None:
         """Remove a stale lock; if another study took the lock meanwhile, put its lock back."""
         aside = path.with_name(f".{path.name}.stale-{secrets.token_hex(4)}")
         try:
@@ -256,9 +274,12 @@ class CaseStore:
         except FileNotFoundError:
             return
         if _read_lock(aside) == holder:
-            log.warning("removed the stale lock %s of pid %s on %s (no longer running or not "
-                        "refreshed for %.0f s)", path.name, holder.get("pid"), holder.get("host"),
-                        STALE_S)
+            if holder:
+                log.warning("removed the stale lock %s of pid %s on %s (%s); solving the case "
+                            "here", path.name, holder.get("pid"), holder.get("host"), why)
+            else:
+                log.warning("removed the stale lock %s: %s; solving the case here",
+                            path.name, why)
         else:
             try:
                 os.link(aside, path)

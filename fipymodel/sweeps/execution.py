@@ -15,8 +15,14 @@ terminates its workers.
 
 On a dask cluster the study stops with :class:`ClusterError`, naming the
 scheduler, when it cannot connect within ``min(10 s, dask_timeout)``, when the
+address answers but is not a dask scheduler (an HTTP port such as the
+dashboard's, a port that accepts and never answers, a dask worker), when the
 connection is lost, or when no worker has been connected for ``dask_timeout``
-seconds.  Finished cases stay in the store, so a rerun resumes.
+seconds.  Finished cases stay in the store, so a rerun resumes.  Before the
+``distributed.Client`` is made, the address is probed (:func:`probe_scheduler`:
+TCP connect, dask handshake, ``identity`` call, all within the connect
+timeout), because the Client's own ``timeout`` bounds only the TCP connect,
+not the handshake that follows, and so waited for ever on such ports.
 """
 
 from __future__ import annotations
@@ -34,7 +40,8 @@ import time
 
 from fipymodel.solvers.convergence import SolverDivergedError
 
-__all__ = ["ClusterError", "execute", "run_case", "unguarded_main_script", "CONNECT_TIMEOUT_S"]
+__all__ = ["ClusterError", "execute", "run_case", "unguarded_main_script", "probe_scheduler",
+           "CONNECT_TIMEOUT_S"]
 
 #: longest wait for a connection to a dask scheduler (seconds)
 CONNECT_TIMEOUT_S = 10.0
@@ -191,6 +198,71 @@ class _Pool:
         self._env.__exit__(None, None, None)
 
 
+def probe_scheduler(address: str, timeout: float) -> None:
+    """Raise :class:`ClusterError` unless a dask scheduler answers at ``address`` within
+    ``timeout`` seconds (TCP connect, the dask comm handshake, an ``identity`` call).
+
+    Runs in a thread of its own (with its own event loop), so that it works from
+    inside a running loop (a notebook) and can never outlast ``timeout`` by more
+    than a second."""
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.security import Security
+
+    try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location) if scheme == "tcp" else (None, None)
+        connection_args = Security().get_connection_args("client")
+    except (ValueError, TypeError) as exc:
+        raise ClusterError(f"scheduler={address!r} is not a dask scheduler address "
+                           f"(expected tcp://HOST:PORT): {exc}") from None
+    if scheme == "tcp":
+        import socket
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            raise ClusterError(f"cannot reach the dask scheduler {address} within "
+                               f"{timeout:g} s: {exc}") from None
+
+    async def identity():
+        comm = await connect(address, timeout=timeout, **connection_args)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    outcome = {}
+
+    def run():
+        try:
+            outcome["reply"] = asyncio.run(asyncio.wait_for(identity(), timeout))
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=run, name="fipymodel-probe-scheduler", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    reply, error = outcome.get("reply"), outcome.get("error")
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind is not None and kind not in ("Worker", "Nanny"):
+        return                                  # a Scheduler (or a subclass of it)
+    if isinstance(error, (ValueError, TypeError)) and scheme != "tcp":   # tcp: parsed above
+        raise ClusterError(f"scheduler={address!r} is not a dask scheduler address "
+                           f"(expected tcp://HOST:PORT): {error}")
+    if kind is not None:
+        raise ClusterError(f"{address} is a dask {kind}, not a dask scheduler: give the "
+                           "scheduler's address (tcp://HOST:8786 by default)")
+    why = (f"no dask handshake within {timeout:g} s" if error is None
+           or isinstance(error, (TimeoutError, asyncio.TimeoutError))
+           else f"{type(error).__name__}: {error}")
+    raise ClusterError(f"{address} {'accepts connections but ' if scheme == 'tcp' else ''}"
+                       f"is not a dask scheduler ({why}); is it another service, e.g. the dask "
+                       "dashboard (HTTP, port 8787) instead of the scheduler (port 8786)?")
+
+
 class _Dask:
     """Cases as tasks on a dask.distributed cluster, watched for lost schedulers and workers."""
 
@@ -208,6 +280,7 @@ class _Dask:
         if self._own:
             self.address = str(scheduler)
             connect = min(CONNECT_TIMEOUT_S, timeout)
+            probe_scheduler(self.address, connect)
             try:
                 # not the default client: a failed connect would leave dask's global
                 # scheduler set to a client that never started (every later to_netcdf fails)

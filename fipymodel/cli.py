@@ -122,6 +122,13 @@ def _cmd_study(args) -> int:
     base, axes, zipped, zip_dim = study_from_toml(args.spec)
     check_output_path(args.out)
     store = args.store or f"{args.out}.cases"
+    out_path, store_path = (os.path.realpath(p) for p in (args.out, store))
+    if os.path.commonpath([out_path, store_path]) in (out_path, store_path):
+        raise ParameterError(f"--store {store} and --out {args.out} are "
+                             + ("the same path" if out_path == store_path else
+                                "one inside the other")
+                             + ": the store is a directory of case files and the output one "
+                               f"netCDF file; give another store (default: {args.out}.cases)")
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     ds = sweep(base, zipped=zipped, zip_dim=zip_dim, workers=workers, scheduler=args.scheduler,
                store=store, progress=not args.quiet, dask_timeout=args.dask_timeout,

@@ -103,6 +103,8 @@ def test_shell_block_commands_are_valid(code, runnable):
             try:
                 build_parser().parse_args(words[1:])
             except SystemExit as stop:
+                if stop.code == 0:                  # --help
+                    continue
                 pytest.fail(f"not a valid command line: {command!r} (exit {stop.code})")
         elif words[0] == "python" and len(words) > 1 and words[1].endswith(".py"):
             assert (ROOT / words[1]).is_file(), f"{command!r}: no file {words[1]}"

@@ -128,7 +128,7 @@ def test_nothing_points_outside_the_repository():
     assert not offenders, f"'../shared' in {offenders}"
 
 
-HASH = re.compile(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b")
+HASH = re.compile(r"\b[0-9a-f]{7,40}\b")          # also long digit runs: write 145,480
 ISSUE = re.compile(r"\bissues?\s+#?\d+", re.IGNORECASE)
 
 
@@ -149,3 +149,13 @@ def test_readme_is_a_front_page():
     assert first[2].splitlines()[1].startswith("python -m pytest ")
     for target in re.findall(r"\]\((docs/[^)#]+)\)", text):
         assert (ROOT / target).is_file(), target
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page):
+    text = page.read_text(encoding="utf-8")
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if target.startswith(("http://", "https://", "mailto:", "#")):
+            continue
+        path = (page.parent / target.split("#")[0]).resolve()
+        assert path.exists(), f"{page.name}: broken link {target}"

@@ -202,5 +202,7 @@ class Model:
             equations.update(balance.terms(transient))
             bcs.extend(balance.boundary_conditions())
             left_out.extend(balance.left_out(transient))
+        unused = [f"parameter {name} = {getattr(self.scene, name)!r}: set, but has no effect "
+                  f"because {why}" for name, why in self.scene.unused_parameters().items()]
         return {"equations": equations, "boundary conditions": bcs,
-                "left out": left_out + self.absent}
+                "left out": left_out + self.absent + unused}

@@ -14,7 +14,7 @@ from fipymodel.output.checkpoint import (ResultFile, checkpoint_dataset, checkpo
 from fipymodel.output.dataset import state_dataset
 from fipymodel.output.storage import check_output_path
 from fipymodel.scenes.parameters import ParameterError
-from fipymodel.scenes.scene import Scene
+from fipymodel.scenes.scene import Scene, scene as make_scene
 from fipymodel.solvers.convergence import Tolerances
 from fipymodel.solvers.steady import SteadyStrategy, solve_steady as solve_with
 from fipymodel.solvers.transient import march
@@ -39,15 +39,15 @@ def solve_steady(model: Model, state=None, progress=None, sequencing: bool | Non
     return solve_with(model, steady_strategy(model.scene, sequencing), state, progress)
 
 
-def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: str | None = None,
+def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), history: str | None = None,
           out: str | os.PathLike | ResultFile | None = None, resume: bool = False):
     """Solve ``scene`` (steady or transient) and return its result as an ``xarray.Dataset``.
 
     Parameters
     ----------
-    scene : fipymodel.Scene
+    scene : fipymodel.Scene or str
         What to solve (``fm.scene("paper", n=100)``, ``fm.Scene(...)``, a scene file
-        through ``fm.scene_from_toml``).
+        through ``fm.scene_from_toml``, or a built-in scene's name: ``"paper"``).
     progress : bool
         Show a progress bar (iterations or time steps, worst residual).
     extra_balances : sequence of fipymodel.Balance
@@ -127,6 +127,7 @@ def solve(scene: Scene, *, progress: bool = False, extra_balances=(), history: s
     fipymodel.ParameterError, fipymodel.GeometryError
         A scene that cannot be built.
     """
+    scene = _as_scene(scene)
     target = out if isinstance(out, ResultFile) or out is None else ResultFile(out)
     if target is not None:
         check_output_path(target.path, "out")           # before solving, not after
@@ -174,7 +175,7 @@ def _march(model: Model, bar, history, target: ResultFile | None, earlier):
 
     march(model, times=times, dt=scene.dt, dt_max=scene.dt_max, adaptive_dt=scene.adaptive_dt,
           tolerance=scene.tolerance, initial=scene.initial, linear_backend=scene.linear_solver,
-          progress=bar, on_snapshot=snapshot, resume=start)
+          progress=bar, on_snapshot=snapshot, resume=start, max_steps=scene.max_steps)
     if last["dataset"] is None:
         last["dataset"] = checkpoint_dataset(model, last["checkpoint"], history, before)
     return last["dataset"]
@@ -200,3 +201,13 @@ class _ProgressBar:
 
     def close(self):
         self.bar.close()
+
+
+def _as_scene(scene) -> Scene:
+    """``scene``, or the built-in scene of that name; TypeError for anything else."""
+    if isinstance(scene, str):
+        return make_scene(scene)
+    if not isinstance(scene, Scene):
+        raise TypeError(f"scene must be a fipymodel.Scene or a built-in scene's name, got "
+                        f"{type(scene).__name__} {scene!r:.60}: e.g. fm.solve(fm.scene('paper'))")
+    return scene

@@ -210,6 +210,16 @@ class Balance:
         besides the unknowns (e.g. the energy balance's dissipation Phi)."""
         return {}
 
+    def steady_obstacle(self) -> str | None:
+        """Why this balance can have no steady state in its scene (asked before a
+        steady solve), or None."""
+        return None
+
+    def rejects(self, state: State) -> str | None:
+        """Why a state whose residuals meet the tolerances is not this balance's
+        physical answer (a spurious branch), or None."""
+        return None
+
     def diagnostics(self, state: State) -> dict[str, float]:
         """Numbers a result reports as attributes (e.g. the outlet mean temperature)."""
         return {}

@@ -29,7 +29,12 @@ from fipymodel.balances.dissipation import Dissipation
 from fipymodel.fv.operators import term_matrix, tvd_correction
 from fipymodel.parameter import choice, number, switch, used_by
 
-__all__ = ["EnergyBalance"]
+__all__ = ["EnergyBalance", "MAXIMUM_PRINCIPLE_SLACK"]
+
+#: the least Peclet number: below it conduction 1/Pe swamps every other term (1e-308 overflowed)
+PE_MIN = 1e-6
+#: relative undershoot of T below its least boundary value accepted as round-off
+MAXIMUM_PRINCIPLE_SLACK = 1e-6
 
 
 class EnergyBalance(Balance):
@@ -42,8 +47,8 @@ class EnergyBalance(Balance):
     parameters = used_by(
         "energy",
         switch("energy", False, "solve the energy balance (temperature rise T)"),
-        number("Pe", float, 100.0, 0.0, 1e9, "Peclet number (convection over conduction)",
-               low_open=True),
+        number("Pe", float, 100.0, PE_MIN, 1e9, "Peclet number (convection over conduction; "
+               "the conduction coefficient 1/Pe must stay finite)"),
         number("Ec", float, 1.0, 0.0, 1e9, "Eckert number (dissipation heating)"),
         number("beta", float, 0.0, 0.0, 1e3,
                "thermal thinning of the viscosity, eta(J, T) = eta(J) exp(-beta T) (0: one-way)"),
@@ -169,6 +174,31 @@ class EnergyBalance(Balance):
         mean = float(np.sum(F * T_out) / np.sum(F)) if np.sum(F) > 0 else float("nan")
         return {"outlet_mean_T": mean, "max_T": float(np.max(state["T"])),
                 "dissipated_power": float(np.sum(phi * ops.volumes))}
+
+    def steady_obstacle(self) -> str | None:
+        """A closed box with adiabatic walls: the heat has no way out (with Ec Phi > 0, T
+        rises without bound; without heating, T is fixed only up to a constant)."""
+        if self.disc.closed and not np.isfinite(self.boundary_value).any():
+            return ("the box is closed and its walls are adiabatic (thermal_walls = "
+                    "'adiabatic'): the heat of dissipation has no way out, so T rises without "
+                    "bound; use thermal_walls = 'isothermal', or run the scene as a transient "
+                    "(transient = true) to follow the heating")
+        return None
+
+    def rejects(self, state: State) -> str | None:
+        """T below the least prescribed boundary temperature although the only source,
+        Ec Phi, is >= 0 (maximum principle; upwind convection and conduction keep it
+        discretely on the grid)."""
+        prescribed = self.boundary_value[np.isfinite(self.boundary_value)]
+        if self.extra.any() or self.scheme != "upwind" or prescribed.size == 0:
+            return None
+        T = state["T"]
+        floor = float(prescribed.min()) - MAXIMUM_PRINCIPLE_SLACK * max(1.0, float(np.max(np.abs(T))))
+        if float(np.min(T)) >= floor:
+            return None
+        return (f"T falls to {float(np.min(T)):.4g}, below the boundary value "
+                f"{float(prescribed.min()):g}, although dissipation only heats: not a "
+                "physical temperature field")
 
     # -- words -----------------------------------------------------------------------
     def terms(self, transient: bool) -> dict[str, list[str]]:

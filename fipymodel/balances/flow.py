@@ -303,6 +303,25 @@ class FlowBalance(Balance):
             out.append("gravity: g = 0")
         return out
 
+    def rejects(self, state: State) -> str | None:
+        """A crusher pushed down (p0 + g H > 0, no body force of its own) whose net flow
+        goes up through the outlet: with inertia the open outlet admits a spurious
+        branch fed by the momentum that enters there (paper n = 10, alpha = 1e8: outflow
+        -2.52 where +0.177 is the answer); without inertia the dissipated power
+        (p0 + g H) Q >= 0 forbids it."""
+        disc = self.disc
+        if disc.closed or np.any(disc.body_force):
+            return None
+        p0, depth = float(np.max(disc.p_open)), float(np.ptp(disc.mesh.faceCenters[1]))
+        if p0 + disc.g * depth <= 0:
+            return None
+        inflow, outflow = disc.boundary_flow_rates(state.flux)
+        if outflow > 0:
+            return None
+        return (f"the medium flows up through the outlet (outflow rate {outflow:.4g}) although "
+                f"gravity (g = {disc.g:g}) and the inlet pressure (p0 = {p0:g}) push it down: a "
+                "spurious branch fed by momentum entering through the open outlet")
+
     def boundary_conditions(self) -> list[str]:
         disc = self.disc
         if disc.closed:

@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 import fipy
+from scipy import ndimage
 from fipy.meshes.mesh2D import Mesh2D
 
 from fipymodel.geometry.polygon import Polygon
@@ -122,6 +123,7 @@ def build_grid(geometry: Funnel | Polygon, n: int,
         raise GeometryError("the mask predicate must return one value per cell centre")
     if not mask.any():
         raise GeometryError("the mask keeps no cell")
+    check_connected(mask, h)
     keep = np.flatnonzero(mask.ravel())
     check_memory(keep.size, n, rectangle_cells=nx * ny, linear_solver=linear_solver)
     full = fipy.Grid2D(nx=nx, ny=ny, dx=h, dy=h)
@@ -150,3 +152,19 @@ def build_grid(geometry: Funnel | Polygon, n: int,
                       cell_index=keep, inlet=as_faces(inlet_mask),
                       outlet=as_faces(outlet_mask), walls=as_faces(walls_mask),
                       representation=representation)
+
+
+def check_connected(mask: np.ndarray, h: float) -> None:
+    """GeometryError if the cells of ``mask`` (rows y, columns x) fall into parts that
+    share no face: a neck narrower than a cell cuts the medium, and a part without
+    its own inlet and outlet would have no flow through it (a singular system)."""
+    labels, parts = ndimage.label(mask)                   # 4-connected: cells sharing a face
+    if parts <= 1:
+        return
+    sizes = np.bincount(labels.ravel())[1:]
+    rows = [np.flatnonzero((labels == k + 1).any(axis=1)) for k in range(parts)]
+    spans = "; ".join(f"{int(size)} cells in y = [{r[0] * h:.3g}, {(r[-1] + 1) * h:.3g}]"
+                      for size, r in zip(sizes, rows))
+    raise GeometryError(f"on this grid (h = {h:.3g}) the medium falls into {parts} parts that "
+                        f"share no cell face ({spans}): a neck of the shape is narrower than a "
+                        "cell; use a larger n (h below the neck's width) or widen the neck")

@@ -37,14 +37,21 @@ def _orientation(a, b, c, eps: float) -> int:
     return 0 if abs(cross) <= eps else (1 if cross > 0 else -1)
 
 
+def _within(a, b, c) -> bool:
+    """Whether ``c``, on the line through ``a`` and ``b``, lies between them."""
+    return all(min(a[i], b[i]) <= c[i] <= max(a[i], b[i]) for i in (0, 1))
+
+
 def _segments_meet(p, q, r, s, eps: float) -> bool:
-    """True when the segments pq and rs have a point in common."""
+    """True when the segments pq and rs have a point in common: they cross properly,
+    or an end point of one lies on the other (an end point on the other's line but
+    beyond its ends is no contact: collinear runs of vertices are allowed)."""
     o1, o2 = _orientation(p, q, r, eps), _orientation(p, q, s, eps)
     o3, o4 = _orientation(r, s, p, eps), _orientation(r, s, q, eps)
-    if o1 == o2 == o3 == o4 == 0:           # on one line: do their extents overlap?
-        return all(max(min(p[i], q[i]), min(r[i], s[i])) <= min(max(p[i], q[i]), max(r[i], s[i]))
-                   for i in (0, 1))
-    return o1 * o2 <= 0 and o3 * o4 <= 0
+    if o1 * o2 < 0 and o3 * o4 < 0:
+        return True
+    return ((o1 == 0 and _within(p, q, r)) or (o2 == 0 and _within(p, q, s))
+            or (o3 == 0 and _within(r, s, p)) or (o4 == 0 and _within(r, s, q)))
 
 
 @dataclass(frozen=True)

@@ -67,17 +67,40 @@ def scales(inputs: dict) -> dict[str, float]:
             "velocity_m_s": rate * d["H"], "viscosity_Pa_s": rate * d["H"] ** 2 * d["rho0"]}
 
 
+#: how each group is formed, for messages that name the inputs to change
+GROUPS = {"alpha": "alpha0^2 pc H^2 rho0", "g": "G / (alpha0^2 pc^2 H)",
+          "eta0": "eta_min / (alpha0 pc H^2 rho0)", "eta_star": "eta_max / (alpha0 pc H^2 rho0)",
+          "L": "L / H", "L0": "L0 / H", "H1": "H1 / H"}
+
+
 def nondimensional(inputs: dict) -> dict[str, float]:
-    """The scene parameters (H = 1, L, L0, H1, g, alpha, eta0, eta_star) of ``inputs``."""
+    """The scene parameters (H = 1, L, L0, H1, g, alpha, eta0, eta_star) of ``inputs``,
+    each checked against its parameter's range (ParameterError naming the inputs)."""
     d = _checked(inputs)
-    pc = d["rho0"] * d["G"] * d["H1"]
-    H = d["H"]
-    eta_scale = d["alpha0"] * pc * H ** 2 * d["rho0"]
-    out = {"H": 1.0, "L": d["L"] / H, "L0": d["L0"] / H, "H1": d["H1"] / H,
-           "alpha": d["alpha0"] ** 2 * pc * H ** 2 * d["rho0"],
-           "g": d["G"] / (d["alpha0"] ** 2 * pc ** 2 * H),
-           "eta0": d["eta_min"] / eta_scale, "eta_star": d["eta_max"] / eta_scale}
+    try:
+        pc = d["rho0"] * d["G"] * d["H1"]
+        H = d["H"]
+        eta_scale = d["alpha0"] * pc * H ** 2 * d["rho0"]
+        out = {"H": 1.0, "L": d["L"] / H, "L0": d["L0"] / H, "H1": d["H1"] / H,
+               "alpha": d["alpha0"] ** 2 * pc * H ** 2 * d["rho0"],
+               "g": d["G"] / (d["alpha0"] ** 2 * pc ** 2 * H),
+               "eta0": d["eta_min"] / eta_scale, "eta_star": d["eta_max"] / eta_scale}
+    except (OverflowError, ZeroDivisionError) as exc:
+        raise ParameterError(f"the dimensional inputs ({_listed(d)}) give groups beyond the "
+                             f"range of floating point ({exc}): check their units") from None
+    from fipymodel.scenes.parameters import validate
+    for name, value in out.items():
+        try:
+            validate(name, value)
+        except ParameterError as exc:
+            raise ParameterError(f"the dimensional inputs give {name} = {GROUPS.get(name, name)}"
+                                 f" = {value:.6g}, outside its range ({exc}); change the "
+                                 f"[dimensional] inputs ({_listed(d)})") from None
     return out       # alpha g = H / H1 but for rounding (tests/test_dimensional.py)
+
+
+def _listed(d: dict) -> str:
+    return ", ".join(f"{k}={v:g} {DIMENSIONAL_INPUTS[k][0]}" for k, v in d.items())
 
 
 def check_consistent(inputs: dict, values: dict) -> None:

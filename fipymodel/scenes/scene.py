@@ -21,6 +21,7 @@ import json
 import math
 import numbers
 import textwrap
+import warnings
 from dataclasses import dataclass, field
 
 from fipymodel.geometry.polygon import Polygon
@@ -30,7 +31,8 @@ from fipymodel.parameter import parameter_docs
 from fipymodel.scenes.dimensional import check_consistent, nondimensional
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 
-__all__ = ["Scene", "SCENES", "dimensional_scene", "scene", "USER_CALLABLE"]
+__all__ = ["Scene", "SCENES", "SWITCHED_PARTS", "UnusedParameterWarning", "dimensional_scene",
+           "scene", "USER_CALLABLE"]
 
 #: prefix of a Python callable's name in ``Scene.parameters()`` (and result attributes)
 USER_CALLABLE = "user:"
@@ -120,11 +122,27 @@ class Scene(_SceneFields):
         if any(t > self.t_end for t in self.snapshots):
             raise ParameterError(f"snapshots={self.snapshots} must lie in (0, t_end={self.t_end}]")
         object.__setattr__(self, "snapshots", tuple(sorted(self.snapshots)))
+        if self.transient and not self.adaptive_dt and self.t_end / self.dt > self.max_steps:
+            raise ParameterError(
+                f"a fixed step dt={self.dt:g} to t_end={self.t_end:g} takes "
+                f"{self.t_end / self.dt:.3g} steps, above max_steps={self.max_steps}: use "
+                "adaptive_dt = true, a larger dt or a smaller t_end, or raise max_steps")
         if self.dt_max < self.dt:
             raise ParameterError(f"dt_max={self.dt_max} is below dt={self.dt}: the largest "
                                  "time step must be at least the initial one; allowed: dt_max >= dt")
+        for name in ("J_field", "mask"):
+            value = getattr(self, name)
+            if value is not None and not callable(value):
+                raise ParameterError(f"{name}={value!r} must be a Python callable of (x, y) "
+                                     "(fm.Scene(..., J_field=lambda x, y: ...)); it cannot be "
+                                     "given as a number or in a scene file")
         self._check_shape()
         geometry = self.geometry  # validates the shape
+        unused = self.unused_parameters()
+        if unused:
+            warnings.warn(UnusedParameterWarning(
+                "; ".join(f"{name}={getattr(self, name)!r} has no effect: {why}"
+                          for name, why in unused.items())), stacklevel=3)
         if self.mask is None:
             check_grid(geometry, self.n, allow_inexact=self.allow_inexact_grid)
 
@@ -159,6 +177,19 @@ class Scene(_SceneFields):
         gives = f"gives {name}={value:.12g}" if value is not None else f"has no {name}"
         raise ParameterError(f"{name}={given} disagrees with {source}, which {gives}; give one "
                              "of them, or equal values (to 1e-9 relative)")
+
+    def unused_parameters(self) -> dict[str, str]:
+        """The parameters set away from their defaults in a part the scene switches off,
+        with the reason (``SWITCHED_PARTS``)."""
+        out = {}
+        for part, (active, kept, why) in SWITCHED_PARTS.items():
+            if active(self):
+                continue
+            for name, parameter in PARAMETERS.items():
+                if (parameter.used_by == part and name not in kept
+                        and getattr(self, name) != parameter.default):
+                    out[name] = why
+        return out
 
     @property
     def geometry(self) -> Funnel | Polygon:
@@ -214,6 +245,21 @@ class Scene(_SceneFields):
                 value = json.dumps([list(v) for v in value])
             out[f.name] = value
         return out
+
+
+#: parts of the model a switch turns off: (whether on, the parameters that stay used when
+#: off, why the others do nothing), by the ``used_by`` of their parameters
+SWITCHED_PARTS = {
+    "microinertia": (lambda s: s.grinding != "none", ("grinding", "J0"),
+                     "grinding = 'none' (no J equation; J = J0 in the viscosity)"),
+    "spin": (lambda s: s.kappa > 0, ("kappa",), "kappa = 0 (no spin balance)"),
+    "energy": (lambda s: s.energy, ("energy",), "energy = false (no energy balance)"),
+    "transient": (lambda s: s.transient, ("transient",), "transient = false (a steady scene)"),
+}
+
+
+class UnusedParameterWarning(UserWarning):
+    """A parameter was set in a part of the model that the scene switches off."""
 
 
 #: names a user parameter may not take: the fields a law depends on, and coordinates
@@ -298,7 +344,7 @@ def dimensional_scene(base: str = "paper", *, inputs: dict, **changes) -> Scene:
     return scene(base, **nondimensional(inputs), dimensional=tuple(inputs.items()), **changes)
 
 
-def scene(name: str = "paper", **changes) -> Scene:
+def scene(name: str = "paper", /, **changes) -> Scene:
     """A built-in scene, optionally with some values changed."""
     if name not in SCENES:
         raise ParameterError(f"unknown scene {name!r}; built-in scenes: {', '.join(SCENES)}")

@@ -104,7 +104,7 @@ class SolverDivergedError(RuntimeError):
         text = f"{reason} at iteration {iteration}"
         if detail:
             text += f": {detail}"
-        text += f" (last residuals: {res}). Hint: {hint}"
+        text += (f" (last residuals: {res})" if res else "") + f". Hint: {hint}"
         super().__init__(text)
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from fipymodel.balances.flow import ViscosityError
 from fipymodel.parameter import choice, number, switch
+from fipymodel.solvers.acceptance import check_steady_state_exists, rejection, wrong_branch_error
 from fipymodel.solvers.continuation import pseudo_transient_start
 from fipymodel.solvers.convergence import (SolverDivergedError, SolverNotConvergedError,
                                            Tolerances)
@@ -86,7 +87,30 @@ class SteadyStrategy:
 
 
 def solve_steady(model, strategy: SteadyStrategy, state=None, progress=None):
-    """Steady state of ``model``: ``(state, report)``."""
+    """Steady state of ``model``: ``(state, report)``, checked by the balances
+    (``acceptance.py``): a scene without a steady state stops before solving, a
+    spurious branch from a cold start is retried from a pseudo-transient start."""
+    check_steady_state_exists(model)
+    cold = state is None
+    state, report = _solve(model, strategy, state, progress)
+    why = rejection(model, state)
+    retry = (cold and strategy.continuation and strategy.solver == "coupled"
+             and report.continuation is None)
+    if why is not None and retry:
+        log.warning("the converged state is rejected (%s); retrying from a pseudo-transient "
+                    "start", why)
+        first = wrong_branch_error(report, why, tried_from_rest=False)
+        spent = report.timings.total
+        state, report = _continuation_solve(model, strategy, progress, first_failure=first)
+        report.timings.total += spent
+        why = rejection(model, state)
+    if why is not None:
+        raise wrong_branch_error(report, why, tried_from_rest=report.continuation is not None)
+    return state, report
+
+
+def _solve(model, strategy: SteadyStrategy, state, progress):
+    """The strategy's steady solve, unchecked: ``(state, report)``."""
     if strategy.solver != "coupled":
         try:
             return solve_simple(model, state, tolerances=strategy.tolerances,

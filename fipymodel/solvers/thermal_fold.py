@@ -31,17 +31,16 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from fipymodel.balances.base import StepContext
+from fipymodel.solvers.acceptance import NO_STEADY_STATE
 from fipymodel.solvers.convergence import SolverDivergedError
 from fipymodel.solvers.newton import solve_newton
 from fipymodel.solvers.newton_system import assemble
 
-__all__ = ["BRACKET", "FIRST_ITERATIONS", "NO_STEADY_STATE", "NoSteadyStateError", "branch", "heating_continuation",
-           "runs_away", "smallest_singular_value"]
+__all__ = ["BRACKET", "FIRST_ITERATIONS", "NO_STEADY_STATE", "NoSteadyStateError", "branch",
+           "heating_continuation", "runs_away", "smallest_singular_value", "start_heating"]
 
 log = logging.getLogger("fipymodel")
 
-#: the stop reason above the fold
-NO_STEADY_STATE = "no-steady-state"
 #: relative width of the Ec bracket of the fold at which the continuation stops
 BRACKET = 1e-3
 #: Newton iterations a continuation step may take before it counts as failed
@@ -52,7 +51,7 @@ FIRST_ITERATIONS = 30
 FOLD_SLOPE = 5.0
 #: continuation steps before the march gives up
 MAX_STEPS = 80
-#: the branch "through Ec = 0" is started at this fraction of the requested Ec
+#: the branch "through Ec = 0" is started at this fraction of the requested Ec (of 1 at most)
 START = 1e-6
 #: systems up to this many unknowns get their determinant's sign (one LU)
 DETERMINANT_SIZE = 20_000
@@ -97,6 +96,12 @@ def _heating(model, Ec: float):
         energy.Ec = saved
 
 
+def start_heating(Ec: float) -> float:
+    """The Ec the branch "through Ec = 0" starts from: ``START`` times the requested Ec,
+    and at most ``START`` (Ec = 1e9 started at 1e3, far above the paper scene's fold)."""
+    return START * min(Ec, 1.0)
+
+
 def channel_lambda(scene):
     """Lambda(Ec) = beta Pe Ec S^2 L^4 / eta0 for a straight channel of constant eta0, else None."""
     straight = scene.L0 == scene.L and scene.H1 == scene.H and scene.viscosity == "constant"
@@ -133,11 +138,17 @@ def heating_continuation(model, tolerances, *, linear_backend: str = "auto", pro
                                    max_iterations=min(tolerances.max_iterations, STEP_ITERATIONS))
     # the branch starts at a tiny Ec, not at 0: T = 0 solves the homogeneous T rows,
     # whose scale-free residual is O(1) for any rounding noise in T
-    start = START * target
-    with _heating(model, start):
-        state, report = solve_newton(model, tolerances=tolerances, linear_backend=linear_backend)
+    start = start_heating(target)
+    try:
+        with _heating(model, start):
+            state, report = solve_newton(model, tolerances=tolerances,
+                                         linear_backend=linear_backend)
+    except SolverDivergedError as exc:            # a fold below even the start
+        raise NoSteadyStateError(0, exc.residuals, requested=target, last_converged=0.0,
+                                 first_failed=start,
+                                 lambda_of=channel_lambda(model.scene)) from exc
     path = [(start, state, float(np.max(state["T"])))]     # (Ec, state, max T) converged
-    failed, failure, step = np.inf, None, 0.5 * target
+    failed, failure, step = np.inf, None, 0.5 * min(target, 1.0)
     steps, iterations = 0, report.iterations
     last_residuals = dict(report.residuals)
     while path[-1][0] < target:
@@ -231,7 +242,7 @@ def branch(model, state) -> str:
     if size > DETERMINANT_SIZE:
         return f"not determined ({size} unknowns: above {DETERMINANT_SIZE} for one LU)"
     here = determinant_sign(newton_matrix(model, state))
-    with _heating(model, START * model.balance("energy").Ec):
+    with _heating(model, start_heating(model.balance("energy").Ec)):
         cold, _ = solve_newton(model)
         start = determinant_sign(newton_matrix(model, cold))
     return "lower" if here == start else "upper"

@@ -75,7 +75,10 @@ TRANSIENT_PARAMETERS = used_by(
            "initial state: v = 0 and J = 0 (empty) or J = J0"),
     number("snapshots", FLOATS, (), 0.0, 1e9,
            "times at which the fields are kept, each <= t_end (none: t_end only; "
-           "--set snapshots=0.1,1,105)", low_open=True))
+           "--set snapshots=0.1,1,105)", low_open=True),
+    number("max_steps", int, 100_000, 1, 10**9,
+           "most time steps a transient may take: a fixed-step run of more (t_end / dt) is "
+           "refused before it starts, an adaptive one stops at it with 'max-steps'"))
 
 
 @dataclass
@@ -213,7 +216,8 @@ def _total(*stats: LinearStats) -> LinearStats:
 def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: bool,
           tolerance: float, initial: str, linear_backend: str = "auto", progress=None,
           on_snapshot: Callable[[Checkpoint], None] | None = None,
-          resume: Checkpoint | None = None) -> tuple[list[State], TransientReport]:
+          resume: Checkpoint | None = None,
+          max_steps: int = 100_000) -> tuple[list[State], TransientReport]:
     """March from the ``initial`` state (or ``resume``'s last snapshot) through the snapshot ``times``.
 
     After each snapshot ``on_snapshot(checkpoint)`` receives a
@@ -224,7 +228,8 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
 
     Returns the state at each time and the :class:`TransientReport` (one
     :class:`SnapshotRecord` per time, the steps taken, the largest dt and the
-    relative change between the last two snapshots).
+    relative change between the last two snapshots).  ``max_steps`` time steps at
+    most (``max-steps``: SolverDivergedError).
     """
     start = resume or Checkpoint(list(times), [], TransientReport(initial_state=initial), dt,
                                  StepLog(tolerance=tolerance))
@@ -248,6 +253,11 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     last_residuals = dict(report.snapshots[-1].residuals) if report.snapshots else {}
     for target in times[len(states):]:
         while t < target * (1 - 1e-12):
+            if steps_log.steps >= max_steps:
+                raise SolverDivergedError(
+                    "max-steps", steps_log.steps, last_residuals,
+                    "raise max_steps, or allow larger steps (dt_max, adaptive_dt = true)",
+                    f"{max_steps} time steps reached t = {t:.6g} of {times[-1]:g}")
             step = control.step_to(t, target)
             try:
                 result = implicit_euler_step(model, state, step, tolerance=tolerance,

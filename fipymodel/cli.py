@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import logging
 import os
 import re
@@ -31,7 +33,7 @@ from fipymodel.geometry.shapes import GeometryError
 from fipymodel.geometry.gridcheck import InexactGridWarning
 from fipymodel.parameter import parameter_table
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
-from fipymodel.cli_arguments import build_parser
+from fipymodel.cli_arguments import build_parser, check_paths
 from fipymodel.scenes.scene import SCENES, scene as make_scene
 from fipymodel.output.provenance import command_line
 from fipymodel.output.summary import summary
@@ -80,15 +82,19 @@ def _scene_from_args(args):
 
 
 def _default_out(sc) -> Path:
-    """``SCENE_nN.nc`` in the current folder (the scene name made file-safe)."""
-    return Path(f"{re.sub(r'[^A-Za-z0-9_.+-]', '_', sc.name) or 'scene'}_n{sc.n}.nc")
+    """``SCENE_nN.nc`` in the current folder (the scene name made file-safe, never hidden:
+    no leading dot)."""
+    safe = re.sub(r'[^A-Za-z0-9_.+-]', '_', sc.name).lstrip("._")
+    return Path(f"{safe or 'scene'}_n{sc.n}.nc")
 
 
 def _cmd_run(args) -> int:
-    from fipymodel.output.checkpoint import ResultFile, resumable_result
+    from fipymodel.output.checkpoint import ResultFile, refuse_partial, resumable_result
     from fipymodel.runner import solve
     sc = _scene_from_args(args)
     check_output_path(args.out or _default_out(sc))       # before solving, not after
+    if args.out and not args.resume:      # a complete --out is replaced, a partial one kept
+        refuse_partial(args.out)
     if args.resume:
         if not args.out:
             raise ParameterError("--resume needs --out FILE.nc: the partial result to continue")
@@ -258,7 +264,10 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
                         format="%(message)s")
     try:
-        return _run_showing_grid_warnings(args)
+        check_paths(args)                    # outputs onto inputs, wrong extensions
+        code = _run_showing_grid_warnings(args)
+        sys.stdout.flush()                   # a full stdout (> /dev/full) fails here, not at exit
+        return code
     except (ParameterError, GeometryError) as exc:
         print(f"fipymodel: error: {'; '.join(str(exc).splitlines())}", file=sys.stderr)
         return 2
@@ -279,6 +288,30 @@ def main(argv=None) -> int:
     except (OutputError, ClusterError) as exc:
         print(f"fipymodel: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        if not _stdout_failed(exc):
+            raise
+        print(f"fipymodel: error: cannot write to standard output: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 1
+
+
+def _stdout_failed(exc: OSError) -> bool:
+    """Whether ``exc`` is standard output failing (``> /dev/full``): flushing it fails, or
+    ``exc`` is a full device or an I/O error that names no file (fipymodel's own writes
+    name theirs).  If so, stdout is pointed at os.devnull, so that the interpreter's last
+    flush at exit does not fail again."""
+    try:
+        sys.stdout.flush()
+        unnamed = (exc.filename is None and exc.errno in (errno.ENOSPC, errno.EIO, errno.EFBIG,
+                                                           getattr(errno, "EDQUOT", -1)))
+        if not unnamed:
+            return False
+    except OSError:
+        pass
+    with contextlib.suppress(OSError, ValueError):
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return True
 
 
 if __name__ == "__main__":

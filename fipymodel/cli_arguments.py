@@ -1,13 +1,16 @@
-"""The command line's arguments: one sub-parser per command (``cli.py`` runs them)."""
+"""The command line's arguments: one sub-parser per command (``cli.py`` runs them),
+and :func:`check_paths`, the rules every command's file arguments follow."""
 
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 
-from fipymodel.scenes.parameters import PARAMETERS
+from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 from fipymodel.scenes.scene import SCENES
 
-__all__ = ["DESCRIPTION", "build_parser"]
+__all__ = ["DESCRIPTION", "build_parser", "check_paths"]
 
 DESCRIPTION = ("Command line: solve scenes and studies, list and describe them, plot, animate "
                "and export results.")
@@ -49,8 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="solve a scene and write its dataset")
     scene_args(run)
     run.add_argument("--out", metavar="FILE.nc",
-                     help="write the dataset to netCDF (replacing FILE.nc); default: "
-                          "SCENE_nN.nc in the current folder, or SCENE_nN-1.nc, ... if it exists")
+                     help="write the dataset to netCDF (replacing a complete FILE.nc; a "
+                          "partial one is refused without --resume); default: SCENE_nN.nc in "
+                          "the current folder, or SCENE_nN-1.nc, ... if it exists")
     run.add_argument("--resume", action="store_true",
                      help="continue the partial transient in --out FILE.nc (written snapshot by "
                           "snapshot) from its last snapshot; its scene must be this one")
@@ -88,3 +92,72 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--vtk", required=True, metavar="OUT.vtu",
                         help="the .vtu to write; a transient writes OUT_0000.vtu, ... and OUT.pvd")
     return p
+
+
+#: the extension each netCDF or scene-file output must have: (command, flag) -> (suffix, what)
+OUTPUT_SUFFIXES = {("run", "--out"): (".nc", "a netCDF result"),
+                   ("run", "--save-scene"): (".toml", "a scene file (TOML)"),
+                   ("study", "--out"): (".nc", "a netCDF study")}
+
+
+def _inputs(args) -> list[tuple[str, str]]:
+    """(what, path) of the files the command reads."""
+    if args.command in ("run", "describe"):
+        is_file = args.scene not in SCENES and os.path.isfile(args.scene)
+        return [("the scene file", args.scene)] if is_file else []
+    if args.command == "study":
+        return [("the study file", args.spec)]
+    if args.command in ("plot", "animate", "export"):
+        return [("the result file", args.file)]
+    return []
+
+
+def _outputs(args) -> list[tuple[str, str]]:
+    """(flag, path) of the files the command writes (plot's and animate's defaults too)."""
+    if args.command == "run":
+        return [(f, p) for f, p in (("--out", args.out), ("--save-scene", args.save_scene)) if p]
+    if args.command == "study":
+        return [("--out", args.out)]
+    if args.command in ("plot", "animate"):
+        suffix = ".png" if args.command == "plot" else ".gif"
+        return [("--out", args.out or str(Path(args.file).with_suffix(suffix)))]
+    if args.command == "export":
+        return [("--vtk", args.vtk)]
+    return []
+
+
+def _same_file(a: str, b: str) -> bool:
+    """Whether two paths name one file (one inode if both exist, else the resolved path)."""
+    try:
+        if os.path.exists(a) and os.path.exists(b):
+            return os.path.samefile(a, b)
+        return Path(a).resolve() == Path(b).resolve()
+    except (OSError, ValueError):
+        return False
+
+
+def check_paths(args) -> None:
+    """ParameterError, before anything is read or solved, if an output of the command
+    is one of its inputs (``--out`` onto the scene or study file or the result drawn),
+    two outputs are one file, or a netCDF or scene-file output has another extension
+    (plot, animate and export check theirs: matplotlib's formats, .gif, .vtu).  A
+    directory, a device or a FIFO is left to ``storage.check_output_path``, which
+    says what it is."""
+    outputs = _outputs(args)
+    for flag, path in outputs:
+        for what, source in _inputs(args):
+            if _same_file(path, source):
+                raise ParameterError(f"{flag} {path!r} is {what} {source!r} of this command: "
+                                     f"writing it would destroy the input; give another {flag}")
+    for k, (flag, path) in enumerate(outputs):
+        for other, other_path in outputs[k + 1:]:
+            if _same_file(path, other_path):
+                raise ParameterError(f"{flag} {path!r} and {other} {other_path!r} are the same "
+                                     "file: one would replace the other; give two names")
+    for flag, path in outputs:
+        suffix, what = OUTPUT_SUFFIXES.get((args.command, flag), (None, ""))
+        plain = os.path.isfile(path) or not os.path.lexists(path)  # else check_output_path's
+        if suffix and plain and Path(path).suffix.lower() != suffix:
+            raise ParameterError(f"{flag} {path!r} must end in {suffix}: fipymodel "
+                                 f"{args.command} writes {what} there, e.g. "
+                                 f"{str(Path(path).with_suffix(suffix))!r}")

@@ -4,18 +4,22 @@
     ds = fm.solve(fm.scene("paper-startup", n=20))
     fm.plotting.animate(ds, "J", "out/startup_J.gif")
 
-Written with matplotlib's ``PillowWriter`` (pillow comes with matplotlib).
+Written with matplotlib's ``PillowWriter`` (pillow comes with matplotlib),
+into memory; then the GIF file is written atomically
+(:func:`fipymodel.output.storage.write_file`: a full disk or a kill leaves the
+previous GIF; a failed write raises OutputError naming the file).
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import xarray as xr
 
 from fipymodel.scenes.parameters import ParameterError
 from fipymodel.output.selection import default_field, field_array, select_case
-from fipymodel.output.storage import check_output_path
+from fipymodel.output.storage import check_output_path, write_file
 
 __all__ = ["animate"]
 
@@ -48,11 +52,15 @@ def animate(ds: xr.Dataset, field: str | None, out, *, sel: dict | None = None,
     vmin, vmax, cmap, _ = colour_scale(field, field_array(ds, field).values, vmin, vmax, cmap)
     fig = Figure(figsize=(6.4, 5.4))
     ax = fig.add_subplot()
+    gif = io.BytesIO()
+    gif.name = "animation.gif"                   # pillow takes the format from the name
     writer = PillowWriter(fps=fps)
     with writer.saving(fig, str(out), dpi):
+        writer.outfile = gif                     # the GIF is made here when saving ends
         for k, t in enumerate(ds["time"].values):
             ax.clear()
             field_map(ds, field, ax=ax, time=float(t), cmap=cmap, vmin=vmin, vmax=vmax,
                       colorbar=k == 0)
             writer.grab_frame()
-    return out
+    return write_file(out, lambda tmp: tmp.write_bytes(gif.getvalue()),
+                      size_hint=gif.getbuffer().nbytes, what="animation")

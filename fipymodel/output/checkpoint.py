@@ -18,7 +18,9 @@ by a transient Dataset of the snapshots done so far: ``complete = 0``,
 The last write (``complete = 1``) leaves these out: a complete file is the
 plain result.  :func:`resumable_result` checks that a file can continue a
 scene; :func:`checkpoint_from_result` rebuilds the march's
-:class:`~fipymodel.solvers.transient.Checkpoint` from it.
+:class:`~fipymodel.solvers.transient.Checkpoint` from it;
+:func:`refuse_partial` keeps a run without resume from replacing a partial
+file (its snapshots would be lost).
 """
 
 from __future__ import annotations
@@ -38,8 +40,8 @@ from fipymodel.scenes.parameters import ParameterError
 from fipymodel.solvers.report import LinearStats, SnapshotRecord, TransientReport
 from fipymodel.solvers.transient import Checkpoint, StepLog
 
-__all__ = ["ResultFile", "checkpoint_dataset", "checkpoint_from_result", "resumable_result",
-           "scene_differences"]
+__all__ = ["ResultFile", "checkpoint_dataset", "checkpoint_from_result", "refuse_partial",
+           "resumable_result", "scene_differences"]
 
 RESIDUAL = "resume_residual_"
 
@@ -128,6 +130,31 @@ def resumable_result(path: str | os.PathLike, scene) -> xr.Dataset:
         raise ParameterError(f"cannot resume from {str(path)!r}: it is partial but has no "
                              "resume_face_flux (not written by fipymodel's snapshot writer)")
     return ds
+
+
+def refuse_partial(path: str | os.PathLike, what: str = "--out") -> None:
+    """ParameterError if ``path`` holds a partial transient of fipymodel (``complete = 0``:
+    a run killed or stopped before its last snapshot), which a new run would replace;
+    any other file (a complete result, a file that is not netCDF) passes."""
+    path = Path(path)
+    if not path.is_file():
+        return
+    try:
+        with xr.open_dataset(path) as ds:
+            attrs = dict(ds.attrs)
+    except Exception:               # not netCDF (xarray raises many kinds): nothing to resume
+        return
+    try:
+        partial = "fipymodel_version" in attrs and not int(attrs.get("complete", 1))
+    except (TypeError, ValueError):
+        return
+    if partial:
+        done = (f"{attrs.get('snapshots_done', '?')} of {attrs.get('snapshots_planned', '?')} "
+                "snapshots")
+        resume = "--resume" if what.startswith("--") else "resume=True"
+        raise ParameterError(f"{what} {str(path)!r} holds a partial transient ({done}: a run "
+                             f"killed or stopped early); add {resume} to continue it, or "
+                             f"choose another {what}, or delete it")
 
 
 def checkpoint_from_result(ds: xr.Dataset, model, times: list[float]) -> Checkpoint:

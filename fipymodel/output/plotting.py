@@ -22,6 +22,7 @@ of a transient.
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -32,6 +33,7 @@ from fipymodel.geometry.shapes import Funnel, GeometryError
 from fipymodel.scenes.parameters import ParameterError
 from fipymodel.output.animation import animate
 from fipymodel.output.dataset import FIELD_META
+from fipymodel.output.storage import OutputError, write_file
 from fipymodel.output.selection import (GRID_DIMS, case_dims, cell_edges, default_field,
                                         field_array, field_names, field_plane, medium_mask,
                                         read_result, select_case)
@@ -320,12 +322,20 @@ def draw_sections(ds: xr.Dataset, ys=(), xs=(), ax=None):
 # -- files -----------------------------------------------------------------------
 
 def save(fig, path) -> Path:
-    """Save ``fig`` (a Figure or an Axes) with a tight bounding box; parent dirs made."""
+    """Save ``fig`` (a Figure or an Axes) with a tight bounding box; parent dirs made.
+
+    Written atomically (:func:`fipymodel.output.storage.write_file`): a full disk
+    or a kill leaves the previous image; a failed write raises OutputError."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _check_image_path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the folder {str(path.parent)!r} for the image "
+                          f"{str(path)!r}: {exc.strerror or exc}") from exc
     fig = getattr(fig, "figure", fig)
-    fig.savefig(path, bbox_inches="tight", dpi=120)
-    return path
+    return write_file(path, lambda tmp: fig.savefig(tmp, format=path.suffix[1:].lower(),
+                                                    bbox_inches="tight", dpi=120), what="image")
 
 
 def plot_file(path, field: str | None = None, out=None, streamlines: bool = False,
@@ -342,6 +352,9 @@ def plot_file(path, field: str | None = None, out=None, streamlines: bool = Fals
     path = Path(path)
     out = path.with_suffix(".png") if out is None else Path(out)
     _check_image_path(out)
+    if out.exists() and path.exists() and os.path.samefile(out, path):
+        raise ParameterError(f"the image {str(out)!r} would replace the result file it draws; "
+                             "give another name with out= (--out)")
     ds = read_result(path)
     sel, notes = dict(sel or {}), []
     for dim in [d for d in case_dims(ds) if d not in sel

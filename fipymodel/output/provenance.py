@@ -75,8 +75,9 @@ def open_result(path) -> xr.Dataset:
 
     A file without ``format_version`` is format 1 (older fipymodel): read, and
     marked ``format_version = 1`` (what it lacks: ``FORMAT_HISTORY``); a newer
-    format than this fipymodel knows, or a netCDF file that no fipymodel
-    wrote, is refused by name (ParameterError).  Use it as ``xr.open_dataset``
+    format than this fipymodel knows, a format_version that is not a whole
+    number, or a netCDF file that no fipymodel wrote, is refused by name
+    (ParameterError).  Use it as ``xr.open_dataset``
     (``with fm.open_result(path) as ds: ...``).
     """
     from fipymodel.parameter import ParameterError
@@ -86,7 +87,14 @@ def open_result(path) -> xr.Dataset:
         raise ParameterError(f"{str(path)!r} is not a fipymodel result (no attribute "
                              "fipymodel_version); write results with fipymodel run/study or "
                              "fm.solve(...).to_netcdf(path)")
-    version = int(ds.attrs.get("format_version", 1))
+    try:
+        version = int(ds.attrs.get("format_version", 1))
+    except (TypeError, ValueError):
+        ds.close()
+        raise ParameterError(f"{str(path)!r} has format_version "
+                             f"{ds.attrs['format_version']!r}, not a whole number: fipymodel "
+                             "writes 1, 2, ...; the file was changed after it was written, or "
+                             "not written by fipymodel") from None
     if version > FORMAT_VERSION:
         ds.close()
         raise ParameterError(f"{str(path)!r} has format_version {version}, written by a newer "

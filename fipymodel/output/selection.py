@@ -61,6 +61,10 @@ def field_names(ds: xr.Dataset) -> list[str]:
 def field_array(ds: xr.Dataset, field: str) -> xr.DataArray:
     """The field as a DataArray with ``long_name`` and ``units``, or ParameterError."""
     available = field_names(ds)
+    if not available:
+        raise ParameterError(f"this result holds no field to draw or export (no data variable "
+                             f"on (y, x) besides the mask; its variables: "
+                             f"{', '.join(map(str, ds.data_vars)) or 'none'})")
     if field not in available:
         raise ParameterError(f"field {field!r} is not in this dataset; "
                              f"available: {', '.join(available)}")
@@ -95,7 +99,10 @@ def medium_mask(ds: xr.Dataset) -> np.ndarray:
 
 
 def cell_edges(centres: np.ndarray) -> np.ndarray:
-    """Cell edges of a uniform grid from its cell centres."""
+    """Cell edges of a uniform grid from its cell centres (at least 2: the spacing)."""
+    if np.size(centres) < 2:
+        raise ParameterError(f"a result needs at least 2 cells in x and in y to give its cell "
+                             f"size; this one has {np.size(centres)} along one of them")
     h = centres[1] - centres[0]
     return np.concatenate([[centres[0] - h / 2], centres + h / 2])
 
@@ -218,10 +225,15 @@ def read_result(path) -> xr.Dataset:
         with xr.open_dataset(path) as raw:
             names = ", ".join(map(str, raw.data_vars)) or "none"
             gridded = "mask" in raw and set(GRID_DIMS) <= set(raw["mask"].dims)
+            sizes = dict(raw.sizes)
     except (OSError, ValueError) as exc:
         raise ParameterError(f"cannot read {str(path)!r} as a netCDF result: {exc}") from None
     if not gridded:
         raise ParameterError(f"{str(path)!r} is not a fipymodel result: it has no 'mask' "
                              f"variable on (y, x) (its variables: {names})")
+    if min(sizes[d] for d in GRID_DIMS) < 2:
+        raise ParameterError(f"{str(path)!r} has {sizes['x']} cell(s) in x and {sizes['y']} "
+                             "in y: a result needs at least 2 cells in x and in y (a cut "
+                             "result? keep at least 2 columns and rows)")
     with open_result(path) as opened:
         return opened.load()

@@ -13,7 +13,9 @@ values read back equal the Dataset's.  The files are VTK XML (``.vtu``,
 written by meshio, zlib-compressed binary).  A transient becomes one
 ``.vtu`` per snapshot and a ``.pvd`` collection naming each with its time,
 the file ParaView opens as a time series; the ``.pvd`` is written here
-(meshio's ``TimeSeriesWriter`` writes XDMF, not ``.pvd``).  The case and
+(meshio's ``TimeSeriesWriter`` writes XDMF, not ``.pvd``).  Every file is
+written atomically (``storage.write_file``): a full disk or a kill leaves
+the previous file, and a failed write raises OutputError naming it.  The case and
 time are not stored in a ``.vtu`` (meshio writes no field data there): name
 the file after them.
 """
@@ -29,7 +31,7 @@ import xarray as xr
 from fipymodel.scenes.parameters import ParameterError
 from fipymodel.output.selection import (GRID_DIMS, cell_edges, grid_fields, medium_mask,
                                         select_case)
-from fipymodel.output.storage import check_output_path, write_text
+from fipymodel.output.storage import check_output_path, write_file, write_text
 
 __all__ = ["to_vtk", "cell_quads"]
 
@@ -53,6 +55,8 @@ def cell_quads(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray
 
 
 def _write_vtu(ds: xr.Dataset, path: Path, mesh) -> None:
+    """One .vtu, written atomically (``storage.write_file``: a failed write keeps the
+    previous file)."""
     import meshio
     points, quads, (j, i) = mesh
     cell_data = {}
@@ -62,8 +66,10 @@ def _write_vtu(ds: xr.Dataset, path: Path, mesh) -> None:
             raise ParameterError(f"{name!r} has the dimensions {da.dims}; a VTK file holds "
                                  "one (y, x) plane per field: select one case and time first")
         cell_data[name] = [da.transpose(*GRID_DIMS).values[j, i]]
-    meshio.write(path, meshio.Mesh(points, [("quad", quads)], cell_data=cell_data),
-                 file_format="vtu")
+    vtu = meshio.Mesh(points, [("quad", quads)], cell_data=cell_data)
+    size = points.nbytes + quads.nbytes + sum(v[0].nbytes for v in cell_data.values())
+    write_file(path, lambda tmp: meshio.write(tmp, vtu, file_format="vtu"), size_hint=size,
+               what="VTK file")
 
 
 def to_vtk(ds: xr.Dataset, path, sel: dict | None = None, time=None) -> Path:

@@ -15,11 +15,15 @@ a ``[parameters]`` table declares the parameters a user law introduces::
 Unknown keys, wrong types and out-of-range values raise
 :class:`~fipymodel.parameter.ParameterError` naming the key, the value and
 what is allowed; so do a file that is not UTF-8 text (a byte-order mark is
-accepted), a directory and an empty file.  ``scene_from_toml(path)`` reads a
-file, ``scene_from_toml(text=...)`` a string.  Every result's attributes hold
-the full scene as this text (attribute ``scene``), so
+accepted), a directory, a netCDF file (a result: the message says how to
+re-run it) and an empty file; study files are read the same way.
+``scene_from_toml(path)`` reads a file, ``scene_from_toml(text=...)`` a
+string.  Every result's attributes hold the full scene as this text
+(attribute ``scene``; strings written as TOML basic strings, newlines and
+control characters escaped, so that every scene reads back equal), so
 ``scene_from_attrs(ds.attrs)`` re-runs exactly what made any result made
-without Python callables (it refuses, naming them, one made with any).
+without Python callables (it refuses, naming them, one made with any, and
+attributes of a file that is not a fipymodel result).
 """
 
 from __future__ import annotations
@@ -57,6 +61,25 @@ DIMENSIONAL_TABLE = "dimensional"
 SCENE_ATTR = "scene"
 
 
+#: TOML's short escapes in a basic string; any other control character is \uXXXX
+_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
+
+
+def _toml_string(text: str) -> str:
+    """``text`` as a TOML basic string that parses back to ``text`` (newlines, tabs and
+    control characters escaped)."""
+    def escaped(c: str) -> str:
+        return _ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7f else c)
+    return '"' + "".join(map(escaped, text)) + '"'
+
+
+def _toml_key(name: str) -> str:
+    """``name`` as a TOML key: bare when it can be, else a quoted string."""
+    return name if name and all(c.isascii() and (c.isalnum() or c in "_-") for c in name) \
+        else _toml_string(name)
+
+
 def _toml_value(key, value) -> str:
     if callable(value):
         raise ParameterError(f"{key} is a user callable ({getattr(value, '__name__', 'user')}); "
@@ -64,7 +87,7 @@ def _toml_value(key, value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return _toml_string(value)
     if isinstance(value, (tuple, list)):
         return "[" + ", ".join(_toml_value(key, v) if isinstance(v, (tuple, list))
                                else repr(float(v)) for v in value) + "]"
@@ -86,7 +109,7 @@ def scene_to_toml(scene: Scene) -> str:
                          (DIMENSIONAL_TABLE, scene.dimensional)):
         if pairs:
             lines.append(f"\n[{table}]")
-            lines.extend(f"{name} = {value!r}" for name, value in pairs)
+            lines.extend(f"{_toml_key(name)} = {value!r}" for name, value in pairs)
     return "\n".join(lines) + "\n"
 
 
@@ -126,20 +149,39 @@ def scene_from_mapping(data: dict) -> Scene:
     return dataclasses.replace(start, **data)
 
 
-def _read_scene_file(path: pathlib.Path) -> str:
-    """The text of a scene file (UTF-8, a byte-order mark allowed), or ParameterError."""
+#: the first bytes of a netCDF file (classic, 64-bit offset, CDF-5; netCDF-4 is HDF5)
+_NETCDF_MAGIC = (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n")
+
+
+def _read_scene_file(path: pathlib.Path, what: str = "scene file") -> str:
+    """The text of a scene or study file (UTF-8, a byte-order mark allowed), or
+    ParameterError: a directory, a missing file, a netCDF file (a result, whose
+    scene is its attribute 'scene'), text that is not UTF-8, NUL bytes."""
     if path.is_dir():
-        raise ParameterError(f"scene file {str(path)!r} is a directory, not a TOML file")
+        raise ParameterError(f"{what} {str(path)!r} is a directory, not a TOML file")
     try:
-        return path.read_text(encoding="utf-8-sig")
+        data = path.read_bytes()
     except FileNotFoundError:
-        raise ParameterError(f"scene file {str(path)!r} does not exist") from None
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f"scene file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
-                             f"{exc.object[exc.start:exc.start + 1]!r}); a scene file is TOML, "
-                             "written in UTF-8") from None
+        raise ParameterError(f"{what} {str(path)!r} does not exist") from None
     except OSError as exc:
-        raise ParameterError(f"cannot read scene file {str(path)!r}: {exc.strerror}") from None
+        raise ParameterError(f"cannot read {what} {str(path)!r}: {exc.strerror}") from None
+    if data.startswith(_NETCDF_MAGIC):
+        name = str(path)
+        raise ParameterError(
+            f"{what} {name!r} is a netCDF file (a fipymodel result?), not TOML: a result keeps "
+            f"its scene file in its attribute 'scene'; re-run it in Python with "
+            f"fm.solve(fm.scene_from_attrs(fm.open_result({name!r}).attrs)), or write that "
+            f"attribute to a file: python -c \"import fipymodel as fm; "
+            f"print(fm.open_result({name!r}).attrs['scene'])\" > scene.toml")
+    try:
+        text = data.decode("utf-8-sig").replace("\r\n", "\n").replace("\r", "\n")
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                             f"{exc.object[exc.start:exc.start + 1]!r}); a {what} is TOML, "
+                             "written in UTF-8") from None
+    if "\0" in text:
+        raise ParameterError(f"{what} {str(path)!r} holds NUL bytes: it is binary, not TOML text")
+    return text
 
 
 def scene_from_toml(path: str | os.PathLike | None = None, *, text: str | None = None,
@@ -153,6 +195,12 @@ def scene_from_toml(path: str | os.PathLike | None = None, *, text: str | None =
     """
     if (path is None) == (text is None):
         raise ParameterError("scene_from_toml takes a file path or text=..., not both or neither")
+    if text is not None and not isinstance(text, str):
+        raise ParameterError(f"scene_from_toml(text=...) takes the TOML text as a str, got "
+                             f"{type(text).__name__} {text!r:.60}; a file is given as the path")
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"scene_from_toml(path) takes a file path (str or os.PathLike), got "
+                             f"{type(path).__name__} {path!r:.60}; TOML text is given as text=...")
     where = "<text>" if text is not None else repr(str(path))
     if text is None:
         text = _read_scene_file(pathlib.Path(path))
@@ -199,7 +247,10 @@ def scene_from_attrs(attrs: dict) -> Scene:
     Reads the scene file in the ``scene`` attribute (results of earlier
     versions: the parameter attributes).  Raises ParameterError naming what
     cannot be restored when the result was made with Python callables (a
-    user mask, J_field, viscosity or grinding law): only their names are stored.
+    user mask, J_field, viscosity or grinding law): only their names are
+    stored; and for attributes that are no fipymodel result's (neither
+    ``scene`` nor ``fipymodel_version``, e.g. ``{}``), rather than return the
+    default scene.
     """
     text = attrs.get(SCENE_ATTR)
     if isinstance(text, str) and not text.startswith(UNSTORABLE):
@@ -213,6 +264,12 @@ def scene_from_attrs(attrs: dict) -> Scene:
         raise ParameterError(f"this result was made with Python callables that its attributes "
                              f"hold only by name: {', '.join(lost)}; rebuild the scene in Python "
                              "with the same functions (fm.Scene(..., mask=..., viscosity=...))")
+    if SCENE_ATTR not in attrs and "fipymodel_version" not in attrs:
+        shown = ", ".join(map(str, list(attrs)[:8])) or "none"
+        raise ParameterError(f"these attributes have no {SCENE_ATTR!r} (nor fipymodel_version): "
+                             f"not those of a fipymodel result (its attributes: {shown}); a "
+                             "result of fipymodel run, study or fm.solve keeps its scene in "
+                             f"the attribute {SCENE_ATTR!r}")
     data = {}
     for key in _EXTRA + tuple(PARAMETERS):
         if key not in attrs:
@@ -241,12 +298,13 @@ def _from_attr(parameter: Parameter | None, value):
 
 def study_from_toml(path):
     """(base scene, product axes, zipped lists, zip dimension name) of a study file:
-    a [scene] table (a scene file), [sweep] product axes and/or [zip] equal-length lists."""
+    a [scene] table (a scene file), [sweep] product axes and/or [zip] equal-length lists.
+    The file is read as a scene file is (UTF-8, a byte-order mark accepted; a directory,
+    binary bytes or a netCDF file refused by name)."""
+    text = _read_scene_file(pathlib.Path(path), "study file")
+    path = str(path)
     try:
-        with open(path, "rb") as fh:
-            spec = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(f"study file {path!r} does not exist") from None
+        spec = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"study file {path!r} is not valid TOML: {exc}") from None
     unknown = set(spec) - {"scene", "sweep", "zip"}

@@ -41,7 +41,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from fipymodel.geometry.memory import AUTO_ITERATIVE_FRACTION
-from fipymodel.parameter import choice
+from fipymodel.parameter import ParameterError, choice
 from fipymodel.solvers.report import LinearWork
 
 __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
@@ -205,8 +205,8 @@ class DirectSolver(LinearWork):
             raise ValueError("linear backend 'iterative' is not a direct solver: "
                              "build it with fipymodel.solvers.iterative.make_linear_solver")
         if self.backend == "pardiso" and "pardiso" not in available_backends():
-            raise ValueError("linear backend 'pardiso' needs pypardiso: "
-                             "pip install 'fipymodel[fast]'")
+            raise ParameterError("linear backend 'pardiso' needs pypardiso: "
+                                 "pip install 'fipymodel[fast]'")
 
     def factorize(self, A: sp.spmatrix):
         t = time.perf_counter()

@@ -12,6 +12,7 @@ from fipymodel.model import Model
 from fipymodel.output.checkpoint import (ResultFile, checkpoint_dataset, checkpoint_from_result,
                                          resumable_result)
 from fipymodel.output.dataset import state_dataset
+from fipymodel.output.progress import Progress
 from fipymodel.output.storage import check_output_path
 from fipymodel.scenes.parameters import ParameterError
 from fipymodel.scenes.scene import Scene, scene as make_scene
@@ -139,7 +140,8 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         if earlier.attrs.get("complete", 1):
             return earlier
     model = Model(scene, extra_balances=list(extra_balances))
-    bar = _ProgressBar(scene) if progress else None
+    bar = (Progress(scene.name, scene.n, t_end=scene.t_end if scene.transient else None)
+           if progress else None)
     try:
         if scene.transient:
             return _march(model, bar, history, target, earlier)
@@ -179,28 +181,6 @@ def _march(model: Model, bar, history, target: ResultFile | None, earlier):
     if last["dataset"] is None:
         last["dataset"] = checkpoint_dataset(model, last["checkpoint"], history, before)
     return last["dataset"]
-
-
-class _ProgressBar:
-    """A tqdm bar over iterations showing the worst residual."""
-
-    def __init__(self, scene: Scene):
-        from tqdm.auto import tqdm
-        total = None if scene.transient else scene.max_iterations
-        unit = "step" if scene.transient else "it"
-        self.bar = tqdm(total=total, desc=f"{scene.name} n={scene.n}", unit=unit, leave=False)
-
-    def __call__(self, iteration, residuals):
-        self.bar.update(1)
-        residuals = dict(residuals)
-        t = residuals.pop("t", None)
-        post = {"worst": f"{max(residuals.values()):.1e}"} if residuals else {}
-        if t is not None:
-            post = {"t": f"{t:.4g}", **post}
-        self.bar.set_postfix(post)
-
-    def close(self):
-        self.bar.close()
 
 
 def _as_scene(scene) -> Scene:

@@ -156,7 +156,9 @@ def _solve(model, strategy: SteadyStrategy, state, progress):
                         "pseudo-transient start", exc.reason)
             state, report = _continuation_solve(model, strategy, progress, first_failure=exc)
     if runs_away(model):
+        started = time.perf_counter()        # a cold solve and two LUs: part of the run's time
         report.thermal_branch = branch(model, state)
+        report.timings.total += time.perf_counter() - started
     report.absorb_coarse(levels)
     return state, report
 

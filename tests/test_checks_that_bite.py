@@ -1,0 +1,188 @@
+"""Checks that bite: fast guards that fail when a physics or numerics choice is wrong.
+
+Each test holds one choice that, before it, only a stored regression file, a
+pinned iteration count or a slow test caught (``studies/mutation_study.py``
+plants the bugs; its mutant ids are named here).  Every number asserted is
+computed independently of the code under test (a series solution, an
+independent 1-D scheme, the classical Rhie-Chow formula written out), with a
+tolerance from the method's order or measured with a stated margin.
+"""
+
+import numpy as np
+import pytest
+
+import fipymodel as fm
+from fipymodel.geometry.mesh import build_grid
+from fipymodel.geometry.polygon import Polygon
+
+G, ETA, L = 0.907, 1.0, 0.5          # the channel scene: g, eta0 = 1, half-width
+
+
+# -- (a) compression-only grinding where the medium is under tension ------------------
+
+def inverted_funnel(x, y):
+    """The paper funnel upside down: a hopper fed through a 0.4 wide slot on top,
+    whose wide part gravity pulls away from the slot (p < 0 in most cells)."""
+    return fm.Funnel().contains(x, 1.0 - y)
+
+
+@pytest.fixture(scope="module")
+def hopper():
+    """Both laws on the inverted funnel, n = 20, Stokes, p0 = 0.5 (about 2 s each)."""
+    return {law: fm.solve(fm.scene("paper", n=20, grinding=law, mask=inverted_funnel,
+                                   inertia=False, p0=0.5))
+            for law in ("compression-only", "literal")}
+
+
+def test_compression_only_grinding_keeps_J_in_bounds_under_tension(hopper):
+    """Mutant ``compression-only-tension`` (Max(p, 0) -> p).  Along a streamline
+    J - 1 = (J0 - 1) exp(-alpha int p dt): under tension (p < 0) the literal law
+    grows J above J0, the compression-only one only holds it.  Measured at
+    n = 20: p < 0 in 97 % of the cells; compression-only J in [19.78, 19.93]
+    (ground a little near the slot, where p > 0), literal max J = 84.5."""
+    ds, literal = hopper["compression-only"], hopper["literal"]
+    assert ds.attrs["converged"] == 1 and literal.attrs["converged"] == 1
+    J0 = ds.attrs["J0"]
+    for result in (ds, literal):
+        p = result["p"].values[result["mask"].values == 1]
+        assert result.attrs["fraction_p_negative"] == pytest.approx(np.mean(p < 0))
+        assert np.mean(p < 0) > 0.9                     # the scene is under tension
+    J = ds["J"].values[ds["mask"].values == 1]
+    assert J.min() >= 1 - 1e-9 and J.max() <= J0 + 1e-9
+    assert J.min() < J0 - 0.1                           # grinding did happen (p > 0 near the slot)
+    # the literal law leaves [1, J0] by far (84.5 measured: 2 x J0 leaves a margin of 2)
+    Jl = literal["J"].values[literal["mask"].values == 1]
+    assert Jl.max() > 2 * J0 and literal.attrs["max_J"] == pytest.approx(Jl.max())
+    assert np.mean(Jl > J0 + 1e-9) > 0.5
+
+
+# -- (b) the polygon rule with cell centres exactly on a vertex's height ----------------
+
+#: a funnel whose corners lie at y = 0.25, exactly a row of centres at n = 10
+#: (0.25 = 2.5 h is exact in binary; the paper's H2 = 0.30000000000000004 is not)
+CORNER = Polygon([(-0.5, 1.0), (0.5, 1.0), (0.5, 0.25), (0.2, 0.0), (-0.2, 0.0), (-0.5, 0.25)])
+
+
+def test_a_point_on_a_vertex_row_is_inside_once():
+    """Mutant ``polygon-half-open-wrong-end``: the crossing rule must be half-open
+    in y, so a ray through a vertex where the outline passes monotonically (the
+    corner between the vertical and the slanted wall) counts one crossing, not
+    two.  At y = 0.25 the medium spans |x| < 0.5 (both walls meet there)."""
+    x = np.array([0.0, 0.3, -0.3, 0.45, -0.45, 0.55, 0.5])
+    inside = CORNER.contains(x, np.full(x.shape, 0.25))
+    assert inside.tolist() == [True, True, True, True, True, False, False]
+    # just above and below the corner row: the same decision (|x| < 0.5 above,
+    # |x| < 0.2 + 0.3 y / 0.25 below)
+    assert CORNER.contains([0.45, 0.45], [0.25 + 1e-6, 0.25 - 1e-3]).tolist() == [True, True]
+    assert CORNER.contains([0.49], [0.25 - 0.01]).tolist() == [False]
+
+
+def test_the_grid_with_centres_on_the_vertex_row_has_the_funnel_mask():
+    """The same polygon on a grid: n = 10 puts the row of centres y = 0.25 on the
+    corners; the mask must be the funnel's (H1 = 0.75), row by row, and that row
+    holds all 10 cells."""
+    grid = build_grid(CORNER, 10)
+    y = np.asarray(grid.mesh.cellCenters)[1]
+    assert np.any(y == 0.25)                            # the corner row exists exactly
+    funnel = build_grid(fm.Funnel(H1=0.75), 10)
+    assert np.array_equal(grid.mask, funnel.mask)
+    mask = np.asarray(grid.mask).reshape(10, 10)        # (y, x), bottom row first
+    assert mask[2].sum() == 10 and mask[1].sum() == 8
+
+
+# -- (c) the transient term: start-up of plane Poiseuille flow from rest ---------------
+
+def series_vy(x, t, terms=2001):
+    """Start-up of plane Poiseuille flow (dv/dt = eta v'' - g, v(+-L) = 0, v(0) = 0):
+    v = -g (L^2 - x^2)/(2 eta) + g/(2 eta) sum_k c_k cos(k pi x/(2L)) exp(-eta (k pi/(2L))^2 t),
+    k odd, c_k = 32 L^2 (-1)^((k-1)/2) / (k pi)^3 (the cosine series of L^2 - x^2)."""
+    v = -G * (L ** 2 - x ** 2) / (2 * ETA)
+    for k in range(1, terms, 2):
+        c = 32 * L ** 2 * (-1) ** ((k - 1) // 2) / (k * np.pi) ** 3
+        v = v + G / (2 * ETA) * c * np.cos(k * np.pi * x / (2 * L)) \
+            * np.exp(-ETA * (k * np.pi / (2 * L)) ** 2 * t)
+    return v
+
+
+def implicit_euler_1d(n, dt, steps):
+    """The 1-D finite-volume scheme written out on its own: cells of h = 2L/n,
+    (v_W - 2 v_P + v_E)/h^2 inside, the wall at h/2: (v_E - 3 v_P)/h^2; implicit Euler."""
+    h = 2 * L / n
+    A = (np.diag(-2.0 * np.ones(n)) + np.diag(np.ones(n - 1), 1) + np.diag(np.ones(n - 1), -1))
+    A[0, 0] = A[-1, -1] = -3.0
+    M = np.eye(n) - dt * ETA * A / h ** 2
+    v = np.zeros(n)
+    for _ in range(steps):
+        v = np.linalg.solve(M, v - dt * G)
+    return v
+
+
+def startup(dt, t_end=0.05):
+    ds = fm.solve(fm.scene("channel", n=10, transient=True, dt=dt, t_end=t_end,
+                           adaptive_dt=False, snapshots=(t_end,)))
+    return ds["vy"].isel(time=-1).values, ds["x"].values
+
+
+def test_the_transient_term_is_implicit_euler_and_first_order_in_dt():
+    """Mutant ``transient-half`` (V/(2 dt)): that run follows the flow at twice the
+    time.  The channel's start-up from rest is 1-D (every row alike), equals the
+    1-D implicit Euler scheme above to round-off (measured 7e-17), and its centre
+    velocity at t = 0.05 approaches the series solution at first order in dt:
+    errors 1.50e-3 (dt = 0.01) and 7.79e-4 (0.005), order 0.95 (the spatial error
+    at n = 10 is 8e-6).  The halved term gives the velocity of t = 0.1 instead
+    (centre -0.0718 against -0.0417)."""
+    t_end, errors = 0.05, []
+    for dt in (0.01, 0.005):
+        vy, x = startup(dt, t_end)
+        assert np.abs(vy - vy[:1]).max() < 1e-12               # every row alike
+        mine = implicit_euler_1d(10, dt, round(t_end / dt))
+        assert np.abs(vy - mine[None, :]).max() < 1e-12 * np.abs(mine).max()
+        centre = 0.5 * (vy[0, 4] + vy[0, 5])                   # x = +-0.05
+        exact = series_vy(x[5], t_end)
+        errors.append(abs(centre - exact))
+        assert errors[-1] < 0.05 * abs(exact)                  # 3.6 % at dt = 0.01
+    order = np.log(errors[0] / errors[1]) / np.log(2.0)
+    assert 0.85 < order < 1.15
+
+
+# -- (d) the Rhie-Chow face flux -------------------------------------------------------------
+
+def test_the_rhie_chow_flux_is_the_classical_fourth_difference():
+    """Mutants ``rc-double``, ``rc-D-squared``: with the medium at rest and a cubic
+    pressure p = y^3, the face flux is the Rhie-Chow pressure term alone,
+    F_f = A_f D_f (n . avg(grad p)_f - dp/dn_f), D = V / a_P.  Written out here on
+    the uniform channel grid (eta = 1, Stokes): a_P = eta sum_f A_f/d_f with A/d = 1
+    across interior faces and 2 across walls (the wall at h/2), 0 across open
+    faces (zero gradient), grad p the central difference of interior cells.  For a
+    cubic this is 1.5 h^2 times A_f D_f, i.e. 0.375 h^5 = 3.75e-6 at h = 0.1 between
+    cells away from the walls; the doubled coefficient gives 7.5e-6."""
+    model = fm.Model(fm.scene("channel", n=10))
+    disc, ops = model.disc, model.disc.ops
+    h = disc.grid.h
+    xc, yc = (np.asarray(c) for c in disc.mesh.cellCenters)
+    state = disc.zero_state()
+    state["p"] = yc ** 3
+    eta_face = model.flow.eta_face(state)
+    mom = disc.momentum(state, model.flow.diffusion_face(eta_face))
+    F = disc.face_flux(state, disc.face_D(mom.a_p))
+    # my a_P: 1 per interior neighbour, 2 per wall face (left/right), 0 for open faces
+    a_p = 2.0 + np.where(np.abs(np.abs(xc) - (L - h / 2)) < 1e-9, 3.0, 2.0)
+    D = h * h / (ETA * a_p)
+    grad = (((yc + h) ** 3 - (yc - h) ** 3) / (2 * h))       # central difference of y^3
+    i0, i1 = ops.id0, ops.id1
+    ny = ops.normals[1]
+    checked = 0
+    for f in np.flatnonzero(ops.interior & (np.abs(ny) > 0.5)):
+        a, b = i0[f], i1[f]
+        if min(yc[a], yc[b]) < 1.5 * h or max(yc[a], yc[b]) > 1 - 1.5 * h:
+            continue                                          # a cell on the open rows
+        # the normal points from a to b: dp/dn = (p_b - p_a) / h
+        expected = h * 0.5 * (D[a] + D[b]) * (ny[f] * 0.5 * (grad[a] + grad[b])
+                                               - (yc[b] ** 3 - yc[a] ** 3) / h)
+        assert F[f] == pytest.approx(expected, rel=1e-9, abs=1e-15), f
+        checked += 1
+    assert checked == 10 * 7                              # face rows 1|2 ... 7|8
+    # the number itself, away from the walls: 0.375 h^5 in magnitude
+    fx, fy = np.asarray(disc.mesh.faceCenters)
+    inner = ops.interior & (np.abs(ny) > 0.5) & (np.abs(fx) < 0.3) & (fy > 0.15) & (fy < 0.85)
+    assert np.abs(F[inner]) == pytest.approx(np.full(inner.sum(), 0.375 * h ** 5), rel=1e-9)

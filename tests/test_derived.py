@@ -37,7 +37,10 @@ def test_channel_wall_shear_is_the_exact_s_l(channel_push):
     # the force of the medium on the walls: its weight and the inlet push, downwards
     assert float(w["force_y"]) == pytest.approx(-S * 2 * ds.attrs["L"] * ds.attrs["H"], rel=1e-10)
     assert abs(float(w["force_x"])) < 1e-12
-    assert ds.attrs["wall_force_y"] == pytest.approx(float(w["force_y"]), rel=1e-14)
+    # the stored headline number against the exact force, not against fm.wall (which
+    # computes it: that comparison would hold by construction)
+    assert ds.attrs["wall_force_y"] == pytest.approx(-S * 2 * ds.attrs["L"] * ds.attrs["H"],
+                                                     rel=1e-10)
 
 
 def _momentum_imbalance(model, state, parts=("pressure", "viscous", "spin")):
@@ -73,12 +76,23 @@ def test_tractions_close_the_discrete_momentum_balance(name):
 
 
 def test_outlet_flux_weighted_means(paper):
+    """The outlet mean J, fm.outlet's and the stored attribute (which fm.outlet
+    computes), against the flux-weighted mean computed here: each outlet face's
+    flux times the J of the cell above it, found by the face's x (not by order).
+    The flux weighting matters: the plain mean of the bottom row differs (checked)."""
     ds = paper
     out = fm.outlet(ds)
     F = ds["outlet_flux"].values
-    J = ds["J"].isel(y=0).values[ds["mask"].isel(y=0).values == 1]   # the bottom-row cells
+    J = ds["J"].isel(y=0).sel(x=ds["outlet_x"].values, method="nearest").values
+    assert np.allclose(ds["x"].sel(x=ds["outlet_x"].values, method="nearest").values,
+                       ds["outlet_x"].values, atol=1e-12)   # the cell right above each face
+    assert np.all(np.isfinite(J)) and J.size == ds["mask"].isel(y=0).values.sum()
+    mine = np.sum(F * J) / np.sum(F)
+    assert float(out["mean_J"]) == pytest.approx(mine, rel=1e-12)
+    assert ds.attrs["outlet_mean_J"] == pytest.approx(mine, rel=1e-12)
+    assert abs(mine - np.mean(J)) > 1e-3 * mine            # weighting is not a no-op here
+    # a consistency check, not an independent one: both sum the same face fluxes
     assert float(out["outflow_rate"]) == pytest.approx(ds.attrs["outflow_rate"], rel=1e-12)
-    assert float(out["mean_J"]) == pytest.approx(np.sum(F * J) / np.sum(F), rel=1e-12)
     assert 1.0 < float(out["mean_J"]) < ds.attrs["J0"]
     # the represented outlet is 2 L0 wide on this grid, centred on the axis
     assert float(out["width"]) == pytest.approx(ds.attrs["outlet_width_represented"])
@@ -88,12 +102,22 @@ def test_outlet_flux_weighted_means(paper):
 
 def test_balance_and_thermal_numbers_agree_with_the_solver_side():
     """fm.outlet's mean T and fm.balance's dissipated power (from the file's
-    fields) against the energy balance's own diagnostics (from the model)."""
+    fields) against the energy balance's own diagnostics (from the model): a
+    consistency check of two code paths; then both against the exact channel
+    answers: fully developed T = Pe Ec S^2 (L^4 - x^4) / (12 eta), vy ~ L^2 - x^2,
+    so the flux-weighted outlet mean is 32/35 of the centre value, and
+    int Phi dV = 2 S^2 L^3 H / (3 eta).  Measured at n = 10: mean T 2.4 % high
+    (0.60 % at n = 20: order 2); tolerance 5e-2 (margin 2)."""
     ds = fm.solve(fm.scene("channel-thermal", n=10))
     b, out = fm.balance(ds), fm.outlet(ds)
     assert float(b["mass_balance_error"]) < 1e-10
     assert float(b["dissipated_power"]) == pytest.approx(ds.attrs["dissipated_power"], rel=1e-12)
     assert float(out["mean_T"]) == pytest.approx(ds.attrs["outlet_mean_T"], rel=1e-12)
+    a, S = ds.attrs, ds.attrs["g"] + ds.attrs["p0"] / ds.attrs["H"]
+    T_centre = a["Pe"] * a["Ec"] * S ** 2 * a["L"] ** 4 / (12 * a["eta0"])
+    assert float(out["mean_T"]) == pytest.approx(32 / 35 * T_centre, rel=5e-2)
+    assert float(b["dissipated_power"]) == pytest.approx(
+        2 * S ** 2 * a["L"] ** 3 * a["H"] / (3 * a["eta0"]), rel=5e-2)
 
 
 def test_derived_quantities_from_a_file_and_along_time_and_sweep(paper, tmp_path):

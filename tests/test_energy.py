@@ -119,7 +119,13 @@ def test_temperature_and_dissipation_are_in_the_result():
     assert ds["T"].attrs["long_name"] == "temperature rise"
     assert ds["Phi"].attrs["long_name"] == "dissipation per unit volume"
     assert ds.attrs["dissipated_power"] == pytest.approx(2 * S ** 2 * L ** 3 / 3, rel=5e-3)
-    assert ds.attrs["max_T"] == pytest.approx(float(np.nanmax(ds["T"].values)))
+    # max T against the exact fully developed profile at the centre cells x = +-h/2,
+    # T = Pe Ec S^2 (L^4 - x^4) / (12 eta) (not the field's own maximum: that would
+    # hold by construction); measured 2.0 % high at n = 10 and 0.50 % at n = 20
+    # (order 2): 1e-2 leaves a margin of 2
+    a, h = ds.attrs, float(ds.x.values[1] - ds.x.values[0])
+    T_centre = a["Pe"] * a["Ec"] * S ** 2 * (L ** 4 - (h / 2) ** 4) / (12 * a["eta0"])
+    assert ds.attrs["max_T"] == pytest.approx(T_centre, rel=1e-2)
     # fully developed: the outflow carries the flux-weighted profile
     x = ds.x.values
     vy = -S * (L ** 2 - x ** 2) / 2

@@ -143,9 +143,14 @@ def test_fixed_dt_run_from_filled_crusher():
 
 
 def test_attributes_describe_the_last_snapshot(startup):
-    last = startup.isel(time=-1)
+    """A consistency check (the attributes are the fields' extremes by definition):
+    what it holds is *which* snapshot they describe, so the first snapshot's
+    extremes must differ from the last's, or the check could not tell them apart."""
+    first, last = startup.isel(time=0), startup.isel(time=-1)
     assert startup.attrs["max_p"] == pytest.approx(float(np.nanmax(last["p"].values)))
     assert startup.attrs["min_J"] == pytest.approx(float(np.nanmin(last["J"].values)))
+    assert float(np.nanmax(first["p"].values)) != pytest.approx(startup.attrs["max_p"], rel=1e-3)
+    assert float(np.nanmin(first["J"].values)) != pytest.approx(startup.attrs["min_J"], rel=1e-3)
 
 
 def test_stiff_step_from_a_filled_crusher_is_not_called_a_divergence():

@@ -21,7 +21,9 @@ import errno
 import logging
 import os
 import re
+import shlex
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -29,18 +31,21 @@ import numpy as np
 
 from fipymodel.solvers.convergence import SolverDivergedError
 from fipymodel.sweeps.execution import ClusterError
-from fipymodel.geometry.shapes import GeometryError
+from fipymodel.geometry.shapes import GeometryError, ScalingWarning
 from fipymodel.geometry.gridcheck import InexactGridWarning
 from fipymodel.parameter import parameter_table
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
 from fipymodel.cli_arguments import build_parser, check_paths
-from fipymodel.scenes.scene import SCENES, scene as make_scene
+from fipymodel.scenes.scene import SCENES, UnusedParameterWarning, scene as make_scene
 from fipymodel.output.provenance import command_line
 from fipymodel.output.summary import summary
 from fipymodel.output.storage import OutputError, check_output_path, write_netcdf, write_text
 from fipymodel.scenes.files import study_from_toml
 
 __all__ = ["main"]
+
+#: when this module was imported (the command's start where /proc is missing)
+_STARTED = time.perf_counter()
 
 
 def _set_once(changes: dict, sources: dict, name: str, value, source: str) -> None:
@@ -51,15 +56,32 @@ def _set_once(changes: dict, sources: dict, name: str, value, source: str) -> No
     changes[name], sources[name] = value, source
 
 
+#: Scene fields that are not parameters, and where each is given instead
+NOT_SETTABLE = {
+    "name": "a scene's name is given in a scene file (name = \"...\") or by --save-scene",
+    "description": "a scene's description is given in a scene file",
+    "J_field": "J_field is a Python callable: fm.Scene(..., J_field=lambda x, y: ...)",
+    "mask": "mask is a Python callable: fm.Scene(..., mask=lambda x, y: ...)",
+    "user_parameters": "a law's own parameters go in a scene file's [parameters] table, "
+                       "then --set NAME=VALUE changes one",
+    "dimensional": "SI inputs go in a scene file's [dimensional] table",
+}
+
+
 def _parsed(name: str, text: str):
     """A --set value: a scene parameter by its table entry, any other name as a
     number (a user parameter: the scene refuses it if it does not declare it)."""
+    if name in NOT_SETTABLE:
+        raise ParameterError(f"--set {name}={text}: {name} is not a parameter; "
+                             f"{NOT_SETTABLE[name]}")
     if name in PARAMETERS or not name.isidentifier():
         return parse_value(name, text)
     try:
         return float(text)
     except ValueError:
-        return parse_value(name, text)          # the unknown-parameter message
+        raise ParameterError(f"--set {name}={text!r}: a user parameter's value must be a "
+                             "number (a parameter a law declares); if it is not declared, "
+                             "the scene refuses the name") from None
 
 
 def _scene_from_args(args):
@@ -109,14 +131,48 @@ def _cmd_run(args) -> int:
         write_text(scene_to_toml(sc), args.save_scene)
     # atomic writes, a transient's after every snapshot: the previous file or the new one
     target = ResultFile(args.out or _default_out(sc), new=not args.out)
-    ds = solve(sc, progress=not args.quiet, history=command_line(), out=target,
-               resume=args.resume)
+    try:
+        ds = solve(sc, progress=not args.quiet, history=command_line(), out=target,
+                   resume=args.resume)
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(_what_was_kept(sc, target, args.argv)) from None
     out, note = target.path, ""
     if not args.out and out != _default_out(sc):
         note = f" ({_default_out(sc)} exists and is kept; --out FILE.nc names the file)"
-    print(summary(ds))
+    print(summary(ds, elapsed=_process_age()))
     print(f"  written     {out}{note}")
     return 0
+
+
+def _what_was_kept(sc, target, argv) -> str:
+    """What an interrupted run leaves, and the command that resumes a partial transient."""
+    path = Path(target.path)
+    if not sc.transient:
+        return "nothing was written (a steady solve keeps no partial result); run it again"
+    if not path.is_file():
+        return (f"no snapshot was reached, so {path} was not written; run it again")
+    words, skip = [], False
+    for word in argv:
+        if skip or word == "--resume":
+            skip = False
+            continue
+        if word == "--out":
+            skip = True
+            continue
+        if not word.startswith("--out="):
+            words.append(word)
+    resume = shlex.join(["fipymodel", *words, "--out", str(path), "--resume"])
+    return (f"{path} keeps the snapshots done so far (complete = 0); continue with: {resume}")
+
+
+def _process_age() -> float:
+    """Seconds since this process started (interpreter and imports included), from
+    /proc where there is one, else since the command began."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return time.perf_counter() - _STARTED
 
 
 def _cmd_study(args) -> int:
@@ -208,6 +264,8 @@ def _cmd_plot(args) -> int:
     import matplotlib
     matplotlib.use("Agg")
     from fipymodel.output.plotting import plot_file
+    if args.out:                           # a missing folder is refused, as by run and export
+        check_output_path(args.out, "--out", example="map.png")
     out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines,
                     sel=_selection(args.sel), time=args.time, cmap=args.cmap)
     print(f"written {out}")
@@ -239,12 +297,13 @@ def _cmd_export(args) -> int:
 
 
 def _run_showing_grid_warnings(args) -> int:
-    """Run the command ``args.command``; an InexactGridWarning shows as one line."""
+    """Run the command ``args.command``; an InexactGridWarning, ScalingWarning or
+    UnusedParameterWarning shows as one line."""
     with warnings.catch_warnings():
         default = warnings.showwarning
 
         def show(message, category, *rest, **kwargs):
-            if issubclass(category, InexactGridWarning):
+            if issubclass(category, (InexactGridWarning, ScalingWarning, UnusedParameterWarning)):
                 print(f"fipymodel: warning: {message}", file=sys.stderr)
             else:
                 default(message, category, *rest, **kwargs)
@@ -261,6 +320,7 @@ COMMANDS = {"run": _cmd_run, "study": _cmd_study, "scenes": _cmd_scenes,
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
                         format="%(message)s")
     try:
@@ -275,8 +335,8 @@ def main(argv=None) -> int:
         print("fipymodel: error: out of memory (more than fipymodel.geometry.memory estimated for this "
               "scene); use a smaller n", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("fipymodel: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print("fipymodel: interrupted" + (f": {exc}" if str(exc) else ""), file=sys.stderr)
         return 130
     except BrokenPipeError:
         # the reader of our output went away (``| head``): quiet, as the Python docs advise

@@ -10,7 +10,7 @@ import os
 
 from fipymodel.model import Model
 from fipymodel.output.checkpoint import (ResultFile, checkpoint_dataset, checkpoint_from_result,
-                                         resumable_result)
+                                         refuse_partial, resumable_result)
 from fipymodel.output.dataset import state_dataset
 from fipymodel.output.progress import Progress
 from fipymodel.output.storage import check_output_path
@@ -132,6 +132,8 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
     target = out if isinstance(out, ResultFile) or out is None else ResultFile(out)
     if target is not None:
         check_output_path(target.path, "out")           # before solving, not after
+        if not resume:
+            refuse_partial(target.path, "out")          # a partial transient is kept
     earlier = None
     if resume:
         if target is None:

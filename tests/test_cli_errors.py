@@ -143,14 +143,20 @@ def test_plot_to_an_unsupported_extension_names_the_supported_ones(result_file, 
 
 
 def test_plot_to_a_directory(result_file, tmp_path, capsys):
-    assert "it is a directory" in one_line_error(capsys, ["plot", str(result_file), "--out",
-                                                          str(tmp_path)])
+    assert "is a directory; give a file name" in one_line_error(
+        capsys, ["plot", str(result_file), "--out", str(tmp_path)])
 
 
 def test_plot_writes_a_supported_extension(result_file, tmp_path, capsys):
-    out = tmp_path / "sub" / "map.pdf"
+    out = tmp_path / "map.pdf"
     assert main(["plot", str(result_file), "--out", str(out)]) == 0
     assert out.stat().st_size > 0
+
+
+def test_plot_into_a_missing_folder_is_refused_as_by_run(result_file, tmp_path, capsys):
+    out = tmp_path / "sub" / "map.pdf"
+    assert "the folder" in one_line_error(capsys, ["plot", str(result_file), "--out", str(out)])
+    assert not out.parent.exists()
 
 
 @pytest.mark.parametrize("args, words", [

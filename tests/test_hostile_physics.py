@@ -223,3 +223,79 @@ def test_solve_takes_a_scene_name_and_refuses_other_types():
         fm.solve(3)
     with pytest.raises(fm.ParameterError, match="unknown scene 'nosuch'"):
         fm.solve("nosuch")
+
+
+# -- shapes the grid cannot hold (g13, g16), extreme groups (v02) ----------------------------
+
+NECK = [[-0.5, 1], [0.5, 1], [0.5, 0.55], [0.02, 0.55], [0.02, 0.45], [0.5, 0.45], [0.5, 0.3],
+        [0.2, 0], [-0.2, 0], [-0.5, 0.3], [-0.5, 0.45], [-0.02, 0.45], [-0.02, 0.55],
+        [-0.5, 0.55]]
+
+
+def test_a_neck_narrower_than_a_cell_is_refused_with_the_parts():              # g13
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(fm.GeometryError, match="falls into 2 parts") as info:
+            fm.Model(fm.scene("paper", n=20, shape=NECK))
+    # the neck is 0.04 wide, a cell 0.05: the parts end at the neck, y = 0.45 and 0.55
+    assert "y = [0, 0.45]" in str(info.value) and "y = [0.55, 1]" in str(info.value)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert fm.Model(fm.scene("paper", n=100, shape=NECK)).grid.number_of_cells > 0
+
+
+def test_collinear_vertices_are_a_simple_polygon():                             # g16
+    """The paper funnel with its slanted walls split into 100 collinear pieces each (rounded
+    to 6 digits) is the funnel: the same cells at n = 20."""
+    right = [(round(0.5 - 0.3 * k / 100, 6), round(0.3 - 0.3 * k / 100, 6)) for k in range(101)]
+    left = [(-x, y) for x, y in reversed(right)]
+    shape = [(-0.5, 1.0), (0.5, 1.0)] + right + left
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        split = fm.Model(fm.scene("paper", n=20, shape=shape)).grid.mask
+    assert np.array_equal(split, fm.Model(fm.scene("paper", n=20)).grid.mask)
+
+
+def test_touching_edges_are_still_refused():
+    with pytest.raises(fm.GeometryError, match="cross or touch"):
+        fm.scene("paper", shape=[[-0.5, 1], [0.5, 1], [0.5, 0], [0.1, 0], [0.5, 0.5],
+                                 [-0.5, 0.5], [-0.1, 0], [-0.5, 0]])
+
+
+def test_a_peclet_number_whose_conduction_overflows_is_refused():                # v02
+    with pytest.raises(fm.ParameterError, match="Pe=1e-308 is out of range"):
+        fm.scene("paper-thermal", Pe=1e-308)
+
+
+# -- an interrupt says what was kept -----------------------------------------------------------
+
+def test_an_interrupted_transient_prints_the_command_that_resumes(monkeypatch, capsys):
+    import fipymodel.runner
+
+    def killed(scene, *, out, **kwargs):
+        out.path.write_bytes(b"partial")          # as after a snapshot
+        raise KeyboardInterrupt
+    monkeypatch.setattr(fipymodel.runner, "solve", killed)
+    argv = ["run", "paper-startup", "--n", "10", "--quiet", "--out", "ps.nc"]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert "ps.nc keeps the snapshots done so far" in err
+    assert err.strip().endswith("fipymodel run paper-startup --n 10 --quiet --out ps.nc --resume")
+
+
+def test_an_interrupted_steady_solve_says_nothing_was_written(monkeypatch, capsys):
+    import fipymodel.runner
+
+    def killed(scene, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(fipymodel.runner, "solve", killed)
+    assert main(["run", "channel", "--n", "10", "--quiet"]) == 130
+    assert "nothing was written" in capsys.readouterr().err
+
+
+def test_the_api_keeps_a_partial_transient_too(tmp_path):
+    ds = fm.solve(fm.scene("channel", n=10, transient=True, t_end=0.1, snapshots=(0.05, 0.1)))
+    ds.attrs.update(complete=0, snapshots_done=1)
+    ds.to_netcdf(tmp_path / "part.nc")
+    with pytest.raises(fm.ParameterError, match="holds a partial transient"):
+        fm.solve(fm.scene("channel", n=10), out=tmp_path / "part.nc")

@@ -316,7 +316,7 @@ def test_cli_plot(tmp_path, capsys):
     run = [sys.executable, "-m", "fipymodel.cli"]
     subprocess.run(run + ["run", "paper", "--n", "20", "--out", str(nc), "--quiet"],
                    check=True, capture_output=True, text=True)
-    png = tmp_path / "maps" / "p.png"
+    png = tmp_path / "p.png"
     done = subprocess.run(run + ["plot", str(nc), "--field", "p", "--out", str(png),
                                  "--streamlines"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

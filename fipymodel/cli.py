@@ -34,6 +34,7 @@ from fipymodel.sweeps.execution import ClusterError
 from fipymodel.geometry.shapes import GeometryError, ScalingWarning
 from fipymodel.geometry.gridcheck import InexactGridWarning
 from fipymodel.parameter import parameter_table
+from fipymodel.scenes.fields import field_parameter
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
 from fipymodel.cli_arguments import build_parser, check_paths
 from fipymodel.scenes.scene import SCENES, UnusedParameterWarning, scene as make_scene
@@ -74,6 +75,12 @@ def _parsed(name: str, text: str):
     if name in NOT_SETTABLE:
         raise ParameterError(f"--set {name}={text}: {name} is not a parameter; "
                              f"{NOT_SETTABLE[name]}")
+    if field_parameter(name):                 # a declared field's own parameter: c.D
+        try:
+            return float(text)
+        except ValueError:
+            raise ParameterError(f"--set {name}={text!r}: a field's parameter must be a "
+                                 "number") from None
     if name in PARAMETERS or not name.isidentifier():
         return parse_value(name, text)
     try:

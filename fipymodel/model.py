@@ -18,6 +18,7 @@ from fipymodel.balances.flow import FlowBalance
 from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.balances.microinertia import MicroinertiaBalance
 from fipymodel.balances.spin import SpinBalance, SpinCoupling
+from fipymodel.balances.transport import TransportBalance
 from fipymodel.geometry.memory import iterative_path
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.geometry.shapes import GeometryError
@@ -66,11 +67,14 @@ class Model:
         self.given = ({"J": np.asarray(scene.J_field(x, y), dtype=float) * np.ones_like(x)}
                       if scene.J_field is not None and not ground else {})
         values = scene.numbers()             # the symbols of expression laws (user ones too)
+        declared = tuple(d.name for d in scene.fields)
         law = viscosity_law(scene.viscosity, parameters=values,
-                            fields=THERMAL_FIELDS if scene.energy else VISCOSITY_FIELDS)
+                            fields=(THERMAL_FIELDS if scene.energy else VISCOSITY_FIELDS)
+                            + declared)
         if scene.energy:                  # eta(J) exp(-beta T), or a law of T as written
             law = with_temperature(law, scene.beta, values)
-        J_varies = (ground or "J" in self.given) or "T" in law.arguments
+        J_varies = ((ground or "J" in self.given) or "T" in law.arguments
+                    or any(name in law.arguments for name in declared))
         varies = (not law.constant) and J_varies
         spin_source, spin_wall_value, heat_source, heat_wall_value = (
             f(grid) if callable(f) else f
@@ -105,6 +109,12 @@ class Model:
                 gamma=scene.gamma, source=heat_source, wall_value=heat_wall_value))
         else:
             self.absent.append("energy balance: energy = false (no temperature)")
+        solved = [u.name for b in self.balances for u in b.unknowns] + list(declared)
+        fixed = {"J": self.given.get("J", scene.J0)} if not ground else {}
+        for declaration in scene.fields:
+            self.balances.append(TransportBalance(disc, declaration, parameters=values,
+                                                  fields=tuple(solved + list(fixed)),
+                                                  given=fixed))
         self.extra_balances = list(extra_balances)
         for balance in self.extra_balances:
             balance.bind(disc)

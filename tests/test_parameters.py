@@ -24,7 +24,8 @@ from fipymodel.solvers.steady import SteadyStrategy
 
 PACKAGE = pathlib.Path(fm.__file__).parent
 #: Scene fields that are not parameters
-NOT_PARAMETERS = {"name", "description", "user_parameters", "dimensional", "J_field", "mask"}
+NOT_PARAMETERS = {"name", "description", "user_parameters", "dimensional", "J_field", "mask",
+                  "fields"}
 #: the defaults as they were written in the Scene dataclass before the table held them
 #: (the paper's steady scene at n = 50)
 PAPER_DEFAULTS = dict(

@@ -139,6 +139,19 @@ class Linearization:
         return self._rows(columns)
 
 
+def hold_undetermined(A: sp.spmatrix, b: np.ndarray, values: np.ndarray):
+    """``(A, b, idle)`` with the rows of cells that have no equation (a zero diagonal:
+    nothing flows through them and no source acts, e.g. a medium at rest) replaced by
+    ``value = its current value``; ``idle`` marks those cells."""
+    diag = A.diagonal()
+    idle = diag <= 1e-14 * max(np.abs(diag).max(), 1e-300)
+    if not idle.any():
+        return A, b, idle
+    keep = sp.diags((~idle).astype(float))
+    A = (keep @ A + sp.diags(idle.astype(float))).tocsr()
+    return A, np.where(idle, values, b), idle
+
+
 class Balance:
     """Base of every balance law (see the module docstring).
 

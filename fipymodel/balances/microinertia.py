@@ -26,7 +26,7 @@ import scipy.sparse as sp
 import fipy
 
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
-                                     Unknown, scale_free_norm)
+                                     Unknown, hold_undetermined, scale_free_norm)
 from fipymodel.fv.operators import term_matrix, tvd_correction
 from fipymodel.laws.production import PRODUCTION_LAWS, ProductionLaw
 from fipymodel.parameter import choice, number, used_by
@@ -130,21 +130,9 @@ class MicroinertiaBalance(Balance):
             self.var.updateOld()
             term = fipy.TransientTerm(coeff=1.0) + term
         A, b = term_matrix(term, self.var, dt=ctx.dt)
-        A, b, idle = self._hold_undetermined(A, b, J)
+        # cells that nothing flows through and nothing grinds keep their J
+        A, b, idle = hold_undetermined(A, b, J)
         return A, b, np.where(idle, 0.0, growth)
-
-    @staticmethod
-    def _hold_undetermined(A, b, J):
-        """Cells that nothing flows through and nothing grinds (zero diagonal:
-        e.g. a medium at rest) have no equation for J: keep their J."""
-        diag = A.diagonal()
-        idle = diag <= 1e-14 * max(np.abs(diag).max(), 1e-300)
-        if not idle.any():
-            return A, b, idle
-        keep = sp.diags((~idle).astype(float))
-        A = (keep @ A + sp.diags(idle.astype(float))).tocsr()
-        b = np.where(idle, J, b)
-        return A, b, idle
 
     def _tvd_correction(self, J: np.ndarray, flux: np.ndarray) -> np.ndarray:
         """Per-volume van Leer deferred correction (``fv.operators.tvd_correction``)."""

@@ -53,6 +53,11 @@ def summary(ds, elapsed: float | None = None) -> str:
     if "omega" in ds:
         lines.append(f"  omega       max |omega| {float(np.nanmax(np.abs(ds['omega'].values))):.6g}   "
                      f"outlet mean {float(np.atleast_1d(outlet(ds)['mean_omega'].values)[-1]):.4g}")
+    for key in [k for k in a if k.startswith("outlet_mean_") and k[12:] not in ("J", "T")]:
+        name = key[12:]
+        if f"min_{name}" in a:          # a declared field (balances.transport diagnostics)
+            lines.append(f"  {name:<11} outlet mean {a[key]:.6g}   range [{a[f'min_{name}']:.4g}, "
+                         f"{a[f'max_{name}']:.4g}]")
     events = {k: int(a[k]) for k in SOLVER_EVENTS if a.get(k)}
     if events:
         lines.append("  events      " + "  ".join(f"{k}={v}" for k, v in events.items()))

@@ -37,6 +37,7 @@ import numpy as np
 
 from fipymodel.parameter import Parameter
 from fipymodel.scenes.dimensional import check_consistent, nondimensional
+from fipymodel.scenes.fields import field_parameter
 from fipymodel.scenes.parameters import CALLABLE_OK, PARAMETERS, ParameterError
 from fipymodel.scenes.scene import SCENES, USER_CALLABLE, Scene
 
@@ -57,6 +58,8 @@ RENAMED_ATTRS = {"mask": "mask_parameter"}
 USER_TABLE = "parameters"
 #: the table of a scene file that gives SI inputs (``scenes.dimensional``)
 DIMENSIONAL_TABLE = "dimensional"
+#: the table of declared fields, one sub-table per field (``scenes.fields``)
+FIELDS_TABLE = "fields"
 #: the result attribute holding the whole scene file
 SCENE_ATTR = "scene"
 
@@ -110,6 +113,14 @@ def scene_to_toml(scene: Scene) -> str:
         if pairs:
             lines.append(f"\n[{table}]")
             lines.extend(f"{_toml_key(name)} = {value!r}" for name, value in pairs)
+    for declaration in scene.fields:
+        table = declaration.table()
+        own = table.pop("parameters", {})
+        lines.append(f"\n[{FIELDS_TABLE}.{_toml_key(declaration.name)}]")
+        lines.extend(f"{key} = {_toml_value(key, value)}" for key, value in table.items())
+        if own:
+            lines.append(f"[{FIELDS_TABLE}.{_toml_key(declaration.name)}.parameters]")
+            lines.extend(f"{_toml_key(name)} = {value!r}" for name, value in own.items())
     return "\n".join(lines) + "\n"
 
 
@@ -119,7 +130,10 @@ def scene_from_mapping(data: dict) -> Scene:
     base = data.pop("base", None)
     user = data.pop(USER_TABLE, None)
     dimensional = data.pop(DIMENSIONAL_TABLE, None)
-    for table, value in ((USER_TABLE, user), (DIMENSIONAL_TABLE, dimensional)):
+    fields = data.pop(FIELDS_TABLE, None)
+    dotted = {k: data.pop(k) for k in list(data) if field_parameter(k)}
+    for table, value in ((USER_TABLE, user), (DIMENSIONAL_TABLE, dimensional),
+                         (FIELDS_TABLE, fields)):
         if value is not None and not isinstance(value, dict):
             raise ParameterError(f"[{table}] must be a table of name = number lines, "
                                  f"got {value!r}")
@@ -134,8 +148,9 @@ def scene_from_mapping(data: dict) -> Scene:
         if key not in known:
             raise ParameterError(f"unknown key {key!r} in the scene file; allowed keys: "
                                  f"base, {', '.join(sorted(known))}, a [{USER_TABLE}] table for "
-                                 f"the parameters a user law introduces and a "
-                                 f"[{DIMENSIONAL_TABLE}] table of SI inputs")
+                                 f"the parameters a user law introduces, a "
+                                 f"[{DIMENSIONAL_TABLE}] table of SI inputs and "
+                                 f"[{FIELDS_TABLE}.NAME] tables of declared fields")
     for key in _EXTRA:
         if key in data and not isinstance(data[key], str):
             raise ParameterError(f"{key}={data[key]!r} must be a string")
@@ -146,7 +161,10 @@ def scene_from_mapping(data: dict) -> Scene:
         check_consistent(dimensional, {**derived, **{k: v for k, v in data.items()
                                                      if k in derived}})
         data.update(derived, dimensional=tuple(dimensional.items()))
-    return dataclasses.replace(start, **data)
+    if fields is not None:          # the file's declarations add to (or replace) the base's
+        data["fields"] = {**{d.name: d for d in start.fields}, **fields}
+    scene = dataclasses.replace(start, **data)
+    return scene.replace(**dotted) if dotted else scene
 
 
 #: the first bytes of a netCDF file (classic, 64-bit offset, CDF-5; netCDF-4 is HDF5)

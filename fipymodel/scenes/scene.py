@@ -29,6 +29,7 @@ from fipymodel.geometry.shapes import Funnel, channel_height, check_scaling
 from fipymodel.geometry.gridcheck import check_grid
 from fipymodel.parameter import parameter_docs
 from fipymodel.scenes.dimensional import check_consistent, nondimensional
+from fipymodel.scenes.fields import declared_fields, field_parameter
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 
 __all__ = ["Scene", "SCENES", "SWITCHED_PARTS", "UnusedParameterWarning", "dimensional_scene",
@@ -45,7 +46,8 @@ _SceneFields = dataclasses.make_dataclass(
     "_SceneFields",
     [("name", str, field(default="custom")), ("description", str, field(default=""))]
     + [(p.name, p.annotation, field(default=p.default)) for p in PARAMETERS.values()]
-    + [("user_parameters", tuple, field(default=())), ("dimensional", tuple, field(default=()))]
+    + [("user_parameters", tuple, field(default=())), ("dimensional", tuple, field(default=())),
+       ("fields", tuple, field(default=()))]
     + [("J_field", _OPTIONAL_CALLABLE, field(default=None, compare=False)),
        ("mask", _OPTIONAL_CALLABLE, field(default=None, compare=False))],
     frozen=True,
@@ -81,6 +83,11 @@ class Scene(_SceneFields):
     user_parameters : dict or tuple of (name, value) pairs, default ()
         Parameters a user law introduces (e.g. ``{"n_exp": 2.0}``): symbols of
         expression laws, sweepable like the others; stored as sorted pairs.
+    fields : dict name -> table, default ()
+        Declared fields, each with its balance (``scenes.fields``; docs/model.md
+        section 12): ``{"c": {"source": "k*(J - 1) - r*c", "diffusivity": "D",
+        "parameters": {"D": 0.01, "k": 0.5, "r": 0}}}``; a field's parameter is
+        changed by its dotted name (``scene.replace(**{"c.D": 0.02})``).
     dimensional : dict or tuple of (name, value) pairs, default ()
         SI inputs (``scenes.dimensional.DIMENSIONAL_INPUTS``) the
         non-dimensional H, L, L0, H1, g, alpha, eta0, eta_star were computed
@@ -96,6 +103,8 @@ class Scene(_SceneFields):
         for name, parameter in PARAMETERS.items():
             object.__setattr__(self, name, parameter.check(getattr(self, name)))
         object.__setattr__(self, "user_parameters", _checked_user_parameters(self.user_parameters))
+        object.__setattr__(self, "fields", declared_fields(
+            self.fields, taken=frozenset(PARAMETERS) | frozenset(self.user)))
         if self.dimensional:
             inputs = dict(self.dimensional)
             check_consistent(inputs, {name: getattr(self, name) for name in nondimensional(inputs)})
@@ -209,6 +218,14 @@ class Scene(_SceneFields):
         user = self.user
         for name in [k for k in changes if k in user]:
             user[name] = changes.pop(name)
+        declared = {d.name: d for d in declared_fields(changes.pop("fields", self.fields))}
+        for dotted in [k for k in changes if field_parameter(k)]:
+            owner, short = field_parameter(dotted)
+            if owner not in declared:
+                raise ParameterError(f"{dotted}: no declared field {owner!r}; declared fields: "
+                                     f"{', '.join(declared) or 'none'}")
+            declared[owner] = declared[owner].with_parameter(short, changes.pop(dotted))
+        changes["fields"] = tuple(declared.values())
         unknown = [k for k in changes if k not in {f.name for f in dataclasses.fields(self)}]
         if unknown:
             raise ParameterError(f"unknown parameter {unknown[0]!r}; known: "
@@ -241,6 +258,8 @@ class Scene(_SceneFields):
                 value = USER_CALLABLE + getattr(value, "__name__", "anonymous")
             elif f.name in ("user_parameters", "dimensional"):
                 value = json.dumps(dict(value)) if value else "none"
+            elif f.name == "fields":
+                value = json.dumps({d.name: d.table() for d in value}) if value else "none"
             elif f.name == "shape" and value is not None:
                 value = json.dumps([list(v) for v in value])
             out[f.name] = value

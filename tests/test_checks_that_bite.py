@@ -129,8 +129,9 @@ def test_the_transient_term_is_implicit_euler_and_first_order_in_dt():
     1-D implicit Euler scheme above to round-off (measured 7e-17), and its centre
     velocity at t = 0.05 approaches the series solution at first order in dt:
     errors 1.50e-3 (dt = 0.01) and 7.79e-4 (0.005), order 0.95 (the spatial error
-    at n = 10 is 8e-6).  The halved term gives the velocity of t = 0.1 instead
-    (centre -0.0718 against -0.0417)."""
+    at n = 10 is 8e-6).  The halved term takes steps of 2 dt: at dt = 0.01 its
+    centre velocity is -0.0655 (the scheme's value at t = 0.1) against -0.0402
+    (measured by the mutation study: 0.0253 off the 1-D scheme)."""
     t_end, errors = 0.05, []
     for dt in (0.01, 0.005):
         vy, x = startup(dt, t_end)
@@ -186,3 +187,58 @@ def test_the_rhie_chow_flux_is_the_classical_fourth_difference():
     fx, fy = np.asarray(disc.mesh.faceCenters)
     inner = ops.interior & (np.abs(ny) > 0.5) & (np.abs(fx) < 0.3) & (fy > 0.15) & (fy < 0.85)
     assert np.abs(F[inner]) == pytest.approx(np.full(inner.sum(), 0.375 * h ** 5), rel=1e-9)
+
+
+# -- (e) the Newton Jacobian against differences of the residual --------------------------
+
+def _residual_vectors(model, system, state):
+    """The raw residual vectors, by row name, of ``state`` as the Newton iteration
+    evaluates a trial state: fluxes of this iterate's D (``flux_of``), then assembled."""
+    from fipymodel.balances.base import StepContext
+    from fipymodel.solvers.newton_system import assemble
+    trial = state.copy()
+    trial.flux = system.flow.flux_of(trial)
+    rhs = assemble(model, trial, StepContext())._assemble()[4]
+    return {name: -value for name, value in rhs.items()}
+
+
+def test_the_newton_jacobian_is_the_derivative_of_the_residuals():
+    """Mutants ``continuity-jacobian-half``, ``J-flux-jacobian-half``,
+    ``J-dchi-dp-sign``, ``viscous-jacobian-half``, ``convection-jacobian-missing``,
+    ``transpose-never-assembled`` (a residual without the term its Jacobian has):
+    before this only a pinned iteration count saw a wrong block.  J d against the
+    central difference (R(x + e d) - R(x - e d)) / 2e along a random direction d of
+    every unknown (vx, vy, p, J), on the paper funnel at n = 10, row block by row
+    block, relative to that block's difference.  Not exact by design: D = V / a_P
+    is frozen in the Jacobian (a_P depends on the fluxes and on eta(J)), and the
+    upwind and Max(p, 0) switches are kinks; measured 8.3e-3 (x-momentum), 7e-8
+    (y-momentum), 3.0e-3 (continuity), 2.2e-3 (J), stable from e = 1e-4 to 1e-8.
+    Bound 3e-2 (a margin of 3.6 over the largest); a halved block moves its rows' error to
+    about 0.5."""
+    from fipymodel.balances.base import StepContext
+    from fipymodel.solvers.newton_system import assemble
+    model = fm.Model(fm.scene("paper", n=10))
+    state, report = fm.solve_steady(model)
+    assert report.converged
+    system = assemble(model, state.copy(), StepContext())
+    flow_cols, other_cols, sizes, _, _, _ = system._assemble()
+    cols = flow_cols + other_cols
+    assert cols == ["vx", "vy", "p", "J"]
+    rng = np.random.default_rng(0)
+    d = {c: rng.standard_normal(sizes[c]) * np.abs(state[c]).max() for c in cols}
+    e = 1e-6
+
+    def shifted(sign):
+        out = state.copy()
+        for c in cols:
+            out[c] = state[c] + sign * e * d[c]
+        return out
+    plus = _residual_vectors(model, system, shifted(+1))
+    minus = _residual_vectors(model, system, shifted(-1))
+    Jd = system.matrix() @ np.concatenate([d[c] for c in cols])
+    start, errors = 0, {}
+    for c in cols:
+        diff = (plus[c] - minus[c]) / (2 * e)
+        errors[c] = np.linalg.norm(Jd[start:start + sizes[c]] - diff) / np.linalg.norm(diff)
+        start += sizes[c]
+    assert max(errors.values()) < 3e-2, errors

@@ -66,10 +66,6 @@ class TransportBalance(Balance):
         self.source = LawExpression(d.source, fields=tuple(fields) + COORDINATES,
                                     parameters=names, what=f"field {d.name}: source")
         self.arguments = [f for f in self.source.arguments if f not in COORDINATES]
-        unknown = [f for f in self.arguments if f not in fields]
-        if unknown:
-            raise ParameterError(f"field {d.name}: its source names {unknown[0]!r}, which this "
-                                 "scene does not solve")
         place = lambda text, what, at: self._on(text, names, what, at)
         self.gamma = None
         if d.diffusivity is not None:

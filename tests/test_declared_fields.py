@@ -1,0 +1,162 @@
+"""Declared fields: exact solutions, the built-in J balance as a declaration, the Newton
+blocks against differences, the transient term, the scene file and the refusals."""
+
+import numpy as np
+import pytest
+
+import fipymodel as fm
+from fipymodel.balances.base import StepContext
+from fipymodel.cli import main
+
+DECAY = {"source": "q - r*c", "diffusivity": "D", "walls": "0", "inlet": "zero-gradient",
+         "parameters": {"q": 1.0, "r": 4.0, "D": 0.2}}
+FINES = {"long_name": "fines concentration", "source": "k * Max(p, 0) * (J - 1) - r * c",
+         "diffusivity": "D", "bounds": [0, 10], "parameters": {"D": 0.01, "k": 0.5, "r": 0.0}}
+
+
+def decay_error(n: int) -> float:
+    """Max error of c(x) = (q/r) (1 - cosh(m x)/cosh(m L)), m = sqrt(r/D), across the channel:
+    with zero-gradient inlet and outlet c does not vary along the flow, so v . grad c = 0."""
+    ds = fm.solve(fm.scene("channel", n=n, fields={"c": DECAY}))
+    q, r, D, L = 1.0, 4.0, 0.2, 0.5
+    c = ds["c"].values
+    x = np.broadcast_to(ds["x"].values, c.shape)
+    exact = q / r * (1 - np.cosh(np.sqrt(r / D) * x) / np.cosh(np.sqrt(r / D) * L))
+    inside = np.isfinite(c)
+    return float(np.max(np.abs(c[inside] - exact[inside])))
+
+
+def test_decay_diffusion_across_the_channel_is_second_order():
+    errors = [decay_error(n) for n in (20, 40)]
+    order = np.log2(errors[0] / errors[1])
+    # measured: 1.33e-3, 3.62e-4 (order 1.88; 1.94 from n = 40 to 80): central diffusion with
+    # the face value at the wall, O(h^2)
+    assert errors[1] < 4e-4 and order >= 1.8
+
+
+@pytest.fixture(scope="module")
+def fines():
+    return fm.solve(fm.scene("paper", n=20, fields={"c": FINES}))
+
+
+def test_the_fines_leave_as_they_are_made(fines):
+    """Steady, no flux through the walls, none in at the inlet (c = 0 there, and the only
+    diffusive flux there is the inlet's): what the source makes leaves through the outlet.
+    The balance of the discrete fluxes closes to the solver's tolerance."""
+    ds = fines
+    out = float(fm.outlet(ds)["mean_c"] * fm.outlet(ds)["outflow_rate"])
+    c, p, J = (ds[k].values for k in ("c", "p", "J"))
+    h = float(ds.attrs["h"])
+    made = np.nansum(0.5 * np.maximum(p, 0) * (J - 1)) * h * h
+    # the inlet's diffusive flux D (c_cell - 0) / (h/2): small, positive into the cells
+    top = c[-1][np.isfinite(c[-1])]
+    into = 0.01 * np.sum(top / (h / 2)) * h
+    assert out == pytest.approx(made - into, rel=1e-6)
+    assert 0 < into < 0.05 * made
+
+
+def test_the_j_balance_declared_as_a_field_is_the_built_in_one():
+    built = fm.solve(fm.scene("paper", n=20))
+    declared = fm.solve(fm.scene(
+        "paper", n=20, grinding="none", viscosity="eta0 + (eta_star - eta0)*exp(-lam*(K - 1))",
+        fields={"K": {"source": "-alpha*Max(p, 0)*(K - 1)", "inlet": "J0", "initial": "J0"}}))
+    # measured 2.2e-12 (J) and 2.4e-11 (vx): the same discrete equations, both solved to 1e-8
+    for a, b in (("J", "K"), ("vx", "vx"), ("vy", "vy"), ("p", "p")):
+        x, y = built[a].values, declared[b].values
+        assert np.nanmax(np.abs(x - y)) <= 1e-9 * np.nanmax(np.abs(x)), a
+    assert declared.attrs["iterations"] == built.attrs["iterations"]
+
+
+def test_newton_blocks_against_central_differences():
+    sc = fm.scene("paper", n=10, fields={"c": {**FINES, "source": "k*Max(p, 0)*(J - 1) - r*c*c",
+                                               "parameters": {"D": 0.01, "k": 0.5, "r": 2.0}}})
+    model = fm.Model(sc)
+    state, _ = fm.solve_steady(model)
+    rng = np.random.default_rng(1)
+    state["c"] = state["c"] + 0.1 * rng.random(model.disc.nc)
+    balance = model.balance("c")
+    rows = balance.linearize(state, StepContext()).rows([u.name for u in model.unknowns])
+    for column in ("c", "J", "p"):
+        direction = rng.standard_normal(model.disc.nc)
+        eps = 1e-6 * max(1.0, float(np.max(np.abs(state[column]))))
+
+        def minus_rhs(sign):
+            moved = state.copy()
+            moved[column] = state[column] + sign * eps * direction
+            return -balance.linearize(moved, StepContext()).rows(["c"]).rhs["c"]
+        difference = (minus_rhs(1) - minus_rhs(-1)) / (2 * eps)
+        block = rows.blocks[("c", column)] @ direction
+        assert np.linalg.norm(block - difference) <= 1e-6 * np.linalg.norm(difference), column
+    flux = rows.blocks[("c", fm.FLUX)]
+    # no flux crosses a wall; on the symmetry line the flux is 0 (to 1e-17) and upwinding
+    # switches there (a kink, no derivative): perturb the other faces only
+    still = model.disc.ops.wall | (np.abs(state.flux) < 1e-12)
+    direction = np.where(still, 0.0, rng.standard_normal(flux.shape[1]))
+    moved = [state.copy(), state.copy()]
+    eps = 1e-7
+    for sign, m in zip((1, -1), moved):
+        m.flux = state.flux + sign * eps * direction
+    r = [-balance.linearize(m, StepContext()).rows(["c"]).rhs["c"] for m in moved]
+    difference = (r[0] - r[1]) / (2 * eps)
+    assert np.linalg.norm(flux @ direction - difference) <= 1e-6 * np.linalg.norm(difference)
+
+
+def test_the_transient_term_is_the_base_s():
+    """dc/dt = q - r c alone (no transport, no diffusion): implicit Euler with a fixed dt gives
+    c_n = (q/r) (1 - (1 + r dt)^-n) exactly; a term V/(2 dt) or a forgotten one breaks it."""
+    dt, steps, q, r = 0.01, 20, 1.0, 3.0
+    ds = fm.solve(fm.scene("channel", n=10, transient=True, adaptive_dt=False, dt=dt,
+                           t_end=dt * steps, fields={"c": {"source": "q - r*c", "transport": False,
+                                                            "parameters": {"q": q, "r": r}}}))
+    c = ds["c"].isel(time=-1).values
+    exact = q / r * (1 - (1 + r * dt) ** -steps)
+    assert np.nanmax(np.abs(c - exact)) < 1e-10 * exact
+
+
+def test_the_transient_settles_on_the_steady_answer():
+    steady = fm.solve(fm.scene("channel", n=10, fields={"c": DECAY}))
+    late = fm.solve(fm.scene("channel", n=10, fields={"c": DECAY}, transient=True, t_end=20.0))
+    diff = np.nanmax(np.abs(late["c"].isel(time=-1).values - steady["c"].values))
+    assert diff < 1e-6 * np.nanmax(steady["c"].values)      # e^(-r t) = e^-80 of the start
+
+
+def test_a_scene_file_declares_and_re_runs_a_field(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "fines.toml").write_text(
+        'base = "paper"\nn = 10\n[fields.c]\nlong_name = "fines concentration"\n'
+        'source = "k * Max(p, 0) * (J - 1) - r * c"\ndiffusivity = "D"\n'
+        "[fields.c.parameters]\nD = 0.01\nk = 0.5\nr = 0.0\n")
+    assert main(["run", "fines.toml", "--quiet", "--out", "a.nc", "--set", "c.k=1.0",
+                 "--save-scene", "a.toml"]) == 0
+    assert "c           outlet mean" in capsys.readouterr().out
+    assert main(["run", "a.toml", "--quiet", "--out", "b.nc"]) == 0
+    a, b = fm.open_result("a.nc"), fm.open_result("b.nc")
+    assert a["c"].attrs["long_name"] == "fines concentration"
+    np.testing.assert_array_equal(a["c"].values, b["c"].values)
+    assert fm.scene_from_attrs(b.attrs).fields[0].own == {"D": 0.01, "k": 1.0, "r": 0.0}
+    assert main(["describe", "fines.toml"]) == 0
+    text = capsys.readouterr().out
+    assert "source: q = k * Max(p, 0) * (J - 1) - r * c (D = 0.01, k = 0.5, r = 0)" in text
+    assert "DiffusionTerm: div(Gamma grad c), Gamma = D" in text
+
+
+@pytest.mark.parametrize("fields, words", [
+    ({"J": {"source": "0"}}, "clashes with a field"),
+    ({"alpha": {"source": "0"}}, "clashes with a scene parameter"),
+    ({"exp": {"source": "0"}}, "clashes with a field, function"),
+    ({"c": {"sorce": "0"}}, "unknown key 'sorce'"),
+    ({"c": {"source": "T"}}, "the field 'T' .* is not available"),
+    ({"c": {"source": "0", "diffusivity": "-D", "parameters": {"D": 1.0}}}, "is negative"),
+    ({"c": {"source": "0", "parameters": {"D": float("nan")}}}, "must be a finite number"),
+    ({"c": {"source": "c + b"}}, "unknown symbol 'b'"),
+])
+def test_bad_declarations_are_refused_by_name(fields, words):
+    with pytest.raises(fm.ParameterError, match=words):
+        fm.Model(fm.scene("paper", n=10, fields=fields))
+
+
+def test_a_parameter_of_an_undeclared_field_is_refused():
+    with pytest.raises(fm.ParameterError, match="no declared field 'c'"):
+        fm.scene("paper", **{"c.D": 1.0})
+    with pytest.raises(fm.ParameterError, match="field 'c' has no parameter 'E'"):
+        fm.scene("paper", fields={"c": FINES}, **{"c.E": 1.0})

@@ -160,3 +160,16 @@ def test_a_parameter_of_an_undeclared_field_is_refused():
         fm.scene("paper", **{"c.D": 1.0})
     with pytest.raises(fm.ParameterError, match="field 'c' has no parameter 'E'"):
         fm.scene("paper", fields={"c": FINES}, **{"c.E": 1.0})
+
+
+def test_the_fines_example_file_runs(tmp_path, monkeypatch, capsys):
+    """studies/specs/fines.toml, the example of docs/extending.md, at n = 10."""
+    from pathlib import Path
+    spec = Path(__file__).resolve().parent.parent / "studies" / "specs" / "fines.toml"
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", str(spec), "--n", "10", "--quiet", "--out", "fines.nc"]) == 0
+    ds = fm.open_result("fines.nc")
+    assert ds.attrs["name"] == "paper-fines" and ds.attrs["converged"]
+    # c is made where p > 0 and J > 1 and leaves with the flow: positive, below its bound
+    assert 0 < float(ds.attrs["outlet_mean_c"]) <= float(ds.attrs["max_c"]) < 10
+    assert float(ds.attrs["fraction_c_outside"]) == 0.0

@@ -10,7 +10,7 @@ transport equation for the microinertia J with a pressure-driven sink
     True
 """
 
-__version__ = "0.1.0"
+from fipymodel.version import __version__
 
 from fipymodel.parameter import Parameter, ParameterError
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,

@@ -11,7 +11,16 @@
     fipymodel plot FILE.nc [--field NAME] [--out FILE.png] [--streamlines] [--sel NAME=VALUE ...]
                    [--time T] [--cmap NAME]
     fipymodel animate FILE.nc [--field NAME] [--out FILE.gif] [--sel NAME=VALUE ...] [--cmap NAME]
+                      [--fps N]
     fipymodel export FILE.nc --vtk OUT.vtu [--sel NAME=VALUE ...] [--time T]
+    fipymodel scene RESULT.nc [--out FILE.toml]   (the scene file that re-runs a result)
+    fipymodel --version
+
+A study's result (swept dimensions) is drawn or exported one case at a time: plot, animate
+and export refuse it without a --sel for every swept dimension.  plot's and animate's
+default image (FILE.png, FILE.gif beside FILE.nc) is never replaced: FILE-1.png, ... is
+taken instead, as run does with its default SCENE_nN.nc; an explicit --out is replaced,
+as run replaces its explicit --out, and the output says so.
 """
 
 from __future__ import annotations
@@ -266,29 +275,71 @@ def _selection(items) -> dict:
     return sel
 
 
+def _kept_note(out, default) -> str:
+    """What ``written OUT`` adds when a free name was taken because ``default`` exists
+    (as run's summary says it)."""
+    if Path(out) != Path(default):
+        return f" ({default} exists and is kept; --out names the file)"
+    return ""
+
+
 def _cmd_plot(args) -> int:
-    """FILE.nc -> a PNG map of one field (default: last snapshot, first case of a sweep)."""
+    """FILE.nc -> a PNG map of one field (default: the last snapshot; a study needs --sel)."""
     import matplotlib
     matplotlib.use("Agg")
     from fipymodel.output.plotting import plot_file
-    if args.out:                           # a missing folder is refused, as by run and export
+    given = Path(args.out) if args.out else None
+    if given:                              # a missing folder is refused, as by run and export
         check_output_path(args.out, "--out", example="map.png")
+    replaces = " (replaced the existing file)" if given and given.is_file() else ""
     out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines,
                     sel=_selection(args.sel), time=args.time, cmap=args.cmap)
-    print(f"written {out}")
+    print(f"written {out}"
+          + (replaces or _kept_note(out, Path(args.file).with_suffix(".png"))))
     return 0
 
 
 def _cmd_animate(args) -> int:
-    """FILE.nc (a transient) -> a GIF, one frame per snapshot."""
+    """FILE.nc (a transient) -> a GIF, one frame per snapshot (a study needs --sel)."""
     import matplotlib
     matplotlib.use("Agg")
     from fipymodel.output.animation import animate
+    from fipymodel.output.plotting import new_file
+    from fipymodel.output.selection import read_result, select_case
+    given = Path(args.out) if args.out else None
+    default = Path(args.file).with_suffix(".gif")
+    replaces = " (replaced the existing file)" if given and given.is_file() else ""
+    ds = select_case(read_result(args.file), _selection(args.sel))   # before a name is taken
+
+    def write(path):
+        return animate(ds, args.field, path, cmap=args.cmap, fps=args.fps)
+
+    out = write(given) if given else new_file(default, write)
+    print(f"written {out} ({ds.sizes.get('time', 1)} frames)"
+          + (replaces or _kept_note(out, default)) + f", {args.fps:g} frames per second")
+    return 0
+
+
+def _cmd_scene(args) -> int:
+    """RESULT.nc -> the scene file that re-runs it (its attribute 'scene'), printed or
+    written to --out FILE.toml (replaced if it exists, and said so)."""
     from fipymodel.output.selection import read_result
-    ds = read_result(args.file)
-    out = animate(ds, args.field, args.out or Path(args.file).with_suffix(".gif"),
-                  sel=_selection(args.sel), cmap=args.cmap)
-    print(f"written {out} ({ds.sizes['time']} frames)")
+    from fipymodel.scenes.files import SCENE_ATTR, scene_from_attrs, scene_to_toml
+    attrs = read_result(args.file).attrs          # refuses what is not a fipymodel result
+    if SCENE_ATTR not in attrs and "fipymodel_version" not in attrs:
+        raise ParameterError(f"{args.file!r} is not a fipymodel result: it has no attribute "
+                             f"{SCENE_ATTR!r} (the scene file of fipymodel run, study or "
+                             "fm.solve)")
+    text = scene_to_toml(scene_from_attrs(attrs))  # checked: it reads back as a scene
+    if not args.out:
+        sys.stdout.write(text)
+        return 0
+    given = Path(args.out)
+    check_output_path(given, "--out", example="scene.toml")
+    replaces = " (replaced the existing file)" if given.is_file() else ""
+    write_text(text, given)
+    print(f"written {given}{replaces}: fipymodel run {shlex.quote(str(given))} re-runs "
+          f"{args.file}")
     return 0
 
 
@@ -322,7 +373,7 @@ def _run_showing_grid_warnings(args) -> int:
 #: what each command runs
 COMMANDS = {"run": _cmd_run, "study": _cmd_study, "scenes": _cmd_scenes,
             "parameters": _cmd_parameters, "describe": _cmd_describe, "plot": _cmd_plot,
-            "animate": _cmd_animate, "export": _cmd_export}
+            "animate": _cmd_animate, "export": _cmd_export, "scene": _cmd_scene}
 
 
 def main(argv=None) -> int:

@@ -10,15 +10,41 @@ from pathlib import Path
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 from fipymodel.scenes.scene import SCENES
 
-__all__ = ["DESCRIPTION", "build_parser", "check_paths"]
+__all__ = ["DESCRIPTION", "build_parser", "check_paths", "version_text"]
 
 DESCRIPTION = ("Command line: solve scenes and studies, list and describe them, plot, animate "
                "and export results.")
 
 
+def version_text() -> str:
+    """What ``fipymodel --version`` prints: fipymodel's, FiPy's and Python's versions."""
+    import platform
+    from fipymodel.version import __version__
+    try:
+        import fipy
+        fipy_version = fipy.__version__
+    except Exception as exc:                 # noqa: BLE001 - a broken FiPy is reported, not raised
+        fipy_version = f"not importable ({type(exc).__name__}: {exc})"
+    return (f"fipymodel {__version__} (FiPy {fipy_version}, Python {platform.python_version()}, "
+            f"{platform.python_implementation()})")
+
+
+class _Version(argparse.Action):
+    """``--version``: print :func:`version_text` and exit 0 (FiPy imported only then)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print fipymodel's, FiPy's and Python's versions and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_text())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every command; ``args.command`` names the one given."""
     p = argparse.ArgumentParser(prog="fipymodel", description=DESCRIPTION)
+    p.add_argument("--version", action=_Version)
     sub = p.add_subparsers(dest="command", required=True)
     names = ", ".join(sorted(PARAMETERS))
 
@@ -35,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("file", metavar="FILE.nc", help="a result written by run or study")
         sp.add_argument("--sel", action="append", metavar="NAME=VALUE",
                         help="one case of a study: a swept parameter and its value (nearest "
-                             "for numbers; repeatable, one per swept dimension)")
+                             "for numbers; repeatable, one per swept dimension: a study is "
+                             "refused without a value for each)")
         if time:
             sp.add_argument("--time", type=float, metavar="T", help=time)
         if image:
@@ -44,10 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
                                  "when solved) or speed, |vx|, |vy|; "
                                  "default: J if the result has it, else speed")
             sp.add_argument("--out", metavar=f"FILE.{image}",
-                            help=f"default: FILE.{image} beside FILE.nc")
+                            help=f"the {image.upper()} to write, replaced if it exists (as run "
+                                 f"replaces its --out); default: FILE.{image} beside FILE.nc, "
+                                 f"or FILE-1.{image}, ... if it exists (never replaced)")
             sp.add_argument("--cmap", metavar="NAME",
-                            help="a matplotlib colour map (default: viridis; RdBu_r centred on 0 "
-                                 "for p, vx, omega and fields of both signs)")
+                            help="a matplotlib colour map (default: viridis for fields of one "
+                                 "sign, such as J, eta, speed, T, Phi; RdBu_r centred on 0 for "
+                                 "vx, omega, the half-vorticity and fields of both signs, such "
+                                 "as p when it has both)")
 
     run = sub.add_parser("run", help="solve a scene and write its dataset")
     scene_args(run)
@@ -87,17 +118,25 @@ def build_parser() -> argparse.ArgumentParser:
     animation = sub.add_parser("animate", help="animate one field of a transient result to a GIF, "
                                                 "one frame per snapshot")
     result_args(animation, "gif")
+    animation.add_argument("--fps", type=float, default=4.0, metavar="N",
+                           help="frames per second, a positive number (default 4)")
     export = sub.add_parser("export", help="export a result to VTK files for ParaView")
     result_args(export, time="export only the snapshot nearest T of a transient")
     export.add_argument("--vtk", required=True, metavar="OUT.vtu",
                         help="the .vtu to write; a transient writes OUT_0000.vtu, ... and OUT.pvd")
+    scene = sub.add_parser("scene", help="write the scene file that re-runs a result")
+    scene.add_argument("file", metavar="RESULT.nc", help="a result written by run or study")
+    scene.add_argument("--out", metavar="FILE.toml",
+                       help="the scene file to write, replaced if it exists (as run replaces "
+                            "its --out); default: print it")
     return p
 
 
 #: the extension each netCDF or scene-file output must have: (command, flag) -> (suffix, what)
 OUTPUT_SUFFIXES = {("run", "--out"): (".nc", "a netCDF result"),
                    ("run", "--save-scene"): (".toml", "a scene file (TOML)"),
-                   ("study", "--out"): (".nc", "a netCDF study")}
+                   ("study", "--out"): (".nc", "a netCDF study"),
+                   ("scene", "--out"): (".toml", "a scene file (TOML)")}
 
 
 def _inputs(args) -> list[tuple[str, str]]:
@@ -107,7 +146,7 @@ def _inputs(args) -> list[tuple[str, str]]:
         return [("the scene file", args.scene)] if is_file else []
     if args.command == "study":
         return [("the study file", args.spec)]
-    if args.command in ("plot", "animate", "export"):
+    if args.command in ("plot", "animate", "export", "scene"):
         return [("the result file", args.file)]
     return []
 
@@ -123,6 +162,8 @@ def _outputs(args) -> list[tuple[str, str]]:
         return [("--out", args.out or str(Path(args.file).with_suffix(suffix)))]
     if args.command == "export":
         return [("--vtk", args.vtk)]
+    if args.command == "scene":
+        return [("--out", args.out)] if args.out else []
     return []
 
 

@@ -18,7 +18,11 @@ Problems, each on grid levels n and on the solver paths that make sense:
 * ``paper``: the paper scene against Richardson extrapolation of its three
   finest grids: the observed order p of the outflow rate and max pressure and
   the estimated error of each grid (coupled; SIMPLEC at n = 25, 50 against
-  the same reference: 27 s at n = 50, hours at the paper's grid);
+  the same reference: 27 s at n = 50, hours at the paper's grid); Richardson
+  needs three grids refined by 2, so the quick run, whose other problems use
+  n = 25, 50, solves the paper on ``PAPER_QUICK`` (n = 10, 20, 40: multiples
+  of 10, so the outlet is represented exactly) and without SIMPLEC (40 s at
+  n = 20);
 * ``micropolar-channel``: the micropolar channel (N L = 3), relative L2
   errors of vy and omega against Eringen's exact solution
   (fipymodel.verification.exact.micropolar_channel); coupled, and SIMPLEC up
@@ -179,10 +183,14 @@ def manufactured_rows(ns, simplec_max, repeat=1):
     return rows
 
 
+#: the paper's grids in the quick run (three, refined by 2, for Richardson)
+PAPER_QUICK = [10, 20, 40]
+
+
 def paper_rows(ns, simplec_max, repeat=1):
     rows = []
-    if len(ns) < 3:
-        return rows
+    if len(ns) < 3:                       # the quick run: see the module docstring
+        ns, simplec_max = PAPER_QUICK, 0
     paper = series(paper_quantities, ns, repeat)
     paper_simplec = series(lambda m: paper_quantities(m, "simplec"),
                            [n for n in ns if n <= simplec_max], repeat)
@@ -256,6 +264,9 @@ def main(argv=None):
     ns = [25, 50] if args.quick else [25, 50, 100, 200]
     simplec_max = 25 if args.quick else 50     # SIMPLEC's sweeps grow like n^2
     rows = [row for name in args.problems for row in PROBLEMS[name](ns, simplec_max, args.repeat)]
+    if not rows:
+        raise SystemExit(f"no case was solved for {', '.join(args.problems)} on n = {ns}")
+    ns = sorted(set(ns) | {r[2] for r in rows})      # the quick paper's own grids
     configs = sorted({(r[0], r[1]) for r in rows})
     err = np.full((len(configs), len(ns)), np.nan)
     wall = np.full_like(err, np.nan)
@@ -284,6 +295,11 @@ def main(argv=None):
         for j, n in enumerate(ns):
             if np.isfinite(err[i, j]):
                 print(f"{label:<36}{n:>5}{err[i, j]:>12.3e}{wall[i, j]:>9.2f}")
+    if not np.isfinite(ds["error"].values).any():
+        # e.g. --problems paper alone, not grid-convergent (the corner singularity of p)
+        print(f"written {out / 'work_precision.nc'}; no case has a finite error, so there "
+              "is no work-precision figure to draw")
+        return ds
     plot(ds, out / "work_precision.png")
     print(f"written {out / 'work_precision.nc'} and work_precision.png")
     return ds

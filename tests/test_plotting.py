@@ -163,15 +163,21 @@ def test_map_errors_name_the_problem(paper, swept):
 # -- colours ---------------------------------------------------------------------
 
 def test_signed_fields_are_centred_at_zero(paper):
-    ax = plotting.field_map(paper, "p")
-    mesh, p = quadmesh(ax), paper["p"].values
-    assert np.nanmin(p) > 0                          # one-signed here: centred all the same
+    ax = plotting.field_map(paper, "vx")
+    mesh, vx = quadmesh(ax), paper["vx"].values
     assert isinstance(mesh.norm, TwoSlopeNorm) and mesh.norm.vcenter == 0.0
     assert mesh.norm(0.0) == 0.5 and mesh.cmap.name == "RdBu_r"
-    assert mesh.norm.vmin == -mesh.norm.vmax == -np.nanmax(np.abs(p))
+    assert mesh.norm.vmin == -mesh.norm.vmax == -np.nanmax(np.abs(vx))
+    # p of one sign (here > 0) is drawn on a sequential map over its range
+    mesh, p = quadmesh(plotting.field_map(paper, "p")), paper["p"].values
+    assert np.nanmin(p) > 0 and mesh.cmap.name == "viridis"
+    assert (mesh.norm.vmin, mesh.norm.vmax) == (np.nanmin(p), np.nanmax(p))
     # any field taking both signs is centred too; a one-signed one keeps its range
+    # (J, eta, speed, Phi are of one sign by definition: a sequential map whatever round-off does)
+    shifted = paper.assign(vy=paper["vy"] - float(paper["vy"].mean()))
+    assert quadmesh(plotting.field_map(shifted, "vy")).norm(0.0) == 0.5
     shifted = paper.assign(J=paper["J"] - float(paper["J"].mean()))
-    assert quadmesh(plotting.field_map(shifted, "J")).norm(0.0) == 0.5
+    assert quadmesh(plotting.field_map(shifted, "J")).cmap.name == "viridis"
     mesh = quadmesh(plotting.field_map(paper, "J"))
     assert mesh.cmap.name == "viridis" and not isinstance(mesh.norm, TwoSlopeNorm)
     assert (mesh.norm.vmin, mesh.norm.vmax) == (np.nanmin(paper["J"]), np.nanmax(paper["J"]))
@@ -186,7 +192,7 @@ def test_vmin_vmax_cmap_and_colorbar_are_honoured(paper):
     mesh = quadmesh(ax)
     assert (mesh.norm.vmin, mesh.norm.vmax, mesh.norm(0.0)) == (-0.01, 0.03, 0.5)
     assert ax.figure.axes == [ax]
-    assert quadmesh(plotting.field_map(paper, "p", vmax=0.02)).norm.vmin == -0.02   # mirrored
+    assert quadmesh(plotting.field_map(paper, "vx", vmax=0.02)).norm.vmin == -0.02  # mirrored
     # a map given by name draws over the data's range, uncentred
     mesh = quadmesh(plotting.field_map(paper, "p", cmap="inferno"))
     assert (mesh.norm.vmin, mesh.norm.vmax) == (np.nanmin(paper["p"]), np.nanmax(paper["p"]))
@@ -199,7 +205,7 @@ def test_vmin_vmax_cmap_and_colorbar_are_honoured(paper):
 
 def test_labels_carry_units_and_the_aspect_is_equal(paper):
     ax = plotting.field_map(paper, "half_vorticity")
-    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_aspect()) == ("x [1]", "y [1]", 1.0)
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_aspect()) == ("x", "y", 1.0)  # units 1
     label = ax.figure.axes[-1].get_ylabel()
     assert label.endswith("[1]") and max(len(line) for line in label.splitlines()) <= 40
 
@@ -255,7 +261,7 @@ def test_vertical_section_and_argument_check(paper):
     line = ax.lines[-1]
     column = paper["J"].sel(x=0.125)
     np.testing.assert_array_equal(line.get_ydata(), column.dropna("y").values)
-    assert line.get_label() == "centre-ish" and ax.get_xlabel() == "y [1]"
+    assert line.get_label() == "centre-ish" and ax.get_xlabel() == "y"
     with pytest.raises(fm.ParameterError, match="exactly one of y="):
         plotting.section(paper, "J")
     with pytest.raises(fm.ParameterError, match="exactly one of y="):
@@ -293,7 +299,7 @@ def test_draw_sections_at_the_section_rows(paper):
 
 # -- files and the command line --------------------------------------------------
 
-def test_plot_file_picks_last_snapshot_and_first_case(startup, swept, tmp_path, monkeypatch):
+def test_plot_file_picks_last_snapshot_and_needs_a_case(startup, swept, tmp_path, monkeypatch):
     titles = []
     real_save = plotting.save
     monkeypatch.setattr(plotting, "save",
@@ -304,9 +310,12 @@ def test_plot_file_picks_last_snapshot_and_first_case(startup, swept, tmp_path, 
     out = plotting.plot_file(tmp_path / "startup.nc")
     assert out == tmp_path / "startup.png" and out.is_file()
     assert "t = 0.02" in titles[-1] and "last of 2 snapshots" in titles[-1]
+    # a study is refused without a case (as export refuses it), drawn with one
+    with pytest.raises(fm.ParameterError, match=r"holds 3 cases \(eta0 = 0.5, 1, 2\)"):
+        plotting.plot_file(tmp_path / "swept.nc", out=tmp_path / "png" / "swept.png")
     out = plotting.plot_file(tmp_path / "swept.nc", field="speed", streamlines=True,
-                             out=tmp_path / "png" / "swept.png")
-    assert out.is_file() and "eta0 = 0.5" in titles[-1] and "first of 3 values of eta0" in titles[-1]
+                             out=tmp_path / "png" / "swept.png", sel={"eta0": 0.5})
+    assert out.is_file() and "eta0 = 0.5" in titles[-1] and "first of" not in titles[-1]
     with pytest.raises(fm.ParameterError, match="does not exist"):
         plotting.plot_file(tmp_path / "missing.nc")
 
@@ -356,7 +365,9 @@ def test_cli_plot_selects_case_time_and_cmap(swept, startup, tmp_path, monkeypat
                         (["--sel", "lam=0.2"], "'lam' is not a case dimension of this result; "
                                                "its cases: eta0 = 0.5, 1, 2"),
                         (["--sel", "eta0"], "--sel 'eta0' must look like NAME=VALUE"),
-                        (["--time", "1"], "no time dimension (a steady result)")]:
+                        (["--sel", "eta0=1", "--time", "1"], "no time dimension (a steady "
+                                                             "result)"),
+                        ([], "holds 3 cases (eta0 = 0.5, 1, 2); choose one")]:
         assert main(["plot", str(tmp_path / "swept.nc"), "--out", str(tmp_path / "c.png"),
                      *argv]) == 2
         assert words in capsys.readouterr().err
@@ -379,9 +390,10 @@ def test_animation_one_frame_per_snapshot_on_one_colour_range(startup, tmp_path,
     assert out == tmp_path / "p.gif"
     with Image.open(out) as gif:
         assert gif.n_frames == startup.sizes["time"] == 2
-    limit = float(np.nanmax(np.abs(startup["p"].values)))                 # over all frames
+    p = startup["p"].values                          # one range over all frames; p > 0 here,
+    assert np.nanmin(p) > 0                          # so a sequential map over its range
     for (vmin, vmax, title, values), t in zip(frames, startup["time"].values):
-        assert (vmin, vmax) == (-limit, limit) and f"t = {t:.4g}" in title
+        assert (vmin, vmax) == (np.nanmin(p), np.nanmax(p)) and f"t = {t:.4g}" in title
         np.testing.assert_array_equal(values, startup["p"].sel(time=t).values)
     with pytest.raises(fm.ParameterError, match="animate needs a transient result"):
         plotting.animate(startup.isel(time=0), "vy", tmp_path / "steady.gif")

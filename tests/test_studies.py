@@ -32,7 +32,12 @@ def test_work_precision_quick(tmp_path):
         "--problems", "thermal-channel", "--merge")
     assert (tmp_path / "work_precision.png").stat().st_size > 0
     ds = xr.load_dataset(tmp_path / "work_precision.nc")
-    assert len(ds["case"]) == 12 and "poiseuille/simplec" in ds["case"].values
+    # 12 cases on n = 25, 50 and the paper's two (coupled) on its quick grids n = 10, 20, 40
+    # (Richardson needs three): the others are read on their own grids
+    assert len(ds["case"]) == 14 and "paper-outflow/coupled" in ds["case"].values
+    assert list(ds["n"].values) == [10, 20, 25, 40, 50]
+    ds = ds.sel(n=[25, 50])
+    assert "poiseuille/simplec" in ds["case"].values
     assert ds["repeats"].sel(case="thermal-channel/coupled") == 2      # --repeat per merged run
     assert ds["repeats"].sel(case="poiseuille/coupled") == 1
     # channel-thermal (beta = 0) against Pe Ec S^2 (L^4 - x^4) / (12 eta), second order:

@@ -53,7 +53,7 @@ def assert_holds(path, ds):
     assert len(j) == mask.sum() and np.all(mask[j, i] == 1)
     assert len(set(zip(j, i))) == len(j)                                # each cell once
     assert len(np.unique(mesh.points, axis=0)) == len(mesh.points)      # shared corners merged
-    assert sorted(mesh.cell_data) == sorted(grid_fields(ds))
+    assert sorted(mesh.cell_data) == sorted(grid_fields(ds) + ["velocity"])    # (vx, vy, 0)
     for name in grid_fields(ds):
         (values,) = mesh.cell_data[name]
         assert values.dtype == np.float64

@@ -18,10 +18,15 @@ Two causes are told apart:
   wide at best.  No n nearby does better, so this is reported (a warning and
   the result's attributes), not refused.
 
-A polygon (``polygon.py``) has no nominal corners to compare with: its grid
-must fit the rectangle and resolve the outlet with ``MIN_OUTLET_CELLS``
-cells, and its result records the represented outlet against the length of
-its bottom edge (:class:`PolygonRepresentation`).
+A polygon (``polygon.py``) gets the funnel's outlet check: its grid must fit
+the rectangle, resolve the outlet with ``MIN_OUTLET_CELLS`` cells and
+represent the outlet (the length of its bottom edges) to ``OUTLET_TOLERANCE``
+of the best this spacing allows, else the nearest good n is named.  The best
+is the wall rule at each end of each opening, from the slope of the wall
+leaving it (:func:`wall_rule_cells`: the funnel's for a funnel-shaped
+polygon); the result records the represented outlet against the bottom
+edges (:class:`PolygonRepresentation`).  A polygon's straight top part sets
+the ``H1`` attribute of its result.
 
 ``OUTLET_TOLERANCE = 1 %``: the outflow through a slot grows faster than its
 width (n = 23: width +19.6 %, outflow up to +46 %, about 2.4x), so 1 % of
@@ -46,7 +51,7 @@ from fipymodel.geometry.shapes import Funnel, GeometryError
 from fipymodel.parameter import number, switch, used_by
 
 __all__ = ["GridRepresentation", "PolygonRepresentation", "InexactGridWarning", "represent",
-           "check_grid",
+           "check_grid", "wall_rule_cells",
            "nearest_good_n", "search_range", "is_good_n", "check_outlet_cells", "full_grid_size", "OUTLET_TOLERANCE", "MIN_ROWS",
            "MIN_OUTLET_CELLS", "N_MAX", "GRID_PARAMETERS"]
 
@@ -164,31 +169,51 @@ class PolygonRepresentation:
     outlet_cells: int
     outlet_width: float
     channel_width: float
+    best_outlet_width: float = math.nan
 
     @property
     def outlet_error(self) -> float:
         """(represented - bottom edges' length) / bottom edges' length."""
         return self.outlet_width / self.geometry.outlet_width - 1.0
 
+    @property
+    def best_outlet_error(self) -> float:
+        return self.best_outlet_width / self.geometry.outlet_width - 1.0
+
     def problems(self) -> list[str]:
-        """None: the funnel's comparisons (corners, rows) do not apply to a polygon."""
-        return []
+        """Why this n misrepresents the outlet (the funnel's 1 % rule; empty: it does not)."""
+        if not math.isfinite(self.best_outlet_width):
+            return []
+        if abs(self.outlet_error) <= abs(self.best_outlet_error) + OUTLET_TOLERANCE:
+            return []
+        edges = ", ".join(map(str, self.geometry.outlet_edges()))
+        best = ("" if abs(self.best_outlet_error) < 1e-12 else
+                f"; its walls give {self.best_outlet_width:.4g} at best at this spacing")
+        return [f"the outlet is {self.outlet_width:.4g} wide on the grid instead of "
+                f"{self.geometry.outlet_width:.4g} (bottom edge {edges}; "
+                f"{100 * self.outlet_error:+.1f} %{best}; allowed: {100 * OUTLET_TOLERANCE:g} %)"]
 
     def wall_rule_excess(self) -> bool:
         return False
 
     def note(self) -> str:
         edges = ", ".join(map(str, self.geometry.outlet_edges()))
+        problems = self.problems()
         return (f"polygon: outlet represented {self.outlet_width:.4g} wide against "
                 f"{self.geometry.outlet_width:.4g} of its bottom edge {edges} "
-                f"({100 * self.outlet_error:+.1f} %); the funnel's grid check does not apply")
+                f"({100 * self.outlet_error:+.1f} %)"
+                + (f"; {'; '.join(problems)}" if problems else ""))
 
     def attrs(self) -> dict:
-        """Result attributes: the represented widths, the outlet's error, the note, the shape."""
-        return {"outlet_width_represented": self.outlet_width,
-                "channel_width_represented": self.channel_width,
-                "outlet_width_error": self.outlet_error, "grid_note": self.note(),
-                "shape": self.geometry.to_text()}
+        """Result attributes: the represented widths, the outlet's error, the note, the
+        shape, and the H1 of its straight top part (when it has one)."""
+        out = {"outlet_width_represented": self.outlet_width,
+               "channel_width_represented": self.channel_width,
+               "outlet_width_error": self.outlet_error, "grid_note": self.note(),
+               "shape": self.geometry.to_text()}
+        if self.geometry.H1 is not None:
+            out["H1"] = float(self.geometry.H1)
+        return out
 
 
 def _kept(geometry: Funnel | Polygon, x, y: float) -> np.ndarray:
@@ -202,15 +227,50 @@ def _narrowest_run(kept: np.ndarray) -> int:
     return int((ends - starts).min()) if starts.size else 0
 
 
+def wall_rule_cells(slope: float) -> int:
+    """Cells the strict-inside rule adds (positive) or drops (negative) beyond an end of
+    the outlet on the face, in the bottom row, where the wall leaving that end runs
+    ``slope`` = |dx/dy| outward (positive) or inward (negative): the centres at
+    ``(k + 1/2) h`` past the end lie inside when ``2k + 1 < slope`` (at 45 degrees
+    none), and those before it outside when ``2k + 1 <= -slope``."""
+    if slope >= 0:
+        return max(0, math.ceil((slope - 1.0) / 2.0 - 1e-9))
+    return -int(math.floor((1.0 - slope) / 2.0 + 1e-9))
+
+
+def _outlet_ends(geometry: Polygon) -> tuple[float, list[float]]:
+    """(total length of the openings on y = 0, the outward slope of the wall at each end)."""
+    points, k = geometry.vertices, len(geometry.vertices)
+    spans = sorted(tuple(sorted((points[e][0], points[(e + 1) % k][0])))
+                   for e in geometry.outlet_edges())
+    merged: list[list[float]] = []
+    for a, b in spans:                              # collinear outlet edges: one opening
+        if merged and a <= merged[-1][1] + geometry._eps:
+            merged[-1][1] = max(merged[-1][1], b)
+        else:
+            merged.append([a, b])
+    slopes = []
+    for a, b in merged:
+        for x_end, outward in ((a, -1.0), (b, 1.0)):
+            vertex = min(range(k), key=lambda v: math.dist(points[v], (x_end, 0.0)))
+            for other in (points[(vertex - 1) % k], points[(vertex + 1) % k]):
+                if other[1] > geometry._eps:        # the wall going up from this end
+                    slopes.append(outward * (other[0] - x_end) / other[1])
+                    break
+    return sum(b - a for a, b in merged), slopes
+
+
 def _represent_polygon(geometry: Polygon, n: int, xc: np.ndarray) -> PolygonRepresentation:
     h = 1.0 / n
     bottom = _kept(geometry, xc, 0.5 * h)
     top = _kept(geometry, xc, geometry.H - 0.5 * h)
     nominal = int(math.floor(geometry.outlet_width * n + 1e-9))
+    width, slopes = _outlet_ends(geometry)
+    best = min(max(width + h * sum(wall_rule_cells(s) for s in slopes), 0.0), 2 * geometry.L)
     return PolygonRepresentation(
         geometry=geometry, n=int(n), outlet_cells=min(_narrowest_run(bottom), nominal),
         outlet_width=float(np.count_nonzero(bottom) * h),
-        channel_width=float(np.count_nonzero(top) * h))
+        channel_width=float(np.count_nonzero(top) * h), best_outlet_width=best)
 
 
 def represent(geometry: Funnel | Polygon, n: int) -> GridRepresentation | PolygonRepresentation:
@@ -291,8 +351,8 @@ def check_grid(geometry: Funnel | Polygon, n: int, *, allow_inexact: bool = Fals
 
     Raises GeometryError naming the nearest good n below and above (unless
     ``allow_inexact``); warns :class:`InexactGridWarning` for walls flatter
-    than 45 degrees, which are represented wider at every n.  A polygon is
-    checked for its outlet cells only (``check_outlet_cells``).
+    than 45 degrees, which are represented wider at every n.  A polygon's
+    outlet is checked as the funnel's (:class:`PolygonRepresentation`).
     """
     rep = check_outlet_cells(geometry, n)
     problems = rep.problems()

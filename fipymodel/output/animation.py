@@ -13,6 +13,8 @@ previous GIF; a failed write raises OutputError naming the file).
 from __future__ import annotations
 
 import io
+import math
+import numbers
 from pathlib import Path
 
 import xarray as xr
@@ -34,11 +36,15 @@ def animate(ds: xr.Dataset, field: str | None, out, *, sel: dict | None = None,
     all snapshots' values (``vmin``, ``vmax`` and ``cmap`` as in
     :func:`~fipymodel.output.plotting.field_map`).  ``sel``: one case of a
     study (:func:`~fipymodel.output.selection.select_case`).  A steady
-    result is refused.  Returns the path written.
+    result is refused.  ``fps``: frames per second of the GIF, a positive
+    number (default 4).  Returns the path written.
     """
     from matplotlib.animation import PillowWriter
     from matplotlib.figure import Figure
     from fipymodel.output.plotting import colour_scale, field_map
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not 0 < fps < math.inf:
+        raise ParameterError(f"fps={fps!r}: the frames per second must be a positive number, "
+                             "e.g. 4")
     out = Path(out)
     if out.suffix.lower() != ".gif":
         raise ParameterError(f"out={str(out)!r}: an animation is written as a GIF; give a file "

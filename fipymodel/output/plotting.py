@@ -13,8 +13,12 @@ returns the Axes.  Nothing calls ``plt.show``::
     plotting.save(ax.figure, "out/speed.png")
 
 Besides the data variables, the derived fields ``speed``, ``|vx|`` and
-``|vy|`` can be plotted.  Signed fields (``SIGNED_FIELDS`` and any field
-taking both signs) are drawn on a diverging map centred on 0.  One case of a
+``|vy|`` can be plotted.  One-sign fields (``ONE_SIGN_FIELDS``: J, eta,
+speed, |vx|, |vy|, Phi; any other field of one sign, such as T >= 0 or a
+one-signed p) are drawn on a sequential map (viridis) over their range; signed
+fields (``SIGNED_FIELDS``: vx, omega, the half-vorticity; any field taking
+both signs, such as p) on a diverging map (RdBu_r) centred on 0.  The axes
+read ``x`` and ``y``, with their units where they are not ``1``.  One case of a
 study or one time of a transient is chosen with
 :func:`fipymodel.output.selection.select_case`; :func:`animate` writes a GIF
 of a transient.
@@ -22,6 +26,7 @@ of a transient.
 
 from __future__ import annotations
 
+import itertools
 import os
 import textwrap
 from pathlib import Path
@@ -40,10 +45,12 @@ from fipymodel.output.selection import (GRID_DIMS, case_dims, cell_edges, defaul
 
 __all__ = ["field_names", "field_array", "field_map", "colour_scale", "draw_geometry",
            "section_data", "section", "sweep_sections", "draw_sections", "save", "plot_file",
-           "animate", "SIGNED_FIELDS"]
+           "animate", "SIGNED_FIELDS", "ONE_SIGN_FIELDS"]
 
 #: fields whose sign is their meaning: a diverging map centred on 0 even when one-signed
-SIGNED_FIELDS = ("p", "vx", "omega", "half_vorticity")
+SIGNED_FIELDS = ("vx", "omega", "half_vorticity")
+#: fields of one sign by definition: a sequential map even where round-off crosses 0
+ONE_SIGN_FIELDS = ("J", "eta", "speed", "|vx|", "|vy|", "Phi")
 
 
 # -- cells and labels -----------------------------------------------------------
@@ -65,9 +72,9 @@ def _label(da: xr.DataArray) -> str:
 
 
 def _axis_label(data, name: str) -> str:
-    """A coordinate's name with its units, e.g. ``x [m]``."""
+    """A coordinate's name with its units where they are not 1: ``x``, or ``x [m]``."""
     units = data[name].attrs.get("units") if name in data.coords else None
-    return f"{name} [{units}]" if units else name
+    return f"{name} [{units}]" if units and str(units).strip() != "1" else name
 
 
 def _fmt(value) -> str:
@@ -154,17 +161,21 @@ def colour_scale(field: str, values, vmin: float | None = None, vmax: float | No
                  cmap: str | None = None) -> tuple[float, float, str, bool]:
     """``(vmin, vmax, cmap, centred)`` for drawing ``values`` (NaN ignored) of ``field``.
 
-    Without ``cmap``, a signed field (in ``SIGNED_FIELDS`` or taking both
-    signs) gets ``RdBu_r`` centred on 0: a missing limit mirrors the other
-    one, or both are +-max|values|.  Otherwise (any other field, or a ``cmap``
-    given) the missing limits are the data's range and the map is ``cmap``
-    (default ``viridis``); symmetric ``vmin``/``vmax`` centre any map.
+    Without ``cmap``, a signed field (in ``SIGNED_FIELDS``, or not in
+    ``ONE_SIGN_FIELDS`` and taking both signs, or given limits on both sides
+    of 0) gets ``RdBu_r`` centred on 0: a missing limit mirrors the other
+    one, or both are +-max|values|.  Otherwise (a one-sign field, any field
+    of one sign, or a ``cmap`` given) the missing limits are the data's range
+    and the map is ``cmap`` (default ``viridis``).
     """
     _check_cmap(cmap)
     finite = np.asarray(values, dtype=float)
     finite = finite[np.isfinite(finite)]
     low, high = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    signed = cmap is None and (field in SIGNED_FIELDS or low < 0 < high)
+    straddles = low < 0 < high or (vmin is not None and vmax is not None
+                                   and float(vmin) < 0 < float(vmax))
+    signed = cmap is None and (field in SIGNED_FIELDS
+                               or (field not in ONE_SIGN_FIELDS and straddles))
     if signed:
         limits = [abs(v) for v in (vmin, vmax) if v is not None]
         limit = (limits[0] if limits else max(abs(low), abs(high))) or 1.0
@@ -341,27 +352,26 @@ def save(fig, path) -> Path:
 def plot_file(path, field: str | None = None, out=None, streamlines: bool = False,
               sel: dict | None = None, time=None, cmap: str | None = None) -> Path:
     """Map of ``field`` (default: J if present, else speed) from a result file
-    to a PNG (default: the same name, .png).
+    to a PNG.
 
-    ``sel`` and ``time`` choose a case and a snapshot as
-    :func:`~fipymodel.output.selection.select_case` does; without them a
-    transient shows its last snapshot and a study the first value of each
-    case dimension not in ``sel``; the title says which.  Returns the path written.
+    ``out``: the image, replaced if it exists (the caller named it); default
+    ``FILE.png`` beside the result, or if that exists the first free name of
+    ``FILE-1.png``, ``FILE-2.png``, ... (never replaced, as ``fipymodel run``
+    names its results).  ``sel`` and ``time`` choose a case and a snapshot as
+    :func:`~fipymodel.output.selection.select_case` does: a study needs a value
+    of every case dimension in ``sel`` (else ParameterError naming its cases);
+    without ``time`` a transient shows its last snapshot, and the title says
+    so.  Returns the path written.
     """
     from matplotlib.figure import Figure
     path = Path(path)
-    out = path.with_suffix(".png") if out is None else Path(out)
-    _check_image_path(out)
-    if out.exists() and path.exists() and os.path.samefile(out, path):
-        raise ParameterError(f"the image {str(out)!r} would replace the result file it draws; "
+    target = path.with_suffix(".png") if out is None else Path(out)
+    _check_image_path(target)
+    if target.exists() and path.exists() and os.path.samefile(target, path):
+        raise ParameterError(f"the image {str(target)!r} would replace the result file it draws; "
                              "give another name with out= (--out)")
-    ds = read_result(path)
-    sel, notes = dict(sel or {}), []
-    for dim in [d for d in case_dims(ds) if d not in sel
-                and not any(ds.coords[n].dims == (d,) for n in sel if n in ds.coords)]:
-        notes.append(f"first of {ds.sizes[dim]} values of {dim}")
-        sel[dim] = ds[dim].values[0]
-    ds = select_case(ds, sel, time=time)
+    ds = select_case(read_result(path), sel, time=time)
+    notes = []
     if "time" in ds.dims:
         notes.append(f"last of {ds.sizes['time']} snapshots")
     field = default_field(ds) if field is None else field
@@ -369,7 +379,37 @@ def plot_file(path, field: str | None = None, out=None, streamlines: bool = Fals
     ax = field_map(ds, field, ax=fig.add_subplot(), streamlines=streamlines, cmap=cmap)
     if notes:
         ax.set_title(f"{ax.get_title()}\n({'; '.join(notes)})")
-    return save(fig, out)
+    if out is not None:
+        return save(fig, target)
+    return new_file(target, lambda free: save(fig, free))
+
+
+def free_name(base) -> Path:
+    """``base``, or if it exists the first free ``STEM-1.SUFFIX``, ``STEM-2.SUFFIX``, ...,
+    claimed at once by an exclusive create (an empty file) so that no other process
+    takes it; OutputError if the folder cannot be written."""
+    base = Path(base)
+    for k in itertools.count():
+        target = base if k == 0 else base.with_name(f"{base.stem}-{k}{base.suffix}")
+        try:
+            with open(target, "x"):
+                return target
+        except FileExistsError:
+            continue
+        except OSError as exc:                 # a read-only folder, a full disk
+            raise OutputError(f"cannot write output file {str(target)!r}: "
+                              f"{exc.strerror or exc}") from exc
+
+
+def new_file(base, write) -> Path:
+    """``write(path)`` to the first free name of ``base`` (:func:`free_name`: never
+    replaces a file); the claimed name is released if the write fails."""
+    target = free_name(base)
+    try:
+        return write(target)
+    except BaseException:
+        target.unlink(missing_ok=True)
+        raise
 
 
 def _check_image_path(out: Path) -> None:

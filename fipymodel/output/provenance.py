@@ -61,7 +61,7 @@ def call_history(scene, function: str = "fipymodel.solve", extra: str = "") -> s
 def global_attrs(title: str, history: str) -> dict:
     """The CF global attributes of a new result (``history``: what made it)."""
     import fipy
-    from fipymodel import __version__
+    from fipymodel.version import __version__
     created = _now()
     return {"title": title, "history": f"{created} {history}", "date_created": created,
             "source": f"fipymodel {__version__} (FiPy {fipy.__version__})",
@@ -106,7 +106,7 @@ def open_result(path) -> xr.Dataset:
 
 
 def _own_version() -> str:
-    from fipymodel import __version__
+    from fipymodel.version import __version__
     return __version__
 
 

@@ -9,19 +9,27 @@ The cells are the medium's (``mask == 1``); the points are their corners
 (from the x, y cell centres and the spacing), a corner shared by cells
 written once; the cell data are every data variable on ``(y, x)`` except the
 mask (1 on every exported cell), in their own dtype (float64), so the
-values read back equal the Dataset's.  The files are VTK XML (``.vtu``,
+values read back equal the Dataset's, and the vector ``velocity``
+(vx, vy, 0: three components, as ParaView's glyphs and stream tracers take
+it).  The field data (``<FieldData>`` of the ``.vtu``, one value each) are
+the snapshot's ``time`` (transients) and the scene's parameters that are
+numbers (``n``, ``lam``, ``eta0``, ...; a study's case by its swept values;
+the user parameters too; switches and laws, which are not numbers, are left
+out).  The files are VTK XML (``.vtu``,
 written by meshio, zlib-compressed binary).  A transient becomes one
 ``.vtu`` per snapshot and a ``.pvd`` collection naming each with its time,
 the file ParaView opens as a time series; the ``.pvd`` is written here
 (meshio's ``TimeSeriesWriter`` writes XDMF, not ``.pvd``).  Every file is
 written atomically (``storage.write_file``): a full disk or a kill leaves
-the previous file, and a failed write raises OutputError naming it.  The case and
-time are not stored in a ``.vtu`` (meshio writes no field data there): name
-the file after them.
+the previous file, and a failed write raises OutputError naming it.  meshio
+writes no field data to a ``.vtu``: it is added to meshio's XML here (ASCII
+``DataArray`` elements, which meshio and ParaView read back).
 """
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -33,7 +41,7 @@ from fipymodel.output.selection import (GRID_DIMS, cell_edges, grid_fields, medi
                                         select_case)
 from fipymodel.output.storage import check_output_path, write_file, write_text
 
-__all__ = ["to_vtk", "cell_quads"]
+__all__ = ["to_vtk", "cell_quads", "field_data"]
 
 
 def cell_quads(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
@@ -54,6 +62,53 @@ def cell_quads(ds: xr.Dataset) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray
     return points, inverse.reshape(corners.shape), (j, i)
 
 
+def _number(value) -> float | None:
+    """``value`` as a finite float if it is a number (not a boolean, not text), else None."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def field_data(ds: xr.Dataset) -> dict[str, float]:
+    """The ``.vtu``'s field data of one case and snapshot ``ds``: ``time`` (a transient's
+    snapshot) and every scene parameter that is a number, by name (the attributes; a
+    swept value from the case's coordinate; the user parameters from their JSON)."""
+    from fipymodel.scenes.files import RENAMED_ATTRS
+    from fipymodel.scenes.parameters import PARAMETERS
+    out = {}
+    for name, parameter in PARAMETERS.items():
+        if parameter.kind in (int, float):
+            value = _number(ds.attrs.get(RENAMED_ATTRS.get(name, name)))
+            if value is not None:
+                out[name] = value
+    try:
+        user = json.loads(str(ds.attrs.get("user_parameters", "none")))
+    except ValueError:
+        user = None
+    if isinstance(user, dict):
+        out.update({k: v for k, v in ((k, _number(v)) for k, v in user.items())
+                    if v is not None})
+    for name, coord in ds.coords.items():           # a study's case, a transient's snapshot
+        if coord.ndim == 0 and name not in GRID_DIMS:
+            value = _number(coord.item())
+            if value is not None:
+                out[str(name)] = value
+    return out
+
+
+def _with_field_data(xml: str, values: dict[str, float]) -> str:
+    """meshio's .vtu text with a ``<FieldData>`` of one Float64 per entry of ``values``."""
+    if not values:
+        return xml
+    arrays = "".join(f'<DataArray type="Float64" Name={quoteattr(name)} NumberOfTuples="1" '
+                     f'format="ascii">{value!r}</DataArray>\n' for name, value in values.items())
+    head, tag, tail = xml.partition("<UnstructuredGrid>")
+    if not tag:
+        raise ValueError("meshio's .vtu has no <UnstructuredGrid> element")
+    return f"{head}{tag}\n<FieldData>\n{arrays}</FieldData>{tail}"
+
+
 def _write_vtu(ds: xr.Dataset, path: Path, mesh) -> None:
     """One .vtu, written atomically (``storage.write_file``: a failed write keeps the
     previous file)."""
@@ -66,10 +121,19 @@ def _write_vtu(ds: xr.Dataset, path: Path, mesh) -> None:
             raise ParameterError(f"{name!r} has the dimensions {da.dims}; a VTK file holds "
                                  "one (y, x) plane per field: select one case and time first")
         cell_data[name] = [da.transpose(*GRID_DIMS).values[j, i]]
+    if "vx" in cell_data and "vy" in cell_data and "velocity" not in cell_data:
+        vx, vy = cell_data["vx"][0], cell_data["vy"][0]
+        cell_data["velocity"] = [np.column_stack([vx, vy, np.zeros_like(vx)])]
     vtu = meshio.Mesh(points, [("quad", quads)], cell_data=cell_data)
     size = points.nbytes + quads.nbytes + sum(v[0].nbytes for v in cell_data.values())
-    write_file(path, lambda tmp: meshio.write(tmp, vtu, file_format="vtu"), size_hint=size,
-               what="VTK file")
+    values = field_data(ds)
+
+    def write(tmp):
+        meshio.write(tmp, vtu, file_format="vtu")
+        tmp.write_text(_with_field_data(tmp.read_text(encoding="utf-8"), values),
+                       encoding="utf-8")
+
+    write_file(path, write, size_hint=size, what="VTK file")
 
 
 def to_vtk(ds: xr.Dataset, path, sel: dict | None = None, time=None) -> Path:

@@ -124,10 +124,33 @@ def scene_to_toml(scene: Scene) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _changes_name(base: str, data: dict) -> str:
+    """The name of a scene that changes the built-in ``base``: ``paper+lam=0.2`` (a list
+    value by its key alone: ``paper+shape``); the grid's n is not part of it."""
+    start, parts = SCENES[base], []
+    for key, value in data.items():
+        if key in _EXTRA or key == "n" or not hasattr(start, key) or getattr(start, key) == value:
+            continue
+        if isinstance(value, str):
+            shown = value if len(value) <= 20 else None
+        elif isinstance(value, (bool, int, float)):
+            shown = _toml_value(key, value)
+        else:                                      # a list (shape, snapshots): too long
+            shown = None
+        parts.append(key if shown is None else f"{key}={shown}")
+    return base + ("+" + ",".join(parts) if parts else "")
+
+
 def scene_from_mapping(data: dict) -> Scene:
-    """A Scene from a parsed scene table (``base`` + parameter keys), validated."""
+    """A Scene from a parsed scene table (``base`` + parameter keys), validated.
+
+    A table with ``base`` and changes but no ``name`` is not called after its base:
+    it is named ``BASE+KEY=VALUE,...`` (``paper+lam=0.2``; :func:`scene_from_toml`
+    names a file's scene after the file instead)."""
     data = dict(data)
     base = data.pop("base", None)
+    if isinstance(base, str) and base in SCENES and "name" not in data:
+        data["name"] = _changes_name(base, data)
     user = data.pop(USER_TABLE, None)
     dimensional = data.pop(DIMENSIONAL_TABLE, None)
     fields = data.pop(FIELDS_TABLE, None)
@@ -231,7 +254,27 @@ def scene_from_toml(path: str | os.PathLike | None = None, *, text: str | None =
     if not data:
         raise ParameterError(f"scene file {where} sets nothing (no key = value line); write "
                              'base = "paper" to run the default scene')
+    if path is not None:
+        data = {**_named_after_file(pathlib.Path(path), data), **data}
     return scene_from_mapping({**data, **(overrides or {})})
+
+
+def _named_after_file(path: pathlib.Path, data: dict) -> dict:
+    """``name`` (the file's stem) and ``description`` (what the file changes, from which
+    base) for a scene file that gives neither; ``{}`` for those it gives."""
+    out = {}
+    if "name" not in data:
+        out["name"] = path.stem
+    if "description" not in data:
+        base = data.get("base")
+        if isinstance(base, str) and base in SCENES:
+            changed = _changes_name(base, data).partition("+")[2]
+            out["description"] = (f"scene file {path.name}: {base}"
+                                  + (f" with {changed.replace(',', ', ')}" if changed else "")
+                                  + f" ({SCENES[base].description})")
+        else:
+            out["description"] = f"scene file {path.name}"
+    return out
 
 
 def _unrestorable(attrs: dict) -> list[str]:

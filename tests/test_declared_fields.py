@@ -173,3 +173,14 @@ def test_the_fines_example_file_runs(tmp_path, monkeypatch, capsys):
     # c is made where p > 0 and J > 1 and leaves with the flow: positive, below its bound
     assert 0 < float(ds.attrs["outlet_mean_c"]) <= float(ds.attrs["max_c"]) < 10
     assert float(ds.attrs["fraction_c_outside"]) == 0.0
+
+
+def test_a_sweep_over_a_field_parameter():
+    """c.D swept: the decay-diffusion layer thickens with D, so the peak c = max falls (the
+    exact peaks (q/r)(1 - 1/cosh(m L)) are 0.2176 and 0.1899 for D = 0.1, 0.2)."""
+    sc = fm.scene("channel", n=10, fields={"c": DECAY})
+    ds = fm.sweep(sc, workers=1, **{"c.D": [0.1, 0.2]})
+    peaks = ds["max_c"].values
+    exact = [0.25 * (1 - 1 / np.cosh(np.sqrt(4.0 / D) * 0.5)) for D in (0.1, 0.2)]
+    np.testing.assert_allclose(peaks, exact, rtol=0.05)       # n = 10: the cell nearest x = 0
+    assert list(ds["c.D"].values) == [0.1, 0.2]

@@ -61,6 +61,7 @@ from fipymodel.output.derived import HEADLINE
 from fipymodel.output.provenance import call_history, global_attrs, without_coordinate_fill
 from fipymodel.sweeps.casestore import CaseStore
 from fipymodel.sweeps.execution import ClusterError, execute
+from fipymodel.scenes.fields import field_parameter
 from fipymodel.scenes.files import scene_attribute
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 from fipymodel.scenes.scene import Scene
@@ -223,13 +224,19 @@ def _token(value, seen: set):
             _function_token(call, seen) if isinstance(call, types.FunctionType) else None)
 
 
+def _is_field_parameter(scene: Scene, name: str) -> bool:
+    """Whether ``name`` is a declared field's own parameter (``c.D``: a netCDF name too)."""
+    dotted = field_parameter(name)
+    return bool(dotted) and any(d.name == dotted[0] and dotted[1] in d.own for d in scene.fields)
+
+
 def _check_axis(scene: Scene, name: str, values) -> None:
     """Refuse what cannot be swept; warn about repeated values."""
     if name in GRID_PARAMETERS or (name == "t_end" and scene.transient):
         raise ParameterError(f"cannot sweep {name!r}: it changes the grid or the time axis, so "
                              "the cases do not share dimensions; set it in the scene and run "
                              "separate sweeps")
-    if name not in PARAMETERS and name not in scene.user:
+    if name not in PARAMETERS and name not in scene.user and not _is_field_parameter(scene, name):
         raise ParameterError(f"unknown parameter {name!r} (not sweepable); sweepable: "
                              f"{', '.join(sorted(set(PARAMETERS) - set(GRID_PARAMETERS)))}"
                              + (f"; user parameters: {', '.join(scene.user)}" if scene.user else
@@ -298,7 +305,7 @@ def _check_names(scene: Scene, axes: dict, zipped: dict, zip_dim) -> None:
         if what is not None:
             raise ParameterError(f"cannot sweep {name!r}: it is also {what}, which a study "
                                  "dataset holds; rename the user parameter")
-        if not _NETCDF_NAME.match(name):
+        if not (_NETCDF_NAME.match(name) or _is_field_parameter(scene, name)):
             raise ParameterError(f"cannot sweep {name!r}: not a netCDF name (a letter, then "
                                  "letters, digits or '_')")
     if not zipped:

@@ -10,7 +10,7 @@
 # * `exponential-width`: eta = eta0 + (eta* - eta0) exp(-(J - 1) / lam), the reading
 #   under which the paper's "lam = 0" is constant eta0 and a larger lam grinds more.
 #
-# Every pair is scored against the paper's statements 1, 3-7 (MODEL.md
+# Every pair is scored against the paper's statements 1, 3-7 (docs/model.md
 # section 7) with the numeric criteria of `fipymodel.output.statements`:
 # statements 1, 3, 4, 5 at lam = 0.125, statement 6 against eta = eta0,
 # statement 7 over lam = 0.05, 0.125, 0.2.
@@ -165,7 +165,7 @@ def main(argv=None):
         constant.to_netcdf(args.out_dir / "constant.nc")
     rows = score(cases, constant)
     figure(rows, args.out_dir / "calibration.png")
-    # the defaults come from the law MODEL.md specifies (eq. 2.8 as printed);
+    # the defaults come from the law docs/model.md specifies (eq. 2.8 as printed);
     # the other reading of lam is reported beside it
     best = {law: choose(rows, law) for law in LAWS}
     summary = {"n": int(cases.attrs["n"]), "cases": int(cases.attrs["cases"]),

@@ -1,4 +1,4 @@
-"""Reproduction report: every statement of the paper (MODEL.md section 7), measured.
+"""Reproduction report: every statement of the paper (docs/model.md section 7), measured.
 
 Reads the datasets and figures written by ``studies/reproduce_paper.py`` into
 the same directory, checks each statement with the criteria of

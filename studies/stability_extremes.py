@@ -19,7 +19,7 @@ spin inertia s = 0 and s = 1 (from the empty crusher, and s = 1 filled).  The
 thermal cases: ``paper-thermal`` convection dominated (Pe = 1e4) and with a
 strong thinning (beta = 10 at Ec = 0.1, where beta T ~ 1), and
 ``channel-thermal`` with beta = 1 at 0.95 and 1.1 times the fold Lambda_c =
-5.6478 of u'' = -Lambda xi^2 exp(u) (MODEL.md section 10): below it the lower
+5.6478 of u'' = -Lambda xi^2 exp(u) (docs/model.md section 10): below it the lower
 branch, above it the solve must stop with ``no-steady-state``.  A case may
 name the stop it expects (``expect``): it is then ``stopped (expected)`` when
 it stops with that reason and FAILED-CHECK when it converges or stops

@@ -125,7 +125,7 @@ def micropolar_channel_errors(n, solver):
 
 
 def thermal_channel_T(x, *, Pe: float, Ec: float, S: float, eta: float, L: float = 0.5):
-    """Fully developed T of the heated channel (beta = 0, MODEL.md section 10):
+    """Fully developed T of the heated channel (beta = 0, docs/model.md section 10):
     T(x) = Pe Ec S^2 (L^4 - x^4) / (12 eta)."""
     return Pe * Ec * S ** 2 * (L ** 4 - np.asarray(x) ** 4) / (12 * eta)
 

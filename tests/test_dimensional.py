@@ -1,4 +1,4 @@
-"""Dimensional inputs -> the paper's groups (MODEL.md section 2 scalings)."""
+"""Dimensional inputs -> the paper's groups (docs/model.md section 2 scalings)."""
 
 import math
 

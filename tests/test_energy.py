@@ -1,4 +1,4 @@
-"""The energy balance (MODEL.md section 10) against the exact channel solutions.
+"""The energy balance (docs/model.md section 10) against the exact channel solutions.
 
 Measured (relative L2 error of T, channel-thermal, beta = 0): 4.1e-2, 1.05e-2,
 2.6e-3, 6.6e-4 at n = 10, 20, 40, 80 (order 2.0).  With beta > 0 the

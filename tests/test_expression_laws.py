@@ -1,4 +1,4 @@
-"""Laws as expressions (MODEL.md section 11): parsing without eval, symbolic
+"""Laws as expressions (docs/model.md section 11): parsing without eval, symbolic
 derivatives compiled to numpy, the built-in names as named expressions, errors."""
 
 import re

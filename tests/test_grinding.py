@@ -21,7 +21,7 @@ def solve_state(scene, **model_kw):
     return model, state, info
 
 
-# -- characteristic solution (MODEL.md section 8) ------------------------------
+# -- characteristic solution (docs/model.md section 8) ------------------------------
 
 def characteristic_error(n, scheme):
     """Relative L1 error of J (all cells, wall boundary layer included).

@@ -1,4 +1,4 @@
-"""The paper's qualitative statements (MODEL.md section 7) on the default scene.
+"""The paper's qualitative statements (docs/model.md section 7) on the default scene.
 
 The criteria live in ``fipymodel.output.statements`` (the module constants state
 their thresholds and why; each check says what it tests); here they are

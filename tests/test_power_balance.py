@@ -1,4 +1,4 @@
-"""The steady power balance (MODEL.md section 10, fipymodel.verification.power_balance):
+"""The steady power balance (docs/model.md section 10, fipymodel.verification.power_balance):
 int Phi dV = gravity + open-boundary tractions - kinetic-energy outflow (+ spin terms).
 
 Measured relative imbalance |supplied - int Phi| / int Phi (coupled Newton, converged):

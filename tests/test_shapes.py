@@ -1,6 +1,6 @@
 """Shapes: wall_angle instead of H1, polygons, their errors, alpha g = H/H1, the outline.
 
-The funnel's polygon must give the funnel's mask bit for bit (MODEL.md
+The funnel's polygon must give the funnel's mask bit for bit (docs/model.md
 section 3: centres on a slanted wall are excluded on both sides alike), so
 its fields equal the funnel's to rounding (1e-12 relative: the same matrices
 in the same order).
@@ -24,7 +24,7 @@ from fipymodel.scenes.parameters import PARAMETERS, parse_value
 
 PAPER = Funnel()
 L, H, L0, H2 = PAPER.L, PAPER.H, PAPER.L0, PAPER.H2
-#: the built-in funnel as a polygon (MODEL.md section 3)
+#: the built-in funnel as a polygon (docs/model.md section 3)
 FUNNEL_POLYGON = [[-L, H], [L, H], [L, H2], [L0, 0], [-L0, 0], [-L, H2]]
 #: one slanted wall (45 degrees, left), one vertical wall (right, full height); straight part 0.7
 ONE_SLANTED = [[-0.5, 1.0], [0.5, 1.0], [0.5, 0.0], [-0.2, 0.0], [-0.5, 0.3]]

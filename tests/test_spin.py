@@ -1,4 +1,4 @@
-"""The spin balance (MODEL.md section 9) against Eringen's exact channel solution.
+"""The spin balance (docs/model.md section 9) against Eringen's exact channel solution.
 
 Measured (relative L2 errors, channel-micropolar, kappa = eta0 = 1):
 
@@ -95,7 +95,7 @@ def test_bad_spin_input_names_the_parameter(changes, words):
 
 
 def test_paper_micropolar_flows_less_and_spins_antisymmetrically():
-    """kappa = eta0 makes the medium look more viscous (MODEL.md section 9): measured at
+    """kappa = eta0 makes the medium look more viscous (docs/model.md section 9): measured at
     n = 20, outflow 0.2412 against the paper scene's 0.2606 (7.4 % less); omega is odd
     in x to rounding (1.6e-15 of its maximum, 3.18)."""
     ds = fm.solve(fm.scene("paper-micropolar", n=20))

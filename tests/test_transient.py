@@ -126,7 +126,7 @@ def test_late_snapshot_matches_steady_solution(startup, steady):
 
 
 def test_vx_appears_first_in_the_funnel(startup):
-    """MODEL.md item 8: at t = 0.00105 the horizontal velocity lives in the funnel."""
+    """docs/model.md item 8: at t = 0.00105 the horizontal velocity lives in the funnel."""
     early = startup.isel(time=0)
     vx = np.abs(early["vx"])
     assert float(vx.where(early.y < 0.3).max()) > 5 * float(vx.where(early.y > 0.6).max())

@@ -1,4 +1,4 @@
-"""The dissipation of the medium per unit volume (MODEL.md section 10).
+"""The dissipation of the medium per unit volume (docs/model.md section 10).
 
     Phi = (2 eta + kappa) D:D + 2 kappa (curl(v)/2 - omega)^2 + gamma |grad omega|^2,
     D   = (grad v + grad v^T) / 2,   D:D = vx_x^2 + vy_y^2 + (vx_y + vy_x)^2 / 2

@@ -1,4 +1,4 @@
-"""Energy balance: the temperature rise of the medium (MODEL.md section 10).
+"""Energy balance: the temperature rise of the medium (docs/model.md section 10).
 
     dT/dt + v . grad T = (1/Pe) lap T + Ec Phi
 

@@ -1,4 +1,4 @@
-"""Mass and momentum: the flow balance (MODEL.md section 2, paper eqs. 2.12-2.13).
+"""Mass and momentum: the flow balance (docs/model.md section 2, paper eqs. 2.12-2.13).
 
     [dv/dt] + [(v . grad) v] = -grad p + div(eta (grad v + [(grad v)^T])) - g e_y,   div v = 0
 
@@ -69,7 +69,7 @@ class FlowBalance(Balance):
     owns_flux = True
     unknowns = (Unknown("vx", "horizontal velocity"), Unknown("vy", "vertical velocity"),
                 Unknown("p", "pressure"))
-    #: the flow (MODEL.md sections 2 and 4) and its viscosity law eta(J) (section 5)
+    #: the flow (docs/model.md sections 2 and 4) and its viscosity law eta(J) (section 5)
     parameters = used_by(
         "flow",
         number("g", float, 0.907, 0.0, 1e3, "gravity, acting in -y"),

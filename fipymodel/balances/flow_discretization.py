@@ -215,7 +215,7 @@ class FlowDiscretization:
         return self._curl
 
     def half_vorticity(self, state: State) -> np.ndarray:
-        """curl(v)/2 per cell: the medium's local rotation rate (MODEL.md section 9)."""
+        """curl(v)/2 per cell: the medium's local rotation rate (docs/model.md section 9)."""
         dvy_dx, dvx_dy = self.curl_operators()
         return 0.5 * (dvy_dx(state["vy"]) - dvx_dy(state["vx"]))
 

@@ -1,4 +1,4 @@
-"""Microinertia balance (MODEL.md section 2, paper eq. 2.10).
+"""Microinertia balance (docs/model.md section 2, paper eq. 2.10).
 
     dJ/dt + v . grad J = chi(J, p)
 
@@ -55,7 +55,7 @@ class MicroinertiaBalance(Balance):
 
     name = "microinertia"
     residual_names = ("microinertia",)
-    #: the J equation's parameters (MODEL.md section 2)
+    #: the J equation's parameters (docs/model.md section 2)
     parameters = used_by(
         "microinertia",
         choice("grinding", tuple(PRODUCTION_LAWS) + ("none",), "compression-only",

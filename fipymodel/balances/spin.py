@@ -1,4 +1,4 @@
-"""Spin balance: the micropolar medium (MODEL.md section 9, Eringen's isotropic fluid).
+"""Spin balance: the micropolar medium (docs/model.md section 9, Eringen's isotropic fluid).
 
     s J (d omega/dt + v . grad omega) = gamma lap omega + kappa (curl v - 2 omega)
 

@@ -1,7 +1,7 @@
 """Tractions on the boundary faces, with the face values the discretisation uses.
 
 The force per unit area that the outside exerts on the medium through a
-boundary face with outward normal n (MODEL.md sections 2 and 9):
+boundary face with outward normal n (docs/model.md sections 2 and 9):
 
     t = -p n + eta (grad v + grad v^T) n + kappa dv/dn + kappa omega (n_y, -n_x)
 

@@ -6,7 +6,7 @@ touch, except neighbours at their shared vertex), and has an edge on the top
 ``k`` joins vertex ``k`` to vertex ``k + 1`` (the last to the first); do not
 repeat the first vertex at the end.
 
-The mask rule of MODEL.md section 3 applies as for the funnel
+The mask rule of docs/model.md section 3 applies as for the funnel
 (``Funnel.contains``): a point is in the medium when it lies strictly inside,
 and further than ``tol`` from every edge measured along x (along y for a
 horizontal edge), so that cell centres on a slanted edge are excluded on both

@@ -1,4 +1,4 @@
-"""Crusher geometry: a straight channel above a funnel (MODEL.md section 3).
+"""Crusher geometry: a straight channel above a funnel (docs/model.md section 3).
 
 The medium occupies, in the rectangle ``-L < x < L, 0 < y < H``, the region
 
@@ -10,7 +10,7 @@ The wall angle with the horizontal follows from the shape:
 ``wall_angle`` is the alternative input: ``H1 = H - (L - L0) tan(angle)``
 (:func:`channel_height`).  Any other shape is a polygon (``polygon.py``).
 
-MODEL.md section 2: the paper's scalings give ``alpha g = H / H1``; a shape
+docs/model.md section 2: the paper's scalings give ``alpha g = H / H1``; a shape
 that sets H1 is checked against it (:func:`check_scaling`, a
 :class:`ScalingWarning`).
 """
@@ -26,7 +26,7 @@ from fipymodel.parameter import VERTICES, Parameter, ParameterError, number, use
 __all__ = ["Funnel", "GeometryError", "GEOMETRY_PARAMETERS", "ScalingWarning",
            "SCALING_TOLERANCE", "channel_height", "check_scaling"]
 
-#: the shape's parameters (MODEL.md section 3; the defaults have 45 degree walls)
+#: the shape's parameters (docs/model.md section 3; the defaults have 45 degree walls)
 GEOMETRY_PARAMETERS = used_by(
     "geometry",
     number("H", float, 1.0, 0.0, 1e3, "total height", low_open=True),
@@ -90,7 +90,7 @@ def check_scaling(alpha: float, g: float, H: float, H1: float, source: str) -> b
         f"{source} sets H1={H1:.6g}, but alpha={alpha:g}, g={g:g} give alpha*g={product:.6g}, "
         f"which differs from H/H1={H:g}/{H1:.6g}={ratio:.6g} by "
         f"{100 * (product / ratio - 1):+.3g} %: the paper's scalings "
-        "(MODEL.md section 2) need alpha*g = H/H1; rescale alpha or g (e.g. g = H/(H1*alpha) = "
+        "(docs/model.md section 2) need alpha*g = H/H1; rescale alpha or g (e.g. g = H/(H1*alpha) = "
         f"{ratio / alpha:.6g}) or accept parameters that are not the paper's scalings",
         ScalingWarning, stacklevel=3)
     return False

@@ -1,4 +1,4 @@
-"""Production laws chi(J, p) of the microinertia balance (MODEL.md 2 and 11, paper eq. 1.10).
+"""Production laws chi(J, p) of the microinertia balance (docs/model.md 2 and 11, paper eq. 1.10).
 
 A law is a built-in name, an expression text in J, p and the scene's
 parameters (``laws/expression.py``: symbolic derivatives), or a Python

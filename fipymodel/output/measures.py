@@ -191,7 +191,7 @@ def poiseuille_error(channel: xr.Dataset, y: float = 0.5) -> float:
 
 def funnel_poiseuille_ratio(funnel: xr.Dataset, heights=(0.5, 0.8)) -> dict:
     """Centreline vy of a constant-viscosity funnel over the local Poiseuille value
-    -(q + g) L^2 / (2 eta) with q = dp/dy on the axis (MODEL.md statement 2)."""
+    -(q + g) L^2 / (2 eta) with q = dp/dy on the axis (docs/model.md statement 2)."""
     a = funnel.attrs
     y = funnel["y"].values
     vy, p = centreline(funnel, "vy"), centreline(funnel, "p")

@@ -1,4 +1,4 @@
-"""The paper's qualitative statements (MODEL.md section 7) as numeric criteria on Datasets.
+"""The paper's qualitative statements (docs/model.md section 7) as numeric criteria on Datasets.
 
 Each ``statement_N(...)`` takes result Datasets (from :func:`fipymodel.solve`
 or :func:`fipymodel.sweep`) and returns a :class:`Verdict`: the statement,

@@ -1,6 +1,6 @@
 """Dimensional inputs: densities, heights and a grain toughness -> the paper's groups.
 
-The scalings of MODEL.md section 2 (paper eq. 2.14), with the hydrostatic
+The scalings of docs/model.md section 2 (paper eq. 2.14), with the hydrostatic
 pressure at the bottom of the straight channel ``pc = rho0 G H1``:
 
     x = X / H,   alpha = alpha0^2 pc H^2 rho0,   g = G / (alpha0^2 pc^2 H),
@@ -109,5 +109,5 @@ def check_consistent(inputs: dict, values: dict) -> None:
         if not math.isclose(values[name], value, rel_tol=1e-12, abs_tol=1e-300):
             raise ParameterError(
                 f"{name}={values[name]!r} differs from {value!r}, the value the dimensional "
-                f"inputs give (MODEL.md section 2 scalings); change the [dimensional] inputs, "
+                f"inputs give (docs/model.md section 2 scalings); change the [dimensional] inputs, "
                 f"or drop them to set {name} directly")

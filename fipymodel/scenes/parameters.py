@@ -18,7 +18,7 @@ collects the declarations, in this order (the order of the Scene's fields):
   of ``solvers.linear``), SIMPLE (``solvers.simple.SIMPLE_PARAMETERS``) and
   the time march (``solvers.transient.TRANSIENT_PARAMETERS``).
 
-Names follow MODEL.md; every quantity there is dimensionless (unit "1").
+Names follow docs/model.md; every quantity there is dimensionless (unit "1").
 A check that relates several parameters lives in ``Scene.__post_init__``.
 """
 

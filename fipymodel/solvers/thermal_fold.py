@@ -3,7 +3,7 @@
 When temperature thins the medium (``beta > 0``), the steady problem can
 have no solution above a critical heating: the branch of steady states
 through Ec = 0 ends at a fold (thermal runaway of Nahme-Griffith type,
-MODEL.md section 10).  A Newton solve that fails on such a scene is
+docs/model.md section 10).  A Newton solve that fails on such a scene is
 continued in Ec instead of in pseudo-time (a pseudo-transient march above
 the fold runs away): Newton steps from the last converged state at Ec
 values that double their step after a success and halve it after a
@@ -11,7 +11,7 @@ failure.  Either the requested Ec is reached (the lower branch, followed
 from Ec = 0), or the step falls below ``BRACKET`` times the last converged
 Ec: the fold is bracketed and the solve stops with the named reason
 ``no-steady-state`` (:class:`NoSteadyStateError`, with the bracket; for a
-straight channel also Lambda = beta Pe Ec S^2 L^4 / eta0 of MODEL.md
+straight channel also Lambda = beta Pe Ec S^2 L^4 / eta0 of docs/model.md
 section 10).  No field is returned above the fold.
 
 :func:`branch` tells the lower branch from an upper one by the sign of the
@@ -49,6 +49,8 @@ STEP_ITERATIONS = 12
 FIRST_ITERATIONS = 30
 #: a narrow bracket is a fold when max T rises this much faster than at Ec = 0
 FOLD_SLOPE = 5.0
+#: continuation attempts (converged or not) before the march gives up
+MAX_ATTEMPTS = 4 * 80
 #: continuation steps before the march gives up
 MAX_STEPS = 80
 #: the branch "through Ec = 0" is started at this fraction of the requested Ec (of 1 at most)
@@ -149,22 +151,23 @@ def heating_continuation(model, tolerances, *, linear_backend: str = "auto", pro
                                  lambda_of=channel_lambda(model.scene)) from exc
     path = [(start, state, float(np.max(state["T"])))]     # (Ec, state, max T) converged
     failed, failure, step = np.inf, None, 0.5 * min(target, 1.0)
-    steps, iterations = 0, report.iterations
+    steps, attempts, iterations = 0, 0, report.iterations
     last_residuals = dict(report.residuals)
     while path[-1][0] < target:
         done = path[-1][0]
-        if failed - done <= BRACKET * max(done, BRACKET * target):
+        if failed - done <= BRACKET * max(done, start):
             if _at_fold(path):
                 raise NoSteadyStateError(steps, last_residuals, requested=target,
                                          last_converged=done, first_failed=failed,
                                          lambda_of=channel_lambda(model.scene)) from failure
             failed, step = np.inf, 4 * (failed - done)          # a step too long, not a fold
-        if steps >= MAX_STEPS:
+        attempts += 1
+        if steps >= MAX_STEPS or attempts > MAX_ATTEMPTS:
             raise SolverDivergedError(
                 "diverged-continuation", steps, last_residuals,
                 "loosen the tolerance or refine the grid",
                 f"continuation in Ec reached Ec = {done:.6g} of {target:.6g} in {steps} steps "
-                "without finding a fold")
+                f"({attempts - 1} attempts) without finding a fold")
         trial = min(done + step, target)
         previous = path[-2] if len(path) > 1 else None
         guess = _predicted(path[-1][1], previous and previous[1],

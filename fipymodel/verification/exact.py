@@ -1,4 +1,4 @@
-"""Exact solutions for verification (MODEL.md section 8).
+"""Exact solutions for verification (docs/model.md section 8).
 
 Straight channel of half-width L, constant viscosity eta, pressure p0 on the
 inlet (y = H) and 0 on the outlet: p = p0 y / H, q = dp/dy = p0 / H and
@@ -33,7 +33,7 @@ def characteristic_J(x, y, *, p0: float, g: float, eta: float, alpha: float, J0:
 
 
 def micropolar_channel(x, *, S: float, eta: float, kappa: float, gamma: float, L: float = 0.5):
-    """Eringen's fully developed micropolar channel flow (MODEL.md section 9):
+    """Eringen's fully developed micropolar channel flow (docs/model.md section 9):
     ``(vy, omega)`` for S = q + g, walls vy = omega = 0 at x = +-L."""
     x = np.asarray(x, dtype=float)
     N = np.sqrt(kappa * (2 * eta + kappa) / (gamma * (eta + kappa)))

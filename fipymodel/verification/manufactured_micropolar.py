@@ -1,4 +1,4 @@
-"""A manufactured solution of the micropolar medium on the funnel mask (MODEL.md section 9).
+"""A manufactured solution of the micropolar medium on the funnel mask (docs/model.md section 9).
 
 Stokes, s = 0, kappa > 0, J prescribed (no grinding) so that eta(J) = J varies:
 

@@ -1,4 +1,4 @@
-"""A manufactured solution of the energy balance on the funnel mask (MODEL.md section 10).
+"""A manufactured solution of the energy balance on the funnel mask (docs/model.md section 10).
 
 Stokes, J prescribed (no grinding), the viscosity eta(J, T) = J exp(-beta T)
 with beta > 0, and T convected by the Rhie-Chow fluxes:

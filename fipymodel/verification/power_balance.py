@@ -1,4 +1,4 @@
-"""The steady power balance of the medium (MODEL.md section 10): a check of
+"""The steady power balance of the medium (docs/model.md section 10): a check of
 the discrete dissipation against the power put in.
 
 Dotting the steady momentum balance with v and the spin balance with omega

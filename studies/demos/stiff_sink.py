@@ -2,7 +2,7 @@
 # # A stiff sink: why the grinding term is implicit
 #
 # Under a pressure p > 0 the grains are ground at the rate alpha p
-# (MODEL.md section 2; compression-only law):
+# (docs/model.md section 2; compression-only law):
 #
 #     dJ/dt = -alpha p (J - 1).
 #

@@ -295,7 +295,7 @@ def _cmd_plot(args) -> int:
     out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines,
                     sel=_selection(args.sel), time=args.time, cmap=args.cmap)
     print(f"written {out}"
-          + (replaces or _kept_note(out, Path(args.file).with_suffix(".png"))))
+          + (replaces if given else _kept_note(out, Path(args.file).with_suffix(".png"))))
     return 0
 
 
@@ -316,7 +316,8 @@ def _cmd_animate(args) -> int:
 
     out = write(given) if given else new_file(default, write)
     print(f"written {out} ({ds.sizes.get('time', 1)} frames)"
-          + (replaces or _kept_note(out, default)) + f", {args.fps:g} frames per second")
+          + (replaces if given else _kept_note(out, default))
+          + f", {args.fps:g} frames per second")
     return 0
 
 

@@ -266,7 +266,7 @@ def main(argv=None):
     rows = [row for name in args.problems for row in PROBLEMS[name](ns, simplec_max, args.repeat)]
     if not rows:
         raise SystemExit(f"no case was solved for {', '.join(args.problems)} on n = {ns}")
-    ns = sorted(set(ns) | {r[2] for r in rows})      # the quick paper's own grids
+    ns = sorted({r[2] for r in rows})         # the grids solved (the quick paper: its own)
     configs = sorted({(r[0], r[1]) for r in rows})
     err = np.full((len(configs), len(ns)), np.nan)
     wall = np.full_like(err, np.nan)

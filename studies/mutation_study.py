@@ -92,7 +92,7 @@ MUTANTS = [
        "self.disc.residuals(state, mom, eta_face, self.transpose_term)",
        "self.disc.residuals(state, mom, eta_face, False)",
        "div(eta grad v^T) left out of the momentum residual (kept in the Jacobian)",
-       ["tests/test_mms.py", "tests/test_regression.py", BITE]),
+       ["tests/test_mms.py", BITE, "tests/test_derived.py", "tests/test_regression.py"]),
     # -- flow --------------------------------------------------------------------------
     _m("gravity-sign", FD, "(self.body_force[1] - self.g)", "(self.body_force[1] + self.g)",
        "gravity acts upwards", FLOW),
@@ -116,10 +116,10 @@ MUTANTS = [
        "return tuple(-(ops.S @ sp.diags(ops.areas * s) @ interp @ deta) for s in stress)",
        "return tuple(-0.5 * (ops.S @ sp.diags(ops.areas * s) @ interp @ deta) for s in stress)",
        "d(momentum)/dJ through eta halved in the Jacobian", ["tests/test_grinding.py",
-                                                             "tests/test_inexact_newton.py"]),
+                                                             "tests/test_inexact_newton.py", BITE]),
     _m("convection-jacobian-missing", FB, "        if disc.inertia:\n",
        "        if False:\n", "the convection flux blocks dropped from the Newton Jacobian",
-       ["tests/test_flow.py", "tests/test_grinding.py"]),
+       ["tests/test_flow.py", "tests/test_grinding.py", BITE]),
     # -- face operators and boundary conditions -------------------------------------
     _m("wall-p-extrapolation", OPS,
        "np.concatenate([0.5 * np.ones(ok.sum()), -0.5 * np.ones(ok.sum())])",
@@ -224,10 +224,12 @@ MUTANTS = [
        "crossings += (spans & (y <= yh) & (x < at)).astype(int)",
        "a polygon's crossing rule closed at both ends in y (a vertex counted twice); "
        "(y > yl) instead would be an equivalent mutant: parity is the same", SHAPES),
-    _m("polygon-crossing-side", "fipymodel/geometry/polygon.py",
-       "crossings += (spans & (y < yh) & (x < at)).astype(int)",
-       "crossings += (spans & (y < yh) & (x <= at)).astype(int)",
-       "crossing counted for a point exactly on the edge's x (tol = 0 matters)", SHAPES),
+    # (x < at -> x <= at is an equivalent mutant: a point at x = at is within tol, "near",
+    # and excluded either way; measured: it survives)
+    _m("polygon-crossing-from-upper-end", "fipymodel/geometry/polygon.py",
+       "at = xl + (y - yl) * (xh - xl) / (yh - yl)", "at = xh + (y - yh) * (xh - xl) / (yh - yl)",
+       "an edge's crossing computed from its upper end: the same line, other rounding, "
+       "so the funnel's polygon no longer gives the funnel's mask bit for bit", SHAPES),
     _m("funnel-edge-tolerance", "fipymodel/geometry/shapes.py",
        "return (np.abs(x) < self.half_width(y) - tol) & (y > 0) & (y < self.H)",
        "return (np.abs(x) <= self.half_width(y)) & (y > 0) & (y < self.H)",
@@ -241,7 +243,7 @@ MUTANTS = [
     # -- derived quantities -----------------------------------------------------------------
     _m("outlet-mean-unweighted", "fipymodel/output/derived.py",
        '((F * c).sum("outlet_face", skipna=False) / rate,', '(c.mean("outlet_face"),',
-       "fm.outlet's mean J not flux-weighted", ["tests/test_derived.py", BITE]),
+       "fm.outlet's mean J not flux-weighted", ["tests/test_derived.py"]),
     _m("wall-force-sign", "fipymodel/output/derived.py", "on_wall = -t.total[:, walls]",
        "on_wall = t.total[:, walls]", "force of the walls on the medium reported as the "
        "medium's on the walls", ["tests/test_derived.py", "tests/test_power_balance.py"]),

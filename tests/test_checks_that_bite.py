@@ -213,8 +213,11 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals():
     is frozen in the Jacobian (a_P depends on the fluxes and on eta(J)), and the
     upwind and Max(p, 0) switches are kinks; measured 8.3e-3 (x-momentum), 7e-8
     (y-momentum), 3.0e-3 (continuity), 2.2e-3 (J), stable from e = 1e-4 to 1e-8.
-    Bound 3e-2 (a margin of 3.6 over the largest); a halved block moves its rows' error to
-    about 0.5."""
+    Bound 3e-2 (a margin of 3.6 over the largest).  Measured with the mutants
+    (studies/mutation_study.py, this test alone): continuity block halved 0.50
+    (continuity rows), J flux block halved 0.47 (J rows), transpose term missing
+    from the residual 0.44 (y-momentum), convection blocks missing 0.24,
+    d(momentum)/dJ halved 0.087, d R_J/dp sign 0.065, upwind taken downwind 0.055."""
     from fipymodel.balances.base import StepContext
     from fipymodel.solvers.newton_system import assemble
     model = fm.Model(fm.scene("paper", n=10))

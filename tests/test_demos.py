@@ -42,7 +42,12 @@ def printed_results(notebook) -> dict:
 
 def run_demo(name, out_dir, monkeypatch) -> dict:
     """Execute ``name`` as a notebook in quick mode; its results by name (asserts the
-    PNG, and that the JSON beside it holds what the RESULT lines printed)."""
+    PNG, and that the JSON beside it holds what the RESULT lines printed).
+
+    The JSON and the RESULT lines are written by the same ``lesson.result`` call, so
+    their agreement is a consistency check of the file format (both written, the
+    printing's 6 digits), not a check of the numbers: each demo's test below holds
+    its numbers to bounds from the physics or the method (errors, orders, limits)."""
     monkeypatch.setenv("FIPYMODEL_DEMO_QUICK", "1")
     monkeypatch.setenv("FIPYMODEL_DEMO_OUT_DIR", str(out_dir))
     monkeypatch.setenv("MPLBACKEND", "Agg")    # no inline PNGs: 1 s per demo; lesson.save writes one

@@ -135,7 +135,7 @@ ISSUE = re.compile(r"\bissues?\s+#?\d+", re.IGNORECASE)
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_pages_carry_no_history(page):
     text = page.read_text(encoding="utf-8")
-    assert "shared/MODEL" not in text and "docs/model.md" not in text
+    assert "shared/MODEL" not in text and "MODEL" + ".md" not in text     # the outside spec
     assert not HASH.findall(text), f"commit hashes in {page.name}: {HASH.findall(text)}"
     assert not ISSUE.findall(text), f"issue numbers in {page.name}: {ISSUE.findall(text)}"
 

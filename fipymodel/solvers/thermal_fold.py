@@ -165,7 +165,8 @@ def heating_continuation(model, tolerances, *, linear_backend: str = "auto", pro
         if steps >= MAX_STEPS or attempts > MAX_ATTEMPTS:
             raise SolverDivergedError(
                 "diverged-continuation", steps, last_residuals,
-                "loosen the tolerance or refine the grid",
+                f"lower Ec (the branch was followed to Ec = {done:.6g}), or run the scene as a "
+                "transient to watch it heat",
                 f"continuation in Ec reached Ec = {done:.6g} of {target:.6g} in {steps} steps "
                 f"({attempts - 1} attempts) without finding a fold")
         trial = min(done + step, target)

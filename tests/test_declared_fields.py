@@ -184,3 +184,23 @@ def test_a_sweep_over_a_field_parameter():
     exact = [0.25 * (1 - 1 / np.cosh(np.sqrt(4.0 / D) * 0.5)) for D in (0.1, 0.2)]
     np.testing.assert_allclose(peaks, exact, rtol=0.05)       # n = 10: the cell nearest x = 0
     assert list(ds["c.D"].values) == [0.1, 0.2]
+
+
+def test_a_misspelt_block_key_is_refused_by_name(monkeypatch):
+    """A balance whose block names no unknown (("c", "j") for ("c", "J")) stops the solve
+    instead of being dropped while the solve still 'converges'."""
+    model = fm.Model(fm.scene("paper", n=10, fields={"c": FINES}))
+    balance = model.balance("c")
+    original = balance.linearize
+
+    def misspelt(state, ctx):
+        lin = original(state, ctx)
+
+        def rows(columns):
+            out = lin.rows(columns)
+            out.blocks[("c", "j")] = out.blocks.pop(("c", "J"))
+            return out
+        return fm.Linearization(lin.residuals, rows)
+    monkeypatch.setattr(balance, "linearize", misspelt)
+    with pytest.raises(ValueError, match="balance 'c' returned the Jacobian block \\('c', 'j'\\)"):
+        fm.solve_steady(model)

@@ -79,6 +79,18 @@ def forcing_term(residual: float, previous: float | None = None,
     return float(min(ETA_MAX, max(ETA_MIN, eta)))
 
 
+def _check_block_keys(model, rows: list, known: set) -> None:
+    """ValueError naming the balance whose Jacobian block names a row or column that is no
+    unknown of the model (a misspelt key would otherwise be dropped without a word)."""
+    for balance, part in zip(model.balances, rows):
+        for key in part.blocks:
+            bad = [name for name in key if name not in known and name != FLUX]
+            if bad:
+                raise ValueError(f"balance {balance.name!r} returned the Jacobian block {key!r}, "
+                                 f"but {bad[0]!r} is no unknown of the model; its unknowns: "
+                                 f"{', '.join(sorted(known))} (and FLUX for the face fluxes)")
+
+
 def _block_matrix(rows: list, cols: list, blocks: dict, sizes: dict) -> sp.csr_matrix:
     """The sparse matrix of ``blocks[(row, col)]`` (missing blocks are zero)."""
     grid = [[blocks.get((r, c)) for c in cols] for r in rows]
@@ -126,6 +138,7 @@ class NewtonSystem:
         flow_rows = self.flow.rows(columns)
         rows = [flow_rows] + ([lin.rows(columns) for lin in self.linearizations[1:]]
                               if self.coupled else [])
+        _check_block_keys(self.model, rows, set(sizes) | {u.name for u in self.model.unknowns})
         blocks, rhs = {}, {}
         for part in rows:
             rhs.update(part.rhs)

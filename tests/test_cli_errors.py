@@ -96,16 +96,22 @@ def test_a_directory_is_not_a_scene_file(tmp_path, capsys):
 def test_a_byte_order_mark_is_accepted(tmp_path, capsys):
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbfbase = \"channel\"\nn = 20\n")
-    assert fm.scene_from_toml(path) == fm.scene("channel", n=20)
+    assert as_channel(fm.scene_from_toml(path), "bom") == fm.scene("channel", n=20)
     assert main(["describe", str(path)]) == 0
 
 
 def test_a_file_name_with_an_equals_sign_is_a_file(tmp_path, capsys):
     path = tmp_path / "lam=0.2.toml"
     path.write_text('base = "channel"\nn = 20\n')
-    assert fm.scene_from_toml(str(path)) == fm.scene("channel", n=20)
+    assert as_channel(fm.scene_from_toml(str(path)), "lam=0.2") == fm.scene("channel", n=20)
     assert main(["describe", str(path)]) == 0
-    assert "scene channel" in capsys.readouterr().out
+    assert "scene lam=0.2: scene file lam=0.2.toml: channel (" in capsys.readouterr().out
+
+
+def as_channel(scene, stem):
+    """``scene``, named after its file ``stem``, renamed as the built-in channel."""
+    assert scene.name == stem                         # a scene file is named after its file
+    return scene.replace(name="channel", description=fm.SCENES["channel"].description)
 
 
 def test_text_is_given_by_keyword():

@@ -37,11 +37,19 @@ def results():
 
 
 @pytest.mark.parametrize("name", list(fm.SCENES))
-def test_axes_coordinates_and_mask_flags_are_found_by_cf_xarray(results, name):
+def test_no_earth_or_time_axes_claimed_and_mask_flags_are_found_by_cf_xarray(results, name):
+    """x and y are positions in the crusher's vertical plane and time is
+    non-dimensional: no coordinate claims a CF axis (X/Y would ask for latitude
+    and longitude, T for units of time since an epoch; tests/test_cf_checker.py
+    runs the CF checker); the mask's flags are found."""
     ds = results[name]
-    assert ds.cf.axes["X"] == ["x"] and ds.cf.axes["Y"] == ["y"]
+    assert ds.cf.axes == {}
+    for coord in ("x", "y", "time"):
+        if coord in ds.coords:
+            assert "axis" not in ds[coord].attrs and "standard_name" not in ds[coord].attrs
     if "time" in ds.dims:
-        assert ds.cf.axes["T"] == ["time"] and ds.cf.coordinates["time"] == ["time"]
+        assert ds["time"].attrs["units"] == "1"
+        assert ds["time"].attrs["long_name"] == "non-dimensional time"
     assert ds["mask"].cf.is_flag_variable
     inside = ds["mask"].cf == "inside_medium"
     assert int(inside.sum()) == ds.attrs["number_of_cells"]
@@ -60,9 +68,21 @@ def test_provenance_units_and_no_clashing_names(results, name):
     assert f"fipymodel.scene({name!r}" in ds.attrs["history"]
     assert "doi:10.1007/s00161-021-00973-w" in ds.attrs["references"]
     assert "FiPy" in ds.attrs["source"] and fm.__version__ in ds.attrs["source"]
-    assert not [k for k in ds.attrs if k in ds.variables]
+    _only_parameters_named_like_variables(ds)
     for var in ds.variables:
-        assert ds[var].attrs.get("long_name") and ds[var].attrs.get("units"), var
+        assert ds[var].attrs.get("long_name"), var
+        if ds[var].dtype.kind not in "Ob":             # text and switches have no units
+            assert ds[var].attrs.get("units"), var
+
+
+def _only_parameters_named_like_variables(ds):
+    """An attribute named like a variable is a scene parameter, kept as both: its
+    0-d variable holds the attribute's value (other code reads the attribute)."""
+    for key in [k for k in ds.attrs if k in ds.variables]:
+        assert key in fm.PARAMETERS and ds[key].ndim == 0, key
+        value = ds[key].item()
+        assert value == ds.attrs[key] or (isinstance(value, bool)
+                                          and int(value) == ds.attrs[key]), key
 
 
 def test_coordinates_have_no_fill_value_in_the_file(results, tmp_path):
@@ -76,9 +96,10 @@ def test_coordinates_have_no_fill_value_in_the_file(results, tmp_path):
 
 def test_a_study_file_is_cf_too(tmp_path):
     ds = fm.sweep(fm.scene("channel", n=10), p0=[0.0, 1.0], progress=False)
-    assert ds.cf.axes["X"] == ["x"] and ds["mask"].cf.is_flag_variable
+    assert ds.cf.axes == {} and ds["mask"].cf.is_flag_variable
     assert ds.attrs["history"].endswith("p0=[0.0, 1.0])") and "fipymodel.sweep(" in ds.attrs["history"]
-    assert not [k for k in ds.attrs if k in ds.variables]
+    _only_parameters_named_like_variables(ds)
+    assert "p0" not in ds.attrs and ds["p0"].dims == ("p0",)
     for var in ds.data_vars:
         assert ds[var].attrs.get("long_name"), var
     ds.to_netcdf(tmp_path / "study.nc")
@@ -97,6 +118,8 @@ def test_help_of_solve_lists_every_variable_and_attribute(results):
     doc = fm.solve.__doc__
     for name, ds in results.items():
         for var in ds.variables:
+            if var in fm.PARAMETERS and ds[var].ndim == 0:   # the scene parameters, 0-d
+                continue
             assert f"``{var}``" in doc, (name, var)
         for key in ds.attrs:
             if key in fm.PARAMETERS or key.startswith(FAMILIES):

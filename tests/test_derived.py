@@ -146,7 +146,8 @@ def test_an_old_file_is_read_and_named_and_a_newer_one_refused(paper, tmp_path):
     newer = paper.copy()
     newer.attrs["format_version"] = fm.output.provenance.FORMAT_VERSION + 1
     newer.to_netcdf(tmp_path / "new.nc")
-    with pytest.raises(fm.ParameterError, match="format_version 3.*newer fipymodel"):
+    newest = fm.output.provenance.FORMAT_VERSION
+    with pytest.raises(fm.ParameterError, match=f"format_version {newest + 1}.*newer fipymodel"):
         fm.open_result(tmp_path / "new.nc")
     xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc")
     with pytest.raises(fm.ParameterError, match="not a fipymodel result"):

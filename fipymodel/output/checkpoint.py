@@ -74,14 +74,17 @@ def checkpoint_dataset(model, checkpoint: Checkpoint, history: str | None = None
         return ds
     records = checkpoint.report.snapshots
     ds["resume_face_flux"] = (("time", "face"), np.stack([s.flux for s in checkpoint.states]),
-                              {"long_name": "volume flux through each mesh face (to resume "
-                                            "the march)", "units": "1"})
+                              {"long_name": "volume flux through each mesh face", "units": "1",
+                               "description": "volume flux through each mesh face (to resume "
+                                              "the march)"})
     ds["resume_wall_time"] = ("time", np.array([r.wall_time for r in records]),
                               {"long_name": "wall time up to this snapshot", "units": "s"})
     for name in records[-1].residuals:
         ds[RESIDUAL + name] = ("time", np.array([r.residuals.get(name, np.nan) for r in records]),
-                               {"long_name": f"final scale-free {name} residual of the step "
-                                             "reaching this snapshot", "units": "1"})
+                               {"long_name": f"final scale-free {name} residual",
+                                "units": "1",
+                                "description": f"final scale-free {name} residual of the step "
+                                               "reaching this snapshot"})
     lin = checkpoint.report.linear
     ds.attrs.update({"resume_linear_factor_time_s": lin.factor_time,
                      "resume_linear_solve_time_s": lin.solve_time})

@@ -1,9 +1,13 @@
 """Results as self-describing xarray Datasets on the full rectangle.
 
-Dims ``("y", "x")`` (plus ``time`` for transients), NaN outside the medium,
-a ``mask`` variable, ``long_name`` and ``units`` on every variable (from the
-balances' declared unknowns), and attributes holding every scene parameter
-by its name and the solver's report: reason, iterations, final residuals,
+Dims ``("y", "x")`` (plus ``time``, non-dimensional, for transients), NaN
+outside the medium, a ``mask`` variable, a short ``long_name`` (a longer
+explanation in ``description``) and ``units`` on every numeric variable (from
+the balances' declared unknowns), every scene parameter with one number or
+text value also as a 0-d variable of its name (so that results combined along
+a new dimension keep each run's value), a dimensional scene's SI scales
+(``scale_*`` attributes, see :func:`scale_attrs`), and attributes holding
+every scene parameter by its name and the solver's report: reason, iterations, final residuals,
 time by phase, linear-solver work, counters, coarse levels, continuation,
 effective relaxation, and the fipymodel and FiPy versions.  This module is
 the one place that turns (model, state, report) into a Dataset.
@@ -16,11 +20,14 @@ import xarray as xr
 
 from fipymodel.balances.microinertia import bound_margin
 from fipymodel.output.derived import boundary_variables, headline_numbers
-from fipymodel.output.provenance import call_history, global_attrs, without_coordinate_fill
+from fipymodel.output.provenance import (call_history, global_attrs, short_name,
+                                        without_coordinate_fill)
 from fipymodel.scenes.files import RENAMED_ATTRS, scene_attribute
+from fipymodel.scenes.parameters import PARAMETERS
 from fipymodel.solvers.report import SolveReport, TransientReport
 
-__all__ = ["state_dataset", "transient_dataset", "FIELD_META", "diagnostics", "report_attrs"]
+__all__ = ["state_dataset", "transient_dataset", "FIELD_META", "SCALE_ATTRS", "diagnostics",
+           "parameter_variables", "report_attrs", "scale_attrs", "with_parameters"]
 
 #: the flow's unknowns (every other unknown is carried by the flow)
 FLOW_UNKNOWNS = ("vx", "vy", "p")
@@ -146,10 +153,10 @@ def _dataset(model, state, solver_attrs: dict, history: str | None = None) -> xr
                     {"long_name": "where the medium is", "units": "1",
                      "flag_values": np.array([0, 1], dtype=np.int8),
                      "flag_meanings": "outside_medium inside_medium"})
-    coords = {"x": ("x", grid.x, {"long_name": "horizontal position (cell centre)", "units": "1",
-                                  "axis": "X"}),
-              "y": ("y", grid.y, {"long_name": "height (cell centre)", "units": "1",
-                                  "axis": "Y"})}
+    coords = {"x": ("x", grid.x, {"long_name": "horizontal position", "units": "1",
+                                  "description": "x / H of the cell centre (0 on the axis)"}),
+              "y": ("y", grid.y, {"long_name": "height", "units": "1",
+                                  "description": "y / H of the cell centre (0 at the outlet)"})}
     faces, face_coords = boundary_variables(model, state)
     data.update(faces)
     coords.update(face_coords)
@@ -158,6 +165,7 @@ def _dataset(model, state, solver_attrs: dict, history: str | None = None) -> xr
                          history or call_history(sc))
     attrs.update({RENAMED_ATTRS.get(k, k): _attr(v) for k, v in sc.parameters().items()})
     attrs["scene"] = scene_attribute(sc)          # the scene file that re-runs this
+    attrs.update(scale_attrs(sc))
     attrs.update({k: _attr(v) for k, v in solver_attrs.items()})
     attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})
     attrs.update({"h": grid.h, "number_of_cells": grid.number_of_cells,
@@ -170,10 +178,77 @@ def _dataset(model, state, solver_attrs: dict, history: str | None = None) -> xr
     return without_coordinate_fill(ds)
 
 
+#: attribute -> key of ``scenes.dimensional.scales``: a dimensional scene's SI scales
+SCALE_ATTRS = {"scale_length_m": "length_m", "scale_velocity_m_s": "velocity_m_s",
+               "scale_pressure_Pa": "pressure_Pa", "scale_time_s": "time_s",
+               "scale_viscosity_Pa_s": "viscosity_Pa_s",
+               "scale_hydrostatic_pressure_Pa": "hydrostatic_pressure_Pa"}
+
+
+def scale_attrs(scene) -> dict:
+    """The SI scales of a scene made from dimensional inputs (``scale_length_m``,
+    ``scale_velocity_m_s``, ``scale_pressure_Pa``, ``scale_time_s``,
+    ``scale_viscosity_Pa_s``, ``scale_hydrostatic_pressure_Pa``); none for a
+    non-dimensional scene.  ``fm.to_si`` multiplies the fields by them."""
+    if not scene.dimensional:
+        return {}
+    from fipymodel.scenes.dimensional import scales
+    found = scales(dict(scene.dimensional))
+    return {attr: float(found[key]) for attr, key in SCALE_ATTRS.items()}
+
+
+def _parameter_long_name(name: str, doc: str) -> str:
+    short = short_name(doc) if doc else ""
+    return short if short and len(short.split()) > 1 else f"scene parameter {name}"
+
+
+def parameter_variables(scene) -> dict:
+    """Every scene parameter with one number or one text value as a 0-d variable
+    (``lam``, ``alpha``, ``viscosity``, ...), so that results combined along a new
+    dimension (``xr.open_mfdataset(files, combine="nested", concat_dim="case")``)
+    keep each run's value, which the attributes of the same names cannot (the
+    combined attributes are the first file's).  A bool is stored as a bool; text
+    as a char array; a value that is none, a list or a table stays an attribute
+    only (``snapshots``, ``wall_angle`` when not given, ``shape``, ...)."""
+    out = {}
+    for name, value in scene.parameters().items():
+        if name in ("name", "description") or name not in PARAMETERS:
+            continue
+        if isinstance(value, (bool, np.bool_)):
+            array = np.asarray(bool(value))
+        elif isinstance(value, (int, np.integer)):
+            array = np.asarray(value, dtype=np.int32)       # CF-1.8: no 64-bit integers
+        elif isinstance(value, (float, np.floating)):
+            array = np.asarray(value, dtype=float)
+        elif isinstance(value, str):
+            array = np.asarray(value, dtype=object)         # as read back from the file
+        else:
+            continue
+        parameter = PARAMETERS[name]
+        attrs = {"long_name": _parameter_long_name(name, parameter.doc or ""),
+                 "description": f"scene parameter {name}: {parameter.doc or name} (also the "
+                                f"attribute {RENAMED_ATTRS.get(name, name)})"}
+        if array.dtype.kind in "fiu":
+            attrs["units"] = parameter.unit or "1"
+        out[RENAMED_ATTRS.get(name, name)] = ((), array, attrs)
+    return out
+
+
+def with_parameters(ds: xr.Dataset, scene) -> xr.Dataset:
+    """``ds`` with the scene parameters as 0-d variables (:func:`parameter_variables`)."""
+    for name, (dims, values, attrs) in parameter_variables(scene).items():
+        ds[name] = xr.Variable(dims, values, attrs)
+        if values.dtype.kind == "O":
+            ds[name].encoding["dtype"] = "S1"
+        else:
+            ds[name].encoding["_FillValue"] = None
+    return ds
+
+
 def state_dataset(model, state, report: SolveReport, history: str | None = None) -> xr.Dataset:
     """One solved state as a Dataset (see the module docstring); ``history``: the
     call or command line that made it (default: a ``fipymodel.solve`` call)."""
-    return _dataset(model, state, report_attrs(report), history)
+    return with_parameters(_dataset(model, state, report_attrs(report), history), model.scene)
 
 
 #: the per-snapshot records of a transient: name, long_name, dtype
@@ -207,14 +282,19 @@ def transient_dataset(model, states: list, report: TransientReport,
     ds = xr.concat(fields, dim="time", combine_attrs="override")  # variables keep long_name, units
     ds["mask"] = snaps[-1]["mask"]
     ds.attrs = dict(snaps[-1].attrs)               # diagnostics of the last snapshot
-    ds["time"].attrs.update(long_name="time", units="1")
+    ds["time"].attrs.update(long_name="non-dimensional time", units="1",
+                            description="time in units of the time scale 1 / (alpha0 pc) of "
+                                        "MODEL.md section 2 (scale_time_s for a dimensional "
+                                        "scene); not a CF time axis (no epoch)")
     values = {"snapshot_reason": [r.reason for r in report.snapshots],
               "worst_residual": [r.worst_residual for r in report.snapshots],
               "steps_taken": [r.steps for r in report.snapshots],
               "newton_iterations": [r.newton_iterations for r in report.snapshots]}
     for name, long_name, dtype in RECORDS:
-        ds[name] = ("time", np.asarray(values[name], dtype=dtype),
-                    {"long_name": long_name, "units": "1"})
+        attrs = {"long_name": long_name} if dtype is str else {"long_name": long_name,
+                                                                  "units": "1"}
+        ds[name] = ("time", np.asarray(values[name], dtype=object if dtype is str else dtype),
+                    attrs)
     lin = report.linear
     ds.attrs.update({"steps": report.steps, "largest_dt": report.largest_dt,
                      "relative_change_last_snapshots": report.relative_change_last_snapshots,
@@ -228,4 +308,4 @@ def transient_dataset(model, states: list, report: TransientReport,
                      "complete": int(len(states) == planned)})
     if next_dt is not None:
         ds.attrs["next_dt"] = float(next_dt)
-    return without_coordinate_fill(ds)
+    return without_coordinate_fill(with_parameters(ds, model.scene))

@@ -480,7 +480,8 @@ def _coordinate_attrs(name: str) -> dict:
     parameter = PARAMETERS.get(name)
     if parameter is None:
         return {"long_name": name, "units": "1"}
-    return {"long_name": parameter.doc or name, "units": parameter.unit or "1"}
+    return {"long_name": parameter.doc or name, "units": parameter.unit or "1",
+            "description": f"scene parameter {name}: {parameter.doc or name}"}
 
 
 def _label(case: Case) -> str:
@@ -501,15 +502,49 @@ def _union(names_per_case) -> list:
     return list(dict.fromkeys(itertools.chain.from_iterable(names_per_case)))
 
 
+#: variables of the grid and its faces, the same in every case (the grid cannot be
+#: swept): kept once, not repeated along the sweep dimensions
+GEOMETRY = ("mask", "wall_length", "wall_normal_x", "wall_normal_y")
+#: the ``iterations`` of a case that failed (an int variable has no NaN)
+FAILED_ITERATIONS = -1
+
+
+def _stat_variable(stat: str, names: tuple, shape: tuple, loaded) -> tuple:
+    """A per-case statistic along the sweep dimensions: ``converged`` a bool (False
+    where a case failed), ``iterations`` an int32 (FAILED_ITERATIONS where a case
+    failed), any other a float (NaN where a case failed or lacks it)."""
+    long_name, units = HEADLINE.get(stat, (f"{stat} of each case (its attribute)", "1"))
+    attrs = {"long_name": long_name, "units": units}
+    values = [ds.attrs.get(stat) if ds is not None else None for ds, _ in loaded]
+    if stat == "converged":
+        array = np.array([bool(v) if v is not None else False for v in values])
+        attrs = {"long_name": "whether the case converged",
+                 "description": "True if the solver met its tolerance; False if not or if the "
+                                "case failed (see error)"}
+    elif stat == "iterations":
+        array = np.array([int(v) if v is not None else FAILED_ITERATIONS for v in values],
+                         dtype=np.int32)
+        attrs["description"] = (f"{long_name}; {FAILED_ITERATIONS} where the case failed "
+                                "(see error)")
+    else:
+        array = np.array([float(v) if v is not None else np.nan for v in values])
+    return names, array.reshape(shape), attrs
+
+
 def _assemble(dims: dict, coords: dict, loaded, swept, scenes) -> xr.Dataset:
     """Stack the cases' fields and statistics along the sweep dimensions (NaN where a case
-    failed or does not have the variable); ``scenes``: each case's scene file text."""
+    failed or does not have the variable); ``scenes``: each case's scene file text.
+
+    The geometry (GEOMETRY, the grid and face coordinates) is kept once; the 0-d
+    scene-parameter variables of the cases are the swept coordinates where swept,
+    else kept once (the same in every case)."""
     names = tuple(dims)
     shape = tuple(len(v) for v in dims.values())
     present = [ds for ds, _ in loaded if ds is not None]
     data = {}
+    scalars = {str(v) for ds in present for v in ds.data_vars if ds[v].ndim == 0}
     for var in _union(ds.data_vars for ds in present):
-        if var == "mask":
+        if var in GEOMETRY or var in scalars:
             continue
         example = next(ds[var] for ds in present if var in ds.data_vars)
         blank = np.full(example.shape, np.nan)
@@ -520,27 +555,37 @@ def _assemble(dims: dict, coords: dict, loaded, swept, scenes) -> xr.Dataset:
     varying = [k for k in keys if k not in coords and k not in STATS and not _same_in_all(k, present)
                and _numeric(next(ds.attrs[k] for ds in present if k in ds.attrs))]
     for stat in [s for s in STATS if s in keys] + varying:
-        vals = [float(ds.attrs[stat]) if ds is not None and stat in ds.attrs else np.nan
-                for ds, _ in loaded]
-        long_name, units = HEADLINE.get(stat, (f"{stat} of each case (its attribute)", "1"))
-        data[stat] = (names, np.array(vals).reshape(shape),
-                      {"long_name": long_name, "units": units})
-    data["error"] = (names, np.array([msg for _, msg in loaded], dtype=object).reshape(shape),
-                     {"long_name": "error message of a failed case ('' if it ran)"})
+        data[stat] = _stat_variable(stat, names, shape, loaded)
+    data["error"] = (names, np.array([msg or "" for _, msg in loaded], dtype=object).reshape(shape),
+                     {"long_name": "error message of a failed case",
+                      "description": "error message of a failed case ('' if it ran)"})
     data["case_scene"] = (names, np.array([case_scene for case_scene in scenes],
                                           dtype=object).reshape(shape),
-                          {"long_name": "the scene file of each case (scene_from_toml(text=...) "
-                                        "re-runs it)"})
+                          {"long_name": "the scene file of each case",
+                           "description": "the scene file of each case "
+                                          "(scene_from_toml(text=...) re-runs it)"})
     template = present[0] if present else xr.Dataset()
-    held = {str(n) for d in present for n in (*d.variables, *d.dims)}
+    held = {str(n) for d in present for n in (*d.variables, *d.dims) if str(n) not in scalars}
     clash = sorted((set(coords) | set(names)) & held)
     if clash:                    # a name _check_names does not know (a new field?)
         raise ParameterError(f"the study's dimension or coordinate {clash[0]!r} is also a "
                              "variable or dimension of its cases; rerun with another name (with a "
                              "store, the solved cases are kept and reused)")
     ds = xr.Dataset(data, coords={**coords, **{c: template[c] for c in template.coords}})
-    if "mask" in template:
-        ds["mask"] = template["mask"]
+    for var in [*GEOMETRY, *sorted(scalars)]:
+        if var in ds.variables or var in swept or var not in template.data_vars:
+            continue
+        values = [d[var].values if d is not None and var in d.data_vars else None
+                  for d, _ in loaded]
+        if var in GEOMETRY or all(np.array_equal(v, template[var].values)
+                                  for v in values if v is not None):
+            ds[var] = template[var]
+        else:                        # differs between the cases although not swept
+            numeric = template[var].dtype.kind in "biuf"
+            fill = np.nan if numeric else ""
+            ds[var] = (names, np.array([fill if v is None else v.item() for v in values],
+                                       dtype=float if numeric else object).reshape(shape),
+                       template[var].attrs)
     attrs = {k: v for k, v in template.attrs.items()
              if k not in swept and k not in STATS and k not in varying
              and all(k in d.attrs for d in present) and _same_in_all(k, present)}

@@ -205,15 +205,12 @@ class PolygonRepresentation:
                 + (f"; {'; '.join(problems)}" if problems else ""))
 
     def attrs(self) -> dict:
-        """Result attributes: the represented widths, the outlet's error, the note, the
-        shape, and the H1 of its straight top part (when it has one)."""
-        out = {"outlet_width_represented": self.outlet_width,
-               "channel_width_represented": self.channel_width,
-               "outlet_width_error": self.outlet_error, "grid_note": self.note(),
-               "shape": self.geometry.to_text()}
-        if self.geometry.H1 is not None:
-            out["H1"] = float(self.geometry.H1)
-        return out
+        """Result attributes: the represented widths, the outlet's error, the note and the
+        shape (the H1 and L0 it sets are the scene's own)."""
+        return {"outlet_width_represented": self.outlet_width,
+                "channel_width_represented": self.channel_width,
+                "outlet_width_error": self.outlet_error, "grid_note": self.note(),
+                "shape": self.geometry.to_text()}
 
 
 def _kept(geometry: Funnel | Polygon, x, y: float) -> np.ndarray:

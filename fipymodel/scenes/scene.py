@@ -172,6 +172,10 @@ class Scene(_SceneFields):
             H1 = polygon.H1
             self._agrees("L0", polygon.outlet_width / 2, source)
             self._agrees("H1", H1, source)
+            # the scene (and a result's attributes) record what the shape sets
+            object.__setattr__(self, "L0", polygon.outlet_width / 2)
+            if H1 is not None:
+                object.__setattr__(self, "H1", H1)
         else:
             return
         if H1 is not None:
@@ -237,6 +241,9 @@ class Scene(_SceneFields):
             changes["user_parameters"] = tuple(sorted(user.items()))
         if "H1" not in changes and changes.get("wall_angle", self.wall_angle) is not None:
             changes["H1"] = PARAMETERS["H1"].default      # derived again from wall_angle
+        if changes.get("shape", self.shape) is not None:  # derived again from the shape
+            changes.setdefault("H1", PARAMETERS["H1"].default)
+            changes.setdefault("L0", PARAMETERS["L0"].default)
         return dataclasses.replace(self, **changes)
 
     def numbers(self) -> dict[str, float]:

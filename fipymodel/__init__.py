@@ -33,6 +33,7 @@ from fipymodel.sweeps.sweep import sweep
 from fipymodel.output import plotting
 from fipymodel.output.selection import select_case
 from fipymodel.output.vtk import to_vtk
+from fipymodel.output.units import to_si
 from fipymodel.runner import solve, solve_steady
 
 __all__ = ["FLUX", "Balance", "Funnel", "GeometryError", "InexactGridWarning", "Linearization",
@@ -40,5 +41,5 @@ __all__ = ["FLUX", "Balance", "Funnel", "GeometryError", "InexactGridWarning", "
            "SolveReport", "balance", "open_result", "outlet", "wall", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
            "State", "StepContext", "Tolerances", "TransientReport", "Unknown", "build_grid", "dimensional_scene",
            "plotting", "scale_free_norm", "scene", "scene_from_attrs", "scene_from_toml",
-           "scene_to_toml", "solve", "solve_steady", "select_case", "state_dataset", "sweep", "term_matrix", "to_vtk",
+           "scene_to_toml", "solve", "solve_steady", "select_case", "state_dataset", "sweep", "term_matrix", "to_si", "to_vtk",
            "__version__"]

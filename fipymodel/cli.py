@@ -236,8 +236,17 @@ def _cmd_scenes(args) -> int:
 
 
 def _cmd_parameters(args) -> int:
-    """The parameter table (fipymodel.scenes.parameters.PARAMETERS), one line each."""
+    """The parameter table (fipymodel.scenes.parameters.PARAMETERS), one line each, then
+    the SI inputs of a scene file's [dimensional] table (DIMENSIONAL_INPUTS)."""
+    from fipymodel.scenes.dimensional import DIMENSIONAL_INPUTS
     print(parameter_table(PARAMETERS.values()))
+    print()
+    print("[dimensional] inputs of a scene file (SI; all nine together replace H, L, L0, H1, "
+          "g, alpha, eta0, eta_star):")
+    width = max(map(len, DIMENSIONAL_INPUTS))
+    unit_width = max(len(unit) for unit, _ in DIMENSIONAL_INPUTS.values())
+    for name, (unit, meaning) in DIMENSIONAL_INPUTS.items():
+        print(f"  {name:<{width}}  {unit:<{unit_width}}  {meaning}")
     return 0
 
 
@@ -261,6 +270,13 @@ def _cmd_describe(args) -> int:
     print("left out:")
     for t in d["left out"]:
         print(f"  - {t}")
+    if sc.dimensional:
+        from fipymodel.output.dataset import scale_attrs
+        print("scales (SI, from the [dimensional] inputs; fm.to_si converts a result):")
+        for attr, value in scale_attrs(sc).items():
+            print(f"  {attr} = {value:.6g}")
+    else:
+        print("scales: none (a non-dimensional scene; give a [dimensional] table for SI units)")
     return 0
 
 

@@ -224,12 +224,14 @@ MUTANTS = [
        "crossings += (spans & (y <= yh) & (x < at)).astype(int)",
        "a polygon's crossing rule closed at both ends in y (a vertex counted twice); "
        "(y > yl) instead would be an equivalent mutant: parity is the same", SHAPES),
-    # (x < at -> x <= at is an equivalent mutant: a point at x = at is within tol, "near",
-    # and excluded either way; measured: it survives)
-    _m("polygon-crossing-from-upper-end", "fipymodel/geometry/polygon.py",
-       "at = xl + (y - yl) * (xh - xl) / (yh - yl)", "at = xh + (y - yh) * (xh - xl) / (yh - yl)",
-       "an edge's crossing computed from its upper end: the same line, other rounding, "
-       "so the funnel's polygon no longer gives the funnel's mask bit for bit", SHAPES),
+    # equivalent mutants, measured and left out: x < at -> x <= at (a point at x = at
+    # is within tol, "near", and excluded either way: it survives); the crossing from
+    # the upper end, xh + (y - yh) (...) (the same masks as the funnel for every
+    # n = 10 .. 400: a rounding difference never crosses the tol = 1e-9 band)
+    _m("polygon-edge-tolerance-dropped", "fipymodel/geometry/polygon.py",
+       "near |= spans & (np.abs(x - at) <= tol)", "near |= spans & (np.abs(x - at) <= 0.0)",
+       "centres on a slanted edge no longer excluded on both sides alike (only exact hits)",
+       SHAPES),
     _m("funnel-edge-tolerance", "fipymodel/geometry/shapes.py",
        "return (np.abs(x) < self.half_width(y) - tol) & (y > 0) & (y < self.H)",
        "return (np.abs(x) <= self.half_width(y)) & (y > 0) & (y < self.H)",

@@ -245,3 +245,4 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals():
         errors[c] = np.linalg.norm(Jd[start:start + sizes[c]] - diff) / np.linalg.norm(diff)
         start += sizes[c]
     assert max(errors.values()) < 3e-2, errors
+

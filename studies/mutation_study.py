@@ -31,11 +31,17 @@ markdown table goes to ``studies/output/mutation.md`` and to stdout.
 Test files marked ``slow`` tests are skipped (pytest without ``--runslow``), so
 a mutant caught only by a slow test survives here: that is the point.
 
-Timing: on the shared 2-core machine the ``--quick`` run (5 mutants) took the
-time printed in ``studies/output/mutation.md``'s header line; a full run is
-about ``len(MUTANTS)`` / 5 times that (each mutant runs its own test files
-until the first failure; a survivor runs all of them), i.e. of the order of an
-hour or more: run it in the background with its output to a log.
+Timing: on the shared 2-core machine (another engineer's test run alongside)
+the ``--quick`` run took 1663 s (28 min: 34 to 672 s a mutant; a mutant runs its
+test files until the first failure, a survivor runs all of them), so the full
+list of 58 takes some 4 to 6 hours: run it in the background with its output to
+a log (``nohup python studies/mutation_study.py > mutation.log 2>&1 &``) and
+poll the log.  The header of ``studies/output/mutation.md`` names the run.
+
+Equivalent mutants (no test can kill them) are kept out of the list; the ones
+found are named in comments beside the geometry mutants.  ``J-growth-sign`` is
+equivalent for the default compression-only law (its d chi/dJ <= 0, so the
+growth part is 0): only the literal law under tension can kill it.
 """
 
 from __future__ import annotations
@@ -283,7 +289,7 @@ MUTANTS = [
                                                                    "tests/test_transient.py"]),
     _m("fold-at-first-narrow-bracket", "fipymodel/solvers/thermal_fold.py",
        "            if _at_fold(path):\n", "            if True:\n",
-       "thermal fold declared at the first narrow Ec bracket", ENERGY),
+       "thermal fold declared at the first narrow Ec bracket", [BITE] + ENERGY),
     _m("step-growth-uncapped", "fipymodel/solvers/timestep.py",
        "self.dt = min(self.dt * self.growth, self.dt_max)", "self.dt = self.dt * self.growth",
        "adaptive dt grows past dt_max", ["tests/test_transient.py"]),

@@ -246,3 +246,49 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals():
         start += sizes[c]
     assert max(errors.values()) < 3e-2, errors
 
+
+
+# -- (f) the thermal fold is declared only where the branch turns ------------------------
+
+def _continuation(monkeypatch, max_T, fails):
+    """``heating_continuation`` to Ec = 1 with the Newton solve replaced by a stand-in
+    whose steady "state" at Ec is max T = ``max_T(Ec)`` and which fails where
+    ``fails(Ec)``: the stop rule alone, in milliseconds."""
+    from types import SimpleNamespace
+    from fipymodel.balances.base import State
+    from fipymodel.solvers import thermal_fold
+    from fipymodel.solvers.convergence import SolverDivergedError, Tolerances
+    energy = SimpleNamespace(Ec=1.0)
+    scene = SimpleNamespace(L0=0.2, L=0.5, H1=0.7, H=1.0, viscosity="exponential")
+    model = SimpleNamespace(balance=lambda name: energy, scene=scene)
+
+    def stand_in(model, state=None, **kw):
+        Ec = energy.Ec
+        if fails(Ec):
+            raise SolverDivergedError("diverged-nan", 3, {"energy": 1.0}, "stand-in")
+        return (State({"T": np.array([max_T(Ec)])}, np.zeros(1)),
+                SimpleNamespace(iterations=3, residuals={"energy": 1e-9}))
+    monkeypatch.setattr(thermal_fold, "solve_newton", stand_in)
+    return thermal_fold.heating_continuation(model, Tolerances())
+
+
+def test_a_narrow_bracket_without_a_turn_is_not_a_fold(monkeypatch):
+    """Mutant ``fold-at-first-narrow-bracket``: before this only slow tests ran the
+    rule.  A solve that fails in a thin window of Ec (0.5, 0.5001] on a branch
+    whose max T rises linearly (no turn: dT/dEc constant) narrows the bracket
+    below BRACKET = 1e-3 at Ec = 0.5; the rule must step past it (4 x the bracket)
+    and reach Ec = 1, where max T = 1."""
+    state, report = _continuation(monkeypatch, lambda Ec: Ec, lambda Ec: 0.5 < Ec <= 0.5001)
+    assert float(state["T"][0]) == pytest.approx(1.0)
+    assert report.heating_continuation["steps"] > 5
+
+
+def test_a_branch_that_turns_ends_at_a_fold_inside_its_bracket(monkeypatch):
+    """The other side: max T = -log(1 - Ec/0.6) steepens without bound at 0.6, where
+    no solve exists above; the rule names no-steady-state with a bracket of
+    relative width <= 1e-3 holding 0.6."""
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    with pytest.raises(NoSteadyStateError) as stop:
+        _continuation(monkeypatch, lambda Ec: -np.log(1 - Ec / 0.6), lambda Ec: Ec >= 0.6)
+    low, high = stop.value.fold_bracket
+    assert low < 0.6 <= high and high - low <= 1e-3 * low

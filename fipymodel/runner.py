@@ -90,12 +90,19 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         result file (``out``) ``resume_face_flux`` (time, face),
         ``resume_wall_time`` and ``resume_residual_<equation>`` along ``time``.
 
-        Coordinates ``x``, ``y`` (and ``time``) carry ``axis``.
+        Coordinates ``x``, ``y`` (and ``time``, non-dimensional: no CF time
+        axis).  Every scene parameter with one number or text value is also a
+        0-d variable of its name, so that results combine along a new dimension
+        (``xr.open_mfdataset(files, combine="nested", concat_dim="case")``).
+        A declared field's unknown is a field too, with ``min_<name>``,
+        ``max_<name>``, ``outlet_mean_<name>`` (and ``fraction_<name>_outside``
+        with bounds) among the attributes.
 
         Attributes: every scene parameter by name (``mask`` as
         ``mask_parameter``; ``name``, ``description``, ``J_field``,
-        ``dimensional``, ``user_parameters``) and ``scene`` (the scene file that
-        re-runs it).  The solver's report: ``reason``, ``converged``,
+        ``dimensional``, ``user_parameters``, ``fields``: the declared fields as
+        JSON) and ``scene`` (the scene file that re-runs it); a dimensional
+        scene's ``scale_*`` (SI scales, ``fm.to_si``).  The solver's report: ``reason``, ``converged``,
         ``iterations``, ``residual_<balance>``, ``wall_time_s``, ``time_*_s``,
         ``solver_path``, ``linear_*``, events (``damped_steps``,
         ``direct_solves``, ``gmres_fallbacks``, ``nonfinite_trial_steps``,

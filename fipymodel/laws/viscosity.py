@@ -17,6 +17,16 @@ over an expression of the same spelling:
 eta0 is the minimum viscosity (coarse grains, large J), eta_star the maximum
 (fully ground, J = J* = 1).  An expression law's derivatives are symbolic
 (``laws/expression.py``); a callable's are central differences.
+
+An expression law that is a constant (at its parameter values) must lie in
+:data:`VISCOSITY_RANGE`, [1e-100, 1e100], or it is refused with
+:class:`~fipymodel.laws.expression.LawExpressionError` naming the law and its
+value when the law is bound, before any solve: zero, negative or non-finite is
+no viscosity, and the range keeps a margin inside the values for which the
+flow's equations (eta, 1/eta and their products with the fields) stay within
+floats (paper scene, n = 10: a constant 1e-200 overflowed in the solve, 1e-150
+did not; the ceiling is the floor's mirror).  A law of the fields is checked
+on the cells by the flow (a ViscosityError naming the law and the cells).
 """
 
 from __future__ import annotations
@@ -25,10 +35,11 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from fipymodel.laws.expression import LawExpression
+from fipymodel.laws.expression import LawExpression, LawExpressionError
 
 __all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "THERMAL_FIELDS",
-           "VISCOSITY_LAWS", "nonpositive_viscosity_message", "viscosity_law", "with_temperature"]
+           "VISCOSITY_LAWS", "VISCOSITY_RANGE", "nonpositive_viscosity_message", "viscosity_law",
+           "with_temperature"]
 
 #: the built-in laws: name -> expression
 VISCOSITY_LAWS = {
@@ -41,6 +52,8 @@ VISCOSITY_LAWS = {
 VISCOSITY_FIELDS = ("J",)
 #: ... and with the energy balance
 THERMAL_FIELDS = ("J", "T")
+#: the values a constant expression law may take (a margin inside the float range)
+VISCOSITY_RANGE = (1e-100, 1e100)
 
 
 class ViscosityLaw:
@@ -92,6 +105,8 @@ class ExpressionViscosity(ViscosityLaw):
                  fields: tuple[str, ...] = VISCOSITY_FIELDS):
         self.expression = law = LawExpression(text, fields=fields, parameters=parameters,
                                               what="viscosity law", names=tuple(VISCOSITY_LAWS))
+        if law.constant:
+            _check_constant(name, law)
         shown = law.text if not law.constant else f"{law.text} = {law.constant_value:g}"
         super().__init__(name, law.value, law.constant, shown)
         self.text = law.text
@@ -110,6 +125,20 @@ class ExpressionViscosity(ViscosityLaw):
 
     def __repr__(self):
         return f"ExpressionViscosity({self.name!r}: {self.formula})"
+
+
+def _check_constant(name: str, law: LawExpression):
+    """LawExpressionError unless the constant ``law`` is in :data:`VISCOSITY_RANGE`."""
+    eta = law.constant_value
+    low, high = VISCOSITY_RANGE
+    if low <= eta <= high:
+        return
+    which = repr(name) if name == law.text else f"{name!r} ({law.text})"
+    problem = ("a viscosity must be positive" if eta <= 0 else
+               f"a viscosity must lie in [{low:g}, {high:g}], where the flow's equations "
+               "stay within floats")
+    raise LawExpressionError(f"viscosity law {which} is the constant eta = {eta:g}: {problem}; "
+                             "change the law or its parameters")
 
 
 def viscosity_law(law, *, parameters: Mapping[str, float] | None = None,

@@ -40,8 +40,11 @@ poll the log.  The header of ``studies/output/mutation.md`` names the run.
 
 Equivalent mutants (no test can kill them) are kept out of the list; the ones
 found are named in comments beside the geometry mutants.  ``J-growth-sign`` is
-equivalent for the default compression-only law (its d chi/dJ <= 0, so the
-growth part is 0): only the literal law under tension can kill it.
+equivalent on scenes of the default compression-only law (its d chi/dJ <= 0, so
+the growth part is 0); a law with d chi/dJ > 0 kills it (measured:
+test_grinding's wrong-sign user law, 293 s).  ``--only
+continuity-jacobian-half,J-growth-sign,fold-at-first-narrow-bracket`` (540 s):
+all three killed, the first and last by tests/test_checks_that_bite.py.
 """
 
 from __future__ import annotations

@@ -35,8 +35,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["Parameter", "ParameterError", "FLOATS", "VERTICES", "choice", "number",
-           "parameter_docs", "parameter_table", "switch", "used_by"]
+__all__ = ["Parameter", "ParameterError", "FLOATS", "VERTICES", "choice", "is_finite_number",
+           "named_numbers", "number", "parameter_docs", "parameter_table", "switch", "used_by"]
 
 #: ``kind`` of a parameter holding a tuple of numbers (each within low, high)
 FLOATS = tuple[float, ...]
@@ -309,6 +309,23 @@ class Parameter:
                 + textwrap.fill(text + ".", width=75, initial_indent="    ",
                                 subsequent_indent="    ", break_on_hyphens=False,
                                 break_long_words=False))
+
+
+def named_numbers(value, what: str) -> list[tuple]:
+    """``value`` (a mapping, or (name, number) pairs) as a list of pairs; ParameterError
+    saying that ``what`` must be a mapping name -> number otherwise."""
+    pairs = value.items() if isinstance(value, dict) else value
+    try:
+        return [(name, number) for name, number in pairs]
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be a mapping name -> number, e.g. "
+                             "{'n_exp': 2.0}") from None
+
+
+def is_finite_number(value) -> bool:
+    """A real, finite number that is not a bool."""
+    return (not isinstance(value, bool) and isinstance(value, numbers.Real)
+            and math.isfinite(value))
 
 
 def number(name: str, kind: Any, default, low: float, high: float, doc: str,

@@ -116,9 +116,12 @@ def test_a_choice_and_a_switch_are_refused_by_their_parse_method():
 
 def test_cli_parameters_prints_the_table(capsys):
     assert main(["parameters"]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    out = capsys.readouterr().out
+    table, dimensional = out.split("\n\n", 1)          # the table, then the [dimensional] keys
+    lines = table.splitlines()
     assert lines[0].split() == ["name", "default", "allowed", "unit", "used", "by", "meaning"]
     rows = {line.split()[0]: line for line in lines[1:]}
+    assert dimensional.startswith("[dimensional]") and "alpha0   Pa-1 s-1" in dimensional
     assert list(rows) == list(PARAMETERS)
     for name, p in PARAMETERS.items():
         words = rows[name].split()

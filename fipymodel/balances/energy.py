@@ -26,7 +26,7 @@ import fipy
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
 from fipymodel.balances.dissipation import Dissipation
-from fipymodel.fv.operators import term_matrix, tvd_correction
+from fipymodel.fv.operators import constrain_faces, term_matrix, tvd_correction
 from fipymodel.parameter import choice, number, switch, used_by
 
 __all__ = ["EnergyBalance", "MAXIMUM_PRINCIPLE_SLACK"]
@@ -82,12 +82,7 @@ class EnergyBalance(Balance):
         self.var = fipy.CellVariable(mesh=mesh, name="T")
         values = np.zeros(ops.nf) if wall_value is None else np.where(
             ops.wall, np.asarray(wall_value, dtype=float), 0.0)
-        if fixed.any():
-            self.var.constrain(fipy.FaceVariable(mesh=mesh, value=values),
-                               where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
-        if zero_gradient.any():
-            self.var.faceGrad.constrain(
-                0.0, where=fipy.FaceVariable(mesh=mesh, value=zero_gradient) > 0.5)
+        constrain_faces(self.var, values, fixed, zero_gradient)
         #: T on the faces where it is prescribed (inflow and TVD gradients)
         self.boundary_value = np.where(fixed, values, np.nan)
         self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="T face velocity")

@@ -30,7 +30,7 @@ import fipy
 
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, hold_undetermined, scale_free_norm)
-from fipymodel.fv.operators import term_matrix
+from fipymodel.fv.operators import constrain_faces, term_matrix
 from fipymodel.laws.expression import LawExpression
 from fipymodel.parameter import ParameterError
 
@@ -89,12 +89,7 @@ class TransportBalance(Balance):
         if d.walls != ZERO_FLUX:
             values = np.where(ops.wall, place(d.walls, "walls", faces), values)
             fixed |= ops.wall
-        if fixed.any():
-            self.var.constrain(fipy.FaceVariable(mesh=mesh, value=values),
-                               where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
-        if zero_gradient.any():
-            self.var.faceGrad.constrain(
-                0.0, where=fipy.FaceVariable(mesh=mesh, value=zero_gradient) > 0.5)
+        constrain_faces(self.var, values, fixed, zero_gradient)
         self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name=f"{d.name} face velocity")
         #: the diffusion rows, built once (Gamma does not change)
         self.diffusion = (term_matrix(-fipy.DiffusionTerm(

@@ -24,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import fipy
 
-__all__ = ["Affine", "FaceOperators", "term_matrix", "tvd_correction", "van_leer"]
+__all__ = ["Affine", "FaceOperators", "constrain_faces", "term_matrix", "tvd_correction",
+           "van_leer"]
 
 
 @dataclass
@@ -37,6 +39,17 @@ class Affine:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self.M @ x + self.c
+
+
+def constrain_faces(var, values: np.ndarray, fixed: np.ndarray, zero_gradient: np.ndarray) -> None:
+    """FiPy constraints of a cell variable: ``var = values`` on the ``fixed`` faces and a
+    zero normal gradient on the ``zero_gradient`` faces (boolean face masks)."""
+    mesh = var.mesh
+    if np.any(fixed):
+        var.constrain(fipy.FaceVariable(mesh=mesh, value=values),
+                      where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
+    if np.any(zero_gradient):
+        var.faceGrad.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=zero_gradient) > 0.5)
 
 
 def term_matrix(term, var, dt=None):

@@ -24,11 +24,10 @@ one).
 
 from __future__ import annotations
 
-import math
 import numbers
 from dataclasses import dataclass, field, replace
 
-from fipymodel.parameter import ParameterError
+from fipymodel.parameter import ParameterError, is_finite_number, named_numbers
 
 __all__ = ["DECLARATION_KEYS", "FieldDeclaration", "RESERVED_NAMES", "declared_fields",
            "field_parameter"]
@@ -151,18 +150,12 @@ def _from_table(name: str, table: dict) -> FieldDeclaration:
 
 
 def _checked_parameters(name: str, value) -> tuple[tuple[str, float], ...]:
-    pairs = value.items() if isinstance(value, dict) else value
-    try:
-        pairs = [(k, v) for k, v in pairs]
-    except (TypeError, ValueError):
-        raise ParameterError(f"field {name!r}: parameters={value!r:.60} must be a table "
-                             "name -> number") from None
+    pairs = named_numbers(value, f"field {name!r}: parameters={value!r:.60}")
     for key, number in pairs:
         if not (isinstance(key, str) and key.isidentifier()) or key in RESERVED_NAMES:
             raise ParameterError(f"field {name!r}: parameter name {key!r} must be an identifier "
                                  "that is not a field, function or balance name")
-        if isinstance(number, bool) or not isinstance(number, numbers.Real) \
-                or not math.isfinite(number):
+        if not is_finite_number(number):
             raise ParameterError(f"field {name!r}: parameter {name}.{key}={number!r} must be a "
                                  "finite number")
     return tuple(sorted((k, float(v)) for k, v in pairs))

@@ -19,7 +19,6 @@ import collections.abc
 import dataclasses
 import json
 import math
-import numbers
 import textwrap
 import warnings
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ from dataclasses import dataclass, field
 from fipymodel.geometry.polygon import Polygon
 from fipymodel.geometry.shapes import Funnel, channel_height, check_scaling
 from fipymodel.geometry.gridcheck import check_grid
-from fipymodel.parameter import parameter_docs
+from fipymodel.parameter import is_finite_number, named_numbers, parameter_docs
 from fipymodel.scenes.dimensional import check_consistent, nondimensional
 from fipymodel.scenes.fields import declared_fields, field_parameter
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
@@ -294,14 +293,8 @@ RESERVED_SYMBOLS = ("vx", "vy", "p", "J", "T", "omega", "x", "y", "t")
 
 def _checked_user_parameters(value) -> tuple:
     """``value`` (a dict or pairs) as sorted (name, float) pairs, or ParameterError."""
-    pairs = value.items() if isinstance(value, dict) else value
-    try:
-        pairs = [(name, number) for name, number in pairs]
-    except (TypeError, ValueError):
-        raise ParameterError(f"user_parameters={value!r} must be a mapping name -> number, "
-                             "e.g. {'n_exp': 2.0}") from None
     out = {}
-    for name, number in pairs:
+    for name, number in named_numbers(value, f"user_parameters={value!r}"):
         if not (isinstance(name, str) and name.isidentifier()) or name.startswith("_"):
             raise ParameterError(f"user parameter name {name!r} must be a Python identifier "
                                  "not starting with '_' (a symbol of a law)")
@@ -310,8 +303,7 @@ def _checked_user_parameters(value) -> tuple:
                                  + ("the scene parameter of that name" if name in PARAMETERS
                                     else "a field or coordinate symbol of the laws")
                                  + "; choose another name")
-        if isinstance(number, bool) or not isinstance(number, numbers.Real) \
-                or not math.isfinite(number):
+        if not is_finite_number(number):
             raise ParameterError(f"user parameter {name}={number!r} must be a finite number")
         out[name] = float(number)
     return tuple(sorted(out.items()))

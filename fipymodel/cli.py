@@ -41,7 +41,7 @@ import numpy as np
 from fipymodel.solvers.convergence import SolverDivergedError
 from fipymodel.sweeps.execution import ClusterError
 from fipymodel.geometry.shapes import GeometryError, ScalingWarning
-from fipymodel.geometry.gridcheck import InexactGridWarning
+from fipymodel.geometry.gridcheck import InexactGridWarning, ResolutionWarning
 from fipymodel.parameter import parameter_table
 from fipymodel.scenes.fields import field_parameter
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
@@ -378,7 +378,8 @@ def _run_showing_grid_warnings(args) -> int:
         default = warnings.showwarning
 
         def show(message, category, *rest, **kwargs):
-            if issubclass(category, (InexactGridWarning, ScalingWarning, UnusedParameterWarning)):
+            if issubclass(category, (InexactGridWarning, ResolutionWarning, ScalingWarning,
+                                      UnusedParameterWarning)):
                 print(f"fipymodel: warning: {message}", file=sys.stderr)
             else:
                 default(message, category, *rest, **kwargs)

@@ -10,6 +10,9 @@ assembled terms of each balance and says what was left out, and why.
 
 from __future__ import annotations
 
+import math
+import warnings
+
 import numpy as np
 
 from fipymodel.balances.base import Balance, State, Unknown
@@ -20,6 +23,7 @@ from fipymodel.balances.microinertia import MicroinertiaBalance
 from fipymodel.balances.spin import SpinBalance, SpinCoupling
 from fipymodel.balances.transport import TransportBalance
 from fipymodel.geometry.memory import iterative_path
+from fipymodel.geometry.gridcheck import ResolutionWarning
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.laws.production import production_law
@@ -82,6 +86,12 @@ class Model:
         coupling = (SpinCoupling(disc, kappa=scene.kappa, inlet=scene.spin_inlet,
                                  walls=scene.spin_walls, wall_value=spin_wall_value)
                     if scene.kappa > 0 else None)
+        if coupling is not None and math.sqrt(scene.gamma / scene.kappa) < 0.5 * grid.h:
+            length = math.sqrt(scene.gamma / scene.kappa)
+            warnings.warn(ResolutionWarning(
+                f"the micropolar length sqrt(gamma/kappa) = {length:.3g} is below half a cell "
+                f"(h = {grid.h:.3g}): the spin layers at the walls are not resolved; use "
+                f"n >= {math.ceil(0.5 / length)} or a larger gamma"), stacklevel=2)
         self.flow = FlowBalance(disc, law, given={"J": scene.J0}, varies=J_varies,
                                 transpose_term=varies if transpose_term is None else transpose_term,
                                 compact_jacobian=self._compact(scene, grid), spin=coupling)

@@ -299,3 +299,13 @@ def test_the_api_keeps_a_partial_transient_too(tmp_path):
     ds.to_netcdf(tmp_path / "part.nc")
     with pytest.raises(fm.ParameterError, match="holds a partial transient"):
         fm.solve(fm.scene("channel", n=10), out=tmp_path / "part.nc")
+
+
+def test_a_spin_layer_thinner_than_a_cell_is_named():                            # e02
+    from fipymodel.geometry.gridcheck import ResolutionWarning
+    with pytest.warns(ResolutionWarning, match="sqrt\\(gamma/kappa\\) = 1e-06 is below half a "
+                                               "cell \\(h = 0.1\\).*n >= 500000"):
+        fm.Model(fm.scene("paper", n=10, kappa=0.01, gamma=1e-14))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ResolutionWarning)
+        fm.Model(fm.scene("paper-micropolar", n=20))      # 0.03 against h / 2 = 0.025

@@ -78,6 +78,10 @@ class InexactGridWarning(UserWarning):
     """The grid represents the shape wider than it is at every n (walls flatter than 45 degrees)."""
 
 
+class ResolutionWarning(UserWarning):
+    """A length of the model (the spin layer) is thinner than the grid can resolve."""
+
+
 def full_grid_size(length: float, n: int, name: str) -> int:
     """Cells of spacing 1/n along ``length``; it must be a whole number."""
     cells = length * n

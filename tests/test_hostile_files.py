@@ -326,7 +326,10 @@ def test_t27_a_byte_order_mark_is_accepted_in_study_and_scene_files(tmp_path):
     base, axes, zipped, _ = study_from_toml(tmp_path / "study.toml")
     assert base == fm.scene("paper", n=10) and axes == {"lam": [0.1]} and not zipped
     (tmp_path / "scene.toml").write_bytes(b"\xef\xbb\xbfbase = 'paper'\nn = 10\n")
-    assert fm.scene_from_toml(tmp_path / "scene.toml") == fm.scene("paper", n=10)
+    read = fm.scene_from_toml(tmp_path / "scene.toml")
+    paper = fm.scene("paper", n=10)                  # the file's scene is named after the file
+    assert read.name == "scene" and read.replace(name="paper",
+                                                 description=paper.description) == paper
 
 
 def test_o07_a_result_reduced_to_its_mask(here, capsys):

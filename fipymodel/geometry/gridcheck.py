@@ -246,7 +246,7 @@ def _outlet_ends(geometry: Polygon) -> tuple[float, list[float]]:
                    for e in geometry.outlet_edges())
     merged: list[list[float]] = []
     for a, b in spans:                              # collinear outlet edges: one opening
-        if merged and a <= merged[-1][1] + geometry._eps:
+        if merged and a <= merged[-1][1] + geometry.eps:
             merged[-1][1] = max(merged[-1][1], b)
         else:
             merged.append([a, b])
@@ -255,7 +255,7 @@ def _outlet_ends(geometry: Polygon) -> tuple[float, list[float]]:
         for x_end, outward in ((a, -1.0), (b, 1.0)):
             vertex = min(range(k), key=lambda v: math.dist(points[v], (x_end, 0.0)))
             for other in (points[(vertex - 1) % k], points[(vertex + 1) % k]):
-                if other[1] > geometry._eps:        # the wall going up from this end
+                if other[1] > geometry.eps:        # the wall going up from this end
                     slopes.append(outward * (other[0] - x_end) / other[1])
                     break
     return sum(b - a for a, b in merged), slopes

@@ -92,11 +92,12 @@ class Polygon:
     # -- validation ----------------------------------------------------------------
 
     @property
-    def _eps(self) -> float:
+    def eps(self) -> float:
+        """The length below which two points or a point and a line count as one."""
         return ON_EDGE * max(self.L, self.H)
 
     def _check_rectangle(self):
-        eps = self._eps
+        eps = self.eps
         for k, (x, y) in enumerate(self.vertices):
             if not (-self.L - eps <= x <= self.L + eps and -eps <= y <= self.H + eps):
                 raise GeometryError(
@@ -106,11 +107,11 @@ class Polygon:
     def _check_simple(self):
         points, k = self.vertices, len(self.vertices)
         for i in range(k):
-            if math.dist(points[i], points[(i + 1) % k]) <= self._eps:
+            if math.dist(points[i], points[(i + 1) % k]) <= self.eps:
                 raise GeometryError(
                     f"shape vertices {i} and {(i + 1) % k} are the same point {points[i]}: "
                     "an edge of zero length (do not repeat the first vertex at the end)")
-        eps = self._eps ** 2
+        eps = self.eps ** 2
         edges = [(points[i], points[(i + 1) % k]) for i in range(k)]
         for i in range(k):
             for j in range(i + 1, k):
@@ -133,7 +134,7 @@ class Polygon:
                     "simple (not self-intersecting)")
 
     def _on_line(self, axis: int, value: float) -> list[int]:
-        return [k for k, v in enumerate(self.vertices) if abs(v[axis] - value) <= self._eps]
+        return [k for k, v in enumerate(self.vertices) if abs(v[axis] - value) <= self.eps]
 
     # -- edges ---------------------------------------------------------------------
 
@@ -144,7 +145,7 @@ class Polygon:
 
     def _edges_on(self, y: float) -> list[int]:
         ends = self.edges()[:, :, 1]
-        return [int(k) for k in np.flatnonzero(np.all(np.abs(ends - y) <= self._eps, axis=1))]
+        return [int(k) for k in np.flatnonzero(np.all(np.abs(ends - y) <= self.eps, axis=1))]
 
     def inlet_edges(self) -> list[int]:
         """Indices of the edges on the top y = H."""
@@ -193,7 +194,7 @@ class Polygon:
         for _ in range(k - 1):
             nxt = (vertex + step) % k
             x, y = points[nxt]
-            if abs(x - x0) > self._eps or y >= lowest:
+            if abs(x - x0) > self.eps or y >= lowest:
                 break
             lowest, vertex = y, nxt
         return y0 - lowest

@@ -46,12 +46,8 @@ import hashlib
 import itertools
 import logging
 import math
-import pickle
-import re
-import secrets
 import tempfile
 import time
-import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,8 +56,10 @@ import xarray as xr
 from fipymodel.output.derived import HEADLINE
 from fipymodel.output.provenance import call_history, global_attrs, without_coordinate_fill
 from fipymodel.sweeps.casestore import CaseStore
+from fipymodel.sweeps.fingerprint import (PROCESS_SALT, UnkeyableCallable, callable_fingerprint,
+                                          callable_name)
+from fipymodel.sweeps.names import STATS, check_axis, check_names
 from fipymodel.sweeps.execution import ClusterError, execute
-from fipymodel.scenes.fields import field_parameter
 from fipymodel.scenes.files import scene_attribute
 from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 from fipymodel.scenes.scene import Scene
@@ -71,11 +69,6 @@ __all__ = ["sweep", "plan_cases", "Case", "CaseStore", "ClusterError", "EXECUTIO
 
 log = logging.getLogger("fipymodel")
 
-GRID_PARAMETERS = ("n", "H", "L", "L0", "H1", "wall_angle", "shape", "mask", "transient", "domain",
-                   "snapshots")
-#: per-case numbers kept as variables along the sweep dimensions (when the cases have them)
-STATS = ("converged", "iterations", "wall_time_s", "residual_momentum", "residual_continuity",
-         "residual_microinertia", *HEADLINE)
 #: name lists of which a study keeps the union over its cases
 UNION_ATTRS = ("balances", "transported")
 #: attributes that describe how and when a study ran, not what it computed
@@ -113,216 +106,12 @@ class Case:
             try:
                 callables.append((f.name, callable_fingerprint(value)))
             except UnkeyableCallable as exc:
-                reason = reason or f"{f.name}={_callable_name(value)}: {exc}"
+                reason = reason or f"{f.name}={callable_name(value)}: {exc}"
                 # unique in this process: never reused from another study's store
-                callables.append((f.name, f"unkeyed:{id(value)}:{_PROCESS_SALT}"))
+                callables.append((f.name, f"unkeyed:{id(value)}:{PROCESS_SALT}"))
         if callables:              # scenes without callables keep their keys
             text += repr(callables)
         return hashlib.sha1(text.encode()).hexdigest()[:16], reason
-
-
-_PROCESS_SALT = secrets.token_hex(8)
-_PLAIN = (type(None), bool, int, float, complex, str, bytes)
-
-
-class UnkeyableCallable(ValueError):
-    """A callable whose code or values cannot be fingerprinted reliably."""
-
-
-def _callable_name(value) -> str:
-    return getattr(value, "__qualname__", None) or type(value).__name__
-
-
-def callable_fingerprint(value) -> str:
-    """SHA-256 of a callable's code and of every value it depends on: for a Python
-    function its bytecode and constants (nested functions included), argument and
-    variable names, defaults, the values its closure cells hold and the globals
-    it names (recursively for functions, by name for modules, by content for
-    data); for other callables their class's ``__call__`` and their pickled state.
-    ``UnkeyableCallable`` if a value cannot be fingerprinted (cannot be pickled)."""
-    return hashlib.sha256(repr(_token(value, set())).encode()).hexdigest()
-
-
-def _code_token(code: types.CodeType, seen: set) -> tuple:
-    consts = tuple(_code_token(c, seen) if isinstance(c, types.CodeType) else _token(c, seen)
-                   for c in code.co_consts)
-    return ("code", code.co_code.hex(), consts, code.co_names, code.co_varnames,
-            code.co_freevars, code.co_cellvars, code.co_argcount, code.co_posonlyargcount,
-            code.co_kwonlyargcount, code.co_flags)
-
-
-def _global_names(code: types.CodeType) -> set:
-    names = set(code.co_names)
-    for c in code.co_consts:
-        if isinstance(c, types.CodeType):
-            names |= _global_names(c)
-    return names
-
-
-def _function_token(fn: types.FunctionType, seen: set) -> tuple:
-    if id(fn) in seen:                              # recursion (a function naming itself)
-        return ("function-ref", fn.__module__, fn.__qualname__)
-    seen.add(id(fn))
-    closure = []
-    for cell in fn.__closure__ or ():
-        try:
-            contents = cell.cell_contents
-        except ValueError:                          # an empty cell
-            closure.append(("empty-cell",))
-        else:
-            closure.append(_token(contents, seen))
-    used = sorted(n for n in _global_names(fn.__code__) if n in fn.__globals__)
-    return ("function", fn.__module__, fn.__qualname__, _code_token(fn.__code__, seen),
-            _token(fn.__defaults__, seen), _token(fn.__kwdefaults__, seen), tuple(closure),
-            tuple((n, _token(fn.__globals__[n], seen)) for n in used))
-
-
-def _token(value, seen: set):
-    """A hashable, printable stand-in for ``value`` (see :func:`callable_fingerprint`)."""
-    if isinstance(value, _PLAIN):
-        return (type(value).__name__, repr(value))
-    if isinstance(value, (tuple, list)):
-        return (type(value).__name__, tuple(_token(v, seen) for v in value))
-    if isinstance(value, (set, frozenset)):
-        return (type(value).__name__, tuple(sorted(repr(_token(v, seen)) for v in value)))
-    if isinstance(value, dict):
-        return ("dict", tuple(sorted((repr(_token(k, seen)), repr(_token(v, seen)))
-                                     for k, v in value.items())))
-    if isinstance(value, np.ndarray):
-        if value.dtype == object:
-            return ("ndarray", "object", value.shape, _token(value.tolist(), seen))
-        data = hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()
-        return ("ndarray", value.dtype.str, value.shape, data)
-    if isinstance(value, np.generic):
-        return ("numpy", value.dtype.str, value.tobytes().hex())
-    if isinstance(value, types.ModuleType):
-        return ("module", value.__name__)
-    if isinstance(value, types.FunctionType):
-        return _function_token(value, seen)
-    if isinstance(value, types.MethodType):
-        return ("method", _token(value.__func__, seen), _token(value.__self__, seen))
-    if isinstance(value, functools.partial):
-        return ("partial", _token(value.func, seen), _token(value.args, seen),
-                _token(value.keywords, seen))
-    if isinstance(value, type):
-        return ("class", value.__module__, value.__qualname__)
-    if isinstance(value, (types.BuiltinFunctionType, np.ufunc)):
-        owner = getattr(value, "__self__", None)
-        name = (getattr(value, "__module__", None), getattr(value, "__qualname__", value.__name__))
-        if owner is None or isinstance(owner, types.ModuleType):
-            return ("builtin", *name)
-        return ("builtin-method", *name, _token(owner, seen))
-    try:
-        state = pickle.dumps(value, protocol=4)
-    except Exception as exc:  # noqa: BLE001 - anything unpicklable has no fingerprint
-        raise UnkeyableCallable(f"it uses a {type(value).__module__}.{type(value).__qualname__} "
-                                f"object that cannot be fingerprinted (not picklable: "
-                                f"{type(exc).__name__}: {exc})") from None
-    call = getattr(type(value), "__call__", None)
-    return ("object", type(value).__module__, type(value).__qualname__,
-            hashlib.sha256(state).hexdigest(),
-            _function_token(call, seen) if isinstance(call, types.FunctionType) else None)
-
-
-def _is_field_parameter(scene: Scene, name: str) -> bool:
-    """Whether ``name`` is a declared field's own parameter (``c.D``: a netCDF name too)."""
-    dotted = field_parameter(name)
-    return bool(dotted) and any(d.name == dotted[0] and dotted[1] in d.own for d in scene.fields)
-
-
-def _check_axis(scene: Scene, name: str, values) -> None:
-    """Refuse what cannot be swept; warn about repeated values."""
-    if name in GRID_PARAMETERS or (name == "t_end" and scene.transient):
-        raise ParameterError(f"cannot sweep {name!r}: it changes the grid or the time axis, so "
-                             "the cases do not share dimensions; set it in the scene and run "
-                             "separate sweeps")
-    if name not in PARAMETERS and name not in scene.user and not _is_field_parameter(scene, name):
-        raise ParameterError(f"unknown parameter {name!r} (not sweepable); sweepable: "
-                             f"{', '.join(sorted(set(PARAMETERS) - set(GRID_PARAMETERS)))}"
-                             + (f"; user parameters: {', '.join(scene.user)}" if scene.user else
-                                "; a law's own parameter must first be declared in the scene's "
-                                "user_parameters ([parameters] in a study file's scene)"))
-    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__len__"):
-        raise ParameterError(f"sweep axis {name}={values!r} must be a list of values")
-    if len(values) == 0:
-        raise ParameterError(f"axis {name!r} has no values")
-
-
-#: a name every netCDF library and ``--sel NAME=VALUE`` take
-_NETCDF_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,255}\Z")
-#: prefixes of the boundary-face variables and coordinates, and of per-case timings
-#: and residuals (study variables)
-_RESERVED_PREFIXES = {"inlet_": "the inlet-face variables", "outlet_": "the outlet-face variables",
-                      "wall_": "the wall-face variables", "time_": "the per-case timings",
-                      "residual_": "the per-case residuals"}
-
-
-@functools.lru_cache(maxsize=1)
-def _result_names() -> dict:
-    """Every name a study dataset may hold (not the parameters): name -> what it is."""
-    from fipymodel.output.dataset import FIELD_META, FLOW_UNKNOWNS, RECORDS
-    from fipymodel.output.derived import FACE_DIMS
-    from fipymodel.output.selection import DERIVED, GRID_DIMS
-    from fipymodel.scenes.scene import RESERVED_SYMBOLS
-    names = {}
-    names.update({n: "a field symbol of the laws" for n in RESERVED_SYMBOLS})
-    names.update({n: "a field of every result" for n in (*FLOW_UNKNOWNS, *FIELD_META)})
-    names.update({"J": "a field (microinertia)", "T": "a field (temperature rise)",
-                  "omega": "a field (microrotation rate)",
-                  "Phi": "a field (the energy balance's dissipation)"})
-    names.update({n: "a derived field of plots" for n in DERIVED})
-    names.update({n: "a grid coordinate" for n in GRID_DIMS})
-    names.update({"time": "the time dimension of transient results",
-                  **{n: "a face dimension" for n in FACE_DIMS}})
-    names.update({n: "a per-snapshot record of transient results" for n, *_ in RECORDS})
-    names.update({n: "a per-case variable of every study" for n in (*STATS, *HEADLINE)})
-    names.update({"error": "a variable of every study (the failed cases' messages)",
-                  "case_scene": "a variable of every study (each case's scene file)",
-                  "mask": "the cell mask every result holds"})
-    return names
-
-
-def _clash(name: str) -> str | None:
-    """What a study dataset already uses ``name`` for, or None."""
-    found = _result_names().get(name)
-    if found is not None:
-        return found
-    for prefix, what in _RESERVED_PREFIXES.items():
-        if name.startswith(prefix):
-            return f"a name of the form {prefix}* ({what})"
-    return None
-
-
-_ALLOWED_DIM = ("allowed: a netCDF name (a letter, then letters, digits or '_') that no field, "
-                "coordinate, face dimension, study variable or parameter has, e.g. "
-                "dim = \"pair\" in a study file's [zip] table or zip_dim=\"pair\"")
-
-
-def _check_names(scene: Scene, axes: dict, zipped: dict, zip_dim) -> None:
-    """Refuse, before anything is solved, sweep names a study dataset cannot hold."""
-    for name in [n for n in (*axes, *zipped) if n not in PARAMETERS]:    # user parameters
-        what = _clash(name)
-        if what is not None:
-            raise ParameterError(f"cannot sweep {name!r}: it is also {what}, which a study "
-                                 "dataset holds; rename the user parameter")
-        if not (_NETCDF_NAME.match(name) or _is_field_parameter(scene, name)):
-            raise ParameterError(f"cannot sweep {name!r}: not a netCDF name (a letter, then "
-                                 "letters, digits or '_')")
-    if not zipped:
-        return
-    if not isinstance(zip_dim, str):
-        raise ParameterError(f"zip dimension {zip_dim!r} must be a name; {_ALLOWED_DIM}")
-    what = _clash(zip_dim)
-    if what is None and (zip_dim in PARAMETERS or zip_dim in scene.user
-                         or zip_dim in ("name", "description", *GRID_PARAMETERS)):
-        what = ("a zipped parameter (its values are a coordinate along the zip dimension)"
-                if zip_dim in zipped else "a scene parameter (a result attribute)")
-    if what is not None:
-        raise ParameterError(f"zip dimension {zip_dim!r} ([zip] dim, zip_dim=) cannot be "
-                             f"used: it is {what}; {_ALLOWED_DIM}")
-    if not _NETCDF_NAME.match(zip_dim):
-        raise ParameterError(f"zip dimension {zip_dim!r} ([zip] dim, zip_dim=) cannot be "
-                             f"used: it is not a netCDF name; {_ALLOWED_DIM}")
 
 
 def _warn_repeats(label: str, values: list) -> None:
@@ -336,7 +125,7 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
     """The study's dimensions, coordinates and cases (every scene validated first)."""
     zipped = dict(zipped or {})
     for name, values in {**axes, **zipped}.items():
-        _check_axis(scene, name, values)
+        check_axis(scene, name, values)
     both = set(axes) & set(zipped)
     if both:
         raise ParameterError(f"{sorted(both)[0]!r} is both a product axis and a zipped list")
@@ -347,7 +136,7 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
         raise ParameterError(f"zipped lists must have the same length; got {lengths}")
     if zip_dim in axes:
         raise ParameterError(f"zip_dim={zip_dim!r} is also a product axis; choose another name")
-    _check_names(scene, axes, zipped, zip_dim)
+    check_names(scene, axes, zipped, zip_dim)
     for name, values in axes.items():
         _warn_repeats(f"axis {name!r}", list(values))
     if zipped:
@@ -567,7 +356,7 @@ def _assemble(dims: dict, coords: dict, loaded, swept, scenes) -> xr.Dataset:
     template = present[0] if present else xr.Dataset()
     held = {str(n) for d in present for n in (*d.variables, *d.dims) if str(n) not in scalars}
     clash = sorted((set(coords) | set(names)) & held)
-    if clash:                    # a name _check_names does not know (a new field?)
+    if clash:                    # a name check_names does not know (a new field?)
         raise ParameterError(f"the study's dimension or coordinate {clash[0]!r} is also a "
                              "variable or dimension of its cases; rerun with another name (with a "
                              "store, the solved cases are kept and reused)")

@@ -43,10 +43,10 @@ from fipymodel.sweeps.execution import ClusterError
 from fipymodel.geometry.shapes import GeometryError, ScalingWarning
 from fipymodel.geometry.gridcheck import InexactGridWarning, ResolutionWarning
 from fipymodel.parameter import parameter_table
-from fipymodel.scenes.fields import field_parameter
-from fipymodel.scenes.parameters import PARAMETERS, ParameterError, parse_value
+from fipymodel.scenes.parameters import PARAMETERS, ParameterError
 from fipymodel.cli_arguments import build_parser, check_paths
-from fipymodel.scenes.scene import SCENES, UnusedParameterWarning, scene as make_scene
+from fipymodel.cli_settings import scene_from_args, selection
+from fipymodel.scenes.scene import SCENES, UnusedParameterWarning
 from fipymodel.output.provenance import command_line
 from fipymodel.output.summary import summary
 from fipymodel.output.storage import OutputError, check_output_path, write_netcdf, write_text
@@ -56,67 +56,6 @@ __all__ = ["main"]
 
 #: when this module was imported (the command's start where /proc is missing)
 _STARTED = time.perf_counter()
-
-
-def _set_once(changes: dict, sources: dict, name: str, value, source: str) -> None:
-    """Record one change; the same name given twice with different values is refused."""
-    if name in changes and changes[name] != value:
-        raise ParameterError(f"{name} is given twice with different values: {sources[name]} "
-                             f"and {source}; give it once")
-    changes[name], sources[name] = value, source
-
-
-#: Scene fields that are not parameters, and where each is given instead
-NOT_SETTABLE = {
-    "name": "a scene's name is given in a scene file (name = \"...\") or by --save-scene",
-    "description": "a scene's description is given in a scene file",
-    "J_field": "J_field is a Python callable: fm.Scene(..., J_field=lambda x, y: ...)",
-    "mask": "mask is a Python callable: fm.Scene(..., mask=lambda x, y: ...)",
-    "user_parameters": "a law's own parameters go in a scene file's [parameters] table, "
-                       "then --set NAME=VALUE changes one",
-    "dimensional": "SI inputs go in a scene file's [dimensional] table",
-}
-
-
-def _parsed(name: str, text: str):
-    """A --set value: a scene parameter by its table entry, any other name as a
-    number (a user parameter: the scene refuses it if it does not declare it)."""
-    if name in NOT_SETTABLE:
-        raise ParameterError(f"--set {name}={text}: {name} is not a parameter; "
-                             f"{NOT_SETTABLE[name]}")
-    if field_parameter(name):                 # a declared field's own parameter: c.D
-        try:
-            return float(text)
-        except ValueError:
-            raise ParameterError(f"--set {name}={text!r}: a field's parameter must be a "
-                                 "number") from None
-    if name in PARAMETERS or not name.isidentifier():
-        return parse_value(name, text)
-    try:
-        return float(text)
-    except ValueError:
-        raise ParameterError(f"--set {name}={text!r}: a user parameter's value must be a "
-                             "number (a parameter a law declares); if it is not declared, "
-                             "the scene refuses the name") from None
-
-
-def _scene_from_args(args):
-    changes, sources = {}, {}
-    for item in args.set or []:
-        if "=" not in item:
-            raise ParameterError(f"--set {item!r} must look like NAME=VALUE")
-        name, text = item.split("=", 1)
-        name = name.strip()
-        _set_once(changes, sources, name, _parsed(name, text.strip()), f"--set {item}")
-    if args.n is not None:
-        _set_once(changes, sources, "n", args.n, f"--n {args.n}")
-    if args.scene in SCENES:
-        return make_scene(args.scene, **changes)
-    if args.scene.endswith(".toml") or os.path.exists(args.scene):
-        from fipymodel.scenes.files import scene_from_toml
-        return scene_from_toml(args.scene, overrides=changes)
-    raise ParameterError(f"unknown scene {args.scene!r}: not a built-in scene "
-                         f"({', '.join(SCENES)}) nor an existing scene file")
 
 
 def _default_out(sc) -> Path:
@@ -129,7 +68,7 @@ def _default_out(sc) -> Path:
 def _cmd_run(args) -> int:
     from fipymodel.output.checkpoint import ResultFile, refuse_partial, resumable_result
     from fipymodel.runner import solve
-    sc = _scene_from_args(args)
+    sc = scene_from_args(args)
     check_output_path(args.out or _default_out(sc))       # before solving, not after
     if args.out and not args.resume:      # a complete --out is replaced, a partial one kept
         refuse_partial(args.out)
@@ -252,7 +191,7 @@ def _cmd_parameters(args) -> int:
 
 def _cmd_describe(args) -> int:
     from fipymodel.model import Model
-    sc = _scene_from_args(args)
+    sc = scene_from_args(args)
     model = Model(sc)
     d = model.describe()
     print(f"scene {sc.name}: {sc.description}")
@@ -280,17 +219,6 @@ def _cmd_describe(args) -> int:
     return 0
 
 
-def _selection(items) -> dict:
-    """--sel NAME=VALUE items as {NAME: 'VALUE'} (select_case reads the value's type)."""
-    sel, sources = {}, {}
-    for item in items or []:
-        if "=" not in item:
-            raise ParameterError(f"--sel {item!r} must look like NAME=VALUE, e.g. --sel lam=0.2")
-        name, text = item.split("=", 1)
-        _set_once(sel, sources, name.strip(), text.strip(), f"--sel {item}")
-    return sel
-
-
 def _kept_note(out, default) -> str:
     """What ``written OUT`` adds when a free name was taken because ``default`` exists
     (as run's summary says it)."""
@@ -309,7 +237,7 @@ def _cmd_plot(args) -> int:
         check_output_path(args.out, "--out", example="map.png")
     replaces = " (replaced the existing file)" if given and given.is_file() else ""
     out = plot_file(args.file, field=args.field, out=args.out, streamlines=args.streamlines,
-                    sel=_selection(args.sel), time=args.time, cmap=args.cmap)
+                    sel=selection(args.sel), time=args.time, cmap=args.cmap)
     print(f"written {out}"
           + (replaces if given else _kept_note(out, Path(args.file).with_suffix(".png"))))
     return 0
@@ -325,7 +253,7 @@ def _cmd_animate(args) -> int:
     given = Path(args.out) if args.out else None
     default = Path(args.file).with_suffix(".gif")
     replaces = " (replaced the existing file)" if given and given.is_file() else ""
-    ds = select_case(read_result(args.file), _selection(args.sel))   # before a name is taken
+    ds = select_case(read_result(args.file), selection(args.sel))   # before a name is taken
 
     def write(path):
         return animate(ds, args.field, path, cmap=args.cmap, fps=args.fps)
@@ -365,7 +293,7 @@ def _cmd_export(args) -> int:
     from fipymodel.output.selection import read_result
     from fipymodel.output.vtk import to_vtk
     ds = read_result(args.file)
-    out = to_vtk(ds, args.vtk, sel=_selection(args.sel), time=args.time)
+    out = to_vtk(ds, args.vtk, sel=selection(args.sel), time=args.time)
     print(f"written {out}" + (f" (a collection of {ds.sizes['time']} .vtu files beside it)"
                               if out.suffix == ".pvd" else ""))
     return 0

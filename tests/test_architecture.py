@@ -14,16 +14,16 @@ ROOT = pathlib.Path(fm.__file__).parent
 #: layer -> the fipymodel layers it must not import
 FORBIDDEN = {
     "parameter": {"geometry", "fv", "laws", "balances", "solvers", "scenes", "output", "model",
-                  "runner", "sweeps", "cli", "cli_arguments", "verification"},
-    "geometry": {"fv", "laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
-    "fv": {"laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
-    "laws": {"balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
-    "balances": {"solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
-    "solvers": {"scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments"},
-    "scenes": {"output", "model", "runner", "sweeps", "cli", "cli_arguments"},
-    "model": {"solvers", "output", "runner", "sweeps", "cli", "cli_arguments"},
-    "output": {"runner", "sweeps", "cli", "cli_arguments"},
-    "sweeps": {"cli", "cli_arguments"},
+                  "runner", "sweeps", "cli", "cli_arguments", "cli_settings", "verification"},
+    "geometry": {"fv", "laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "fv": {"laws", "balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "laws": {"balances", "solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "balances": {"solvers", "scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "solvers": {"scenes", "output", "model", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "scenes": {"output", "model", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "model": {"solvers", "output", "runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "output": {"runner", "sweeps", "cli", "cli_arguments", "cli_settings"},
+    "sweeps": {"cli", "cli_arguments", "cli_settings"},
 }
 
 

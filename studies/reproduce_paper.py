@@ -25,7 +25,7 @@ and ``figures.json`` (figure number -> file, caption, data), and prints
 Usage::
 
     python studies/reproduce_paper.py                 # n = 200 (the paper's grid)
-    python studies/reproduce_paper.py --quick         # n = 50, transient n = 20
+    python studies/reproduce_paper.py --quick         # n = 30, transient n = 20
     python studies/reproduce_paper.py --reuse         # load matching datasets from --out-dir
 """
 
@@ -594,13 +594,13 @@ def main(argv=None) -> int:
     parser.add_argument("--n", type=int, default=200, help="grid of the steady cases (paper: 200)")
     parser.add_argument("--transient-n", type=int, default=None,
                         help="grid of the start-up transient (default: --n)")
-    parser.add_argument("--quick", action="store_true", help="n = 50, transient n = 20")
+    parser.add_argument("--quick", action="store_true", help="n = 30, transient n = 20")
     parser.add_argument("--out-dir", default=str(DEFAULT_OUT))
     parser.add_argument("--workers", type=int, default=1, help="processes for the lam sweep")
     parser.add_argument("--reuse", action="store_true",
                         help="load datasets already in --out-dir computed with the same scene")
     args = parser.parse_args(argv)
-    n, transient_n = (50, 20) if args.quick else (args.n, args.transient_n or args.n)
+    n, transient_n = (30, 20) if args.quick else (args.n, args.transient_n or args.n)
     out_dir = Path(args.out_dir)
     t0 = time.perf_counter()
     datasets = compute_datasets(n, transient_n, out_dir, workers=args.workers, reuse=args.reuse)

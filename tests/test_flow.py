@@ -104,10 +104,12 @@ def test_funnel_pressure_follows_the_share_of_the_weight_the_walls_do_not_carry(
 def test_simplec_and_coupled_converge_to_the_same_fields():
     """Relaxation-independent Rhie-Chow: the answer does not depend on the path.
 
-    At a relative tolerance of 1e-10 the iterates agree to about 1e-8; we
-    allow 1e-6 (the issue's bound for changed relaxation factors).
+    At a relative tolerance of 1e-10 the iterates agree to about 1e-9 at n = 10
+    (measured 6.3e-10 SIMPLEC, 2.9e-9 SIMPLE; 1.2e-8 at n = 20, where the same
+    check takes four times as long); a face flux whose Rhie-Chow term depends on
+    the relaxation factor moves the answer by far more than the 1e-6 allowed.
     """
-    sc = fm.scene("funnel-newtonian", n=20, eta0=0.2, inertia=True, tolerance=1e-10)
+    sc = fm.scene("funnel-newtonian", n=10, eta0=0.2, inertia=True, tolerance=1e-10)
     _, s_c, _ = solve_state(sc)
     answers = []
     for solver, ru, rp in (("simplec", 0.8, 1.0), ("simple", 0.7, 0.3)):

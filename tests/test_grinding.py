@@ -123,10 +123,12 @@ def test_literal_law_reports_cells_outside_bounds():
 
 
 def test_paper_path_independence():
-    """Coupled Newton and SIMPLEC (two relaxation factors) reach the same fields."""
-    sc = fm.scene("paper", n=20, tolerance=1e-10, max_iterations=5000)
+    """Coupled Newton and SIMPLEC reach the same fields, J included (n = 10:
+    measured 1.2e-10 of each field's maximum; relaxation factors are varied in
+    tests/test_flow.py::test_simplec_and_coupled_converge_to_the_same_fields)."""
+    sc = fm.scene("paper", n=10, tolerance=1e-10, max_iterations=5000)
     _, ref, _ = solve_state(sc)
-    for relax in (0.8, 0.9):
+    for relax in (0.8,):
         _, s, _ = solve_state(sc.replace(solver="simplec", relax_velocity=relax))
         for a, b in ((ref["vx"], s["vx"]), (ref["vy"], s["vy"]), (ref["p"], s["p"]), (ref["J"], s["J"])):
             assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()

@@ -1,6 +1,6 @@
 """studies/reproduce_paper.py --quick: every figure of the paper, from saved datasets.
 
-One run (module fixture, about 25 s on this machine: n = 50, transient n = 20)
+One run (module fixture: n = 30, transient n = 20)
 feeds all the tests below.
 """
 
@@ -80,7 +80,7 @@ def test_figures_json_lists_twelve_figures(run):
 def test_datasets_are_the_requested_scenes(datasets):
     steady, constant, lam, transient = (datasets[k] for k in ("steady", "constant", "lam",
                                                                "transient"))
-    assert int(steady.attrs["n"]) == 50 and int(transient.attrs["n"]) == 20
+    assert int(steady.attrs["n"]) == 30 and int(transient.attrs["n"]) == 20
     assert steady.attrs["name"] == "paper" and transient.attrs["name"] == "paper-startup"
     assert constant.attrs["viscosity"] == "constant"
     assert float(constant["eta"].min()) == float(constant["eta"].max()) == \

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from regression_cases import CASES, DATA, FIELDS, NUMBERS, RTOL, case_scene
+from regression_cases import CASES, DATA, FIELDS, NUMBERS, RTOL, THERMAL_NUMBERS, case_scene
 
 
 @pytest.mark.parametrize("name", list(CASES))
@@ -34,6 +34,11 @@ def test_fields_equal_the_stored_result(name):
     scale = max(abs(stored.attrs["max_p"]), abs(stored.attrs["min_p"]), 1.0)
     for key in NUMBERS:
         assert ds.attrs[key] == pytest.approx(stored.attrs[key], rel=RTOL, abs=RTOL * scale)
+    # the energy balance's numbers (T >= 0 and int Phi > 0: each against itself)
+    for key in THERMAL_NUMBERS:
+        assert (key in ds.attrs) == (key in stored.attrs), key
+        if key in stored.attrs:
+            assert ds.attrs[key] == pytest.approx(stored.attrs[key], rel=RTOL, abs=0.0), key
 
 
 def fm_solve(name):

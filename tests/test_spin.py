@@ -272,3 +272,165 @@ def test_a_closed_cavity_holds_the_spin_balance():
     bcs = fm.Model(fm.scene("cavity", n=16, kappa=0.01, gamma=1e-3)).describe()
     assert "walls: omega = 0 (a closed domain: every boundary face is a wall)" in bcs[
         "boundary conditions"]
+
+
+# -- spin layers thinner than a cell ------------------------------------------------------
+
+#: vortex viscosity of the thin-layer channels (kappa / (eta + kappa) = 0.565)
+KAPPA_THIN = 1.3
+
+
+def layer_errors(n, gamma, kappa=KAPPA_THIN):
+    """Relative L2 and max-norm errors of vy and omega in the channel against
+    Eringen's solution, and how many cells from the wall omega's largest error sits."""
+    sc = fm.scene("channel-micropolar", n=n, kappa=kappa, gamma=gamma)
+    ds = fm.solve(sc)
+    assert ds.attrs["converged"] == 1
+    x, _ = np.meshgrid(ds.x, ds.y)
+    exact = micropolar_channel(x, S=sc.g + sc.p0 / sc.H, eta=ETA, kappa=kappa, gamma=gamma, L=L)
+    out = {}
+    for name, e in zip(("vy", "omega"), exact):
+        d = ds[name].values - e
+        out[name] = float(np.sqrt(np.nansum(d ** 2) / np.nansum(e ** 2)))
+        out[name + "_max"] = float(np.nanmax(np.abs(d)) / np.nanmax(np.abs(e)))
+    worst = np.unravel_index(np.nanargmax(np.abs(ds["omega"].values - exact[1])), x.shape)
+    out["worst_omega_cells_from_wall"] = float((L - abs(x[worst])) * n)
+    return out
+
+
+def unresolved_limits(h, kappa=KAPPA_THIN, eta=ETA, gamma=0.0):
+    """What the scheme delivers when the spin layer 1/N is far below the cell
+    (N h >> 1): the wall cell cannot hold the layer, so its omega takes half of
+    the Gauss curl of the discrete velocity, whose wall part is the momentum's
+    wall flux (eta + kappa) v_P / (h/2) = S L (the total wall stress).  With
+    a = kappa / (eta + kappa), the wall cell's omega is short by
+
+        eps = 2 a / (8 - a)                 (of omega_max = S L / (2 eta + kappa))
+
+    (0.152 for kappa = 1.3): an O(1) error in one column of cells, so omega's
+    max-norm error does not converge and its L2 error is eps sqrt(3 h / L)
+    (order 1/2; int omega^2 = omega_max^2 2L/3).  The velocity inherits the
+    wrong wall slope, S L / (eta + kappa) instead of 2 S L / (2 eta + kappa),
+    over half a cell (and over the first interior face through the wall cell's
+    omega), less the layer's true slip S kappa L / ((eta + kappa)(2 eta + kappa) N):
+    an offset of the whole profile, relative to max |vy|
+
+        a ((1 + eps) h / 2 - 1/N) / (L + a / N)     (first order).
+
+    Neglected: terms of relative size h / L (the wall cell's x against L) and
+    (l/h)^2, l^2 = gamma / kappa (the layer's diffusion into the wall cell)."""
+    a = kappa / (eta + kappa)
+    N = np.sqrt(kappa * (2 * eta + kappa) / (gamma * (eta + kappa))) if gamma else np.inf
+    eps = 2 * a / (8 - a)
+    return {"omega_max": eps, "omega": eps * np.sqrt(3 * h / L),
+            "vy_max": a * ((1 + eps) * h / 2 - 1 / N) / (L + a / N)}
+
+
+#: kappa = 1.3, gamma = 0.004: the spin layer 1/N = 0.046 (N L = 10.8) is 0.46 of a
+#: cell at n = 10 and 3.7 cells at n = 80
+THIN_NS = (10, 20, 40, 80)
+
+
+@pytest.fixture(scope="module")
+def thin_layer():
+    return [layer_errors(n, 0.004) for n in THIN_NS]
+
+
+def test_a_spin_layer_through_the_cell_size(thin_layer):
+    """kappa = 1.3, gamma = 0.004, the layer crossing from below a cell to
+    resolved (N h = 2.16, 1.08, 0.54, 0.27 at n = 10, 20, 40, 80).  Measured:
+
+        n    vy L2      vy max     omega L2   omega max
+        10   2.897e-2   2.391e-2   2.835e-2   4.174e-2
+        20   9.560e-3   7.644e-3   2.755e-2   5.577e-2
+        40   2.623e-3   2.079e-3   1.068e-2   3.002e-2
+        80   6.729e-4   5.319e-4   3.001e-3   1.024e-2
+        160  1.846e-4   1.481e-4   7.738e-4   2.930e-3   (slow test)
+
+    The velocity sees the layer only through its slip, O(1/N) (5 % of
+    max |vy|), and keeps order 2 (1.60, 1.87, 1.96 from pair to pair).  omega's
+    largest error sits in the wall cells at every n: from n = 10 to 20 it does
+    not converge (L2 order 0.04, max -0.42), as the unresolved regime
+    (test_a_spin_layer_far_below_the_cell) makes it, and once the layer spans
+    two cells (N h <= 0.54) it is second order, the max norm approaching it
+    from below (1.55 over 40 -> 80, 1.80 over 80 -> 160; L2 1.83, 1.96).
+    The bounds: velocity order 1.8 over 20 ... 80 (measured 1.91, 1.92),
+    omega order 1.7 (L2) and 1.4 (max) over the resolved pair 40 -> 80 (measured
+    1.83, 1.55), the n = 80 errors 25 % above the measured ones, and at every n
+    omega below half the unresolved regime's limit (measured 0.07 ... 0.33 of it
+    in L2, 0.07 ... 0.37 in max)."""
+    errors = {k: [e[k] for e in thin_layer] for k in thin_layer[0]}
+    for key in ("vy", "vy_max"):
+        assert observed_order(THIN_NS[1:], errors[key][1:]) >= 1.8, key
+    resolved = THIN_NS[2:]
+    assert observed_order(resolved, errors["omega"][2:]) >= 1.7
+    assert observed_order(resolved, errors["omega_max"][2:]) >= 1.4
+    bounds = {"vy": 8.4e-4, "vy_max": 6.6e-4, "omega": 3.75e-3, "omega_max": 1.28e-2}
+    for key, bound in bounds.items():
+        assert errors[key][-1] < bound, key
+    for n, e in zip(THIN_NS, thin_layer):
+        limits = unresolved_limits(1.0 / n, gamma=0.004)
+        assert e["omega"] < 0.5 * limits["omega"] and e["omega_max"] < 0.5 * limits["omega_max"]
+        assert e["worst_omega_cells_from_wall"] == pytest.approx(0.5) or n == 10
+
+
+def test_a_spin_layer_far_below_the_cell():
+    """kappa = 1.3, gamma = 4e-6: the layer 1/N = 1.46e-3 (N L = 341) is
+    N h = 68, 34, 17 times thinner than a cell at n = 10, 20, 40 (8.5 at 80,
+    4.3 at 160), and the scene warns that it is not resolved.  Measured:
+
+        n    vy L2      vy max     omega L2   omega max
+        10   7.275e-2   5.575e-2   1.197e-1   1.703e-1
+        20   3.942e-2   2.937e-2   8.478e-2   1.622e-1
+        40   1.969e-2   1.452e-2   6.103e-2   1.610e-1
+        80   9.135e-3   6.705e-3   4.277e-2   1.594e-1
+        160  3.819e-3   2.798e-3   1.893e-2   9.635e-2   (N h = 4.3: the layer begins to show)
+
+    what unresolved_limits derives: the velocity first order (0.88, 1.00, 1.11;
+    max 0.92, 1.02, 1.11), omega's max error O(1) in the wall cells and not
+    converging (the limit 0.152; orders 0.07, 0.01, 0.01), its L2 error order
+    1/2 (0.50, 0.47, 0.51).  Measured over predicted: omega L2 1.016, 1.018,
+    1.036, 1.027; omega max 1.12, 1.07, 1.06, 1.05; vy max 0.88, 0.95, 0.99,
+    1.04 at n = 10 ... 80, the deviations shrinking with h / L, the term the
+    prediction neglects (0.2 at n = 10).  The bounds: within 15 % of the
+    prediction for vy max and omega max, 8 % for omega L2, and the velocity
+    error at most C h with C from n = 10 (25 % slack: measured 1.08 and 1.08
+    times 10 e(10) / n at n = 20, 40 in L2, 1.05 and 1.04 in max)."""
+    from fipymodel.geometry.gridcheck import ResolutionWarning
+    ns = (10, 20, 40)
+    errors = []
+    for n in ns:
+        with pytest.warns(ResolutionWarning, match="spin layers at the walls are not resolved"):
+            errors.append(layer_errors(n, 4e-6))
+    for n, e in zip(ns, errors):
+        predicted = unresolved_limits(1.0 / n, gamma=4e-6)
+        assert e["vy_max"] == pytest.approx(predicted["vy_max"], rel=0.15), n
+        assert e["omega_max"] == pytest.approx(predicted["omega_max"], rel=0.15), n
+        assert e["omega"] == pytest.approx(predicted["omega"], rel=0.08), n
+        assert e["worst_omega_cells_from_wall"] == pytest.approx(0.5), n
+        for key in ("vy", "vy_max"):
+            assert e[key] <= 1.25 * errors[0][key] * ns[0] / n, (n, key)
+    assert observed_order(ns, [e["vy"] for e in errors]) >= 0.85           # measured 0.94
+    assert observed_order(ns, [e["omega"] for e in errors]) >= 0.4         # measured 0.49
+
+
+@pytest.mark.slow
+def test_spin_layers_at_n160():
+    """The layer of gamma = 0.004 resolved at n = 160 (N h = 0.135): orders
+    80 -> 160 measured vy 1.87, omega 1.96 (L2) and 1.80 (max); gamma = 4e-6
+    at N h = 8.5 and 4.3 (n = 80, 160): omega's max error still 0.16 and 0.096
+    of its maximum, the velocity first order (1.26)."""
+    e80, e160 = (layer_errors(n, 0.004) for n in (80, 160))
+    assert np.log2(e80["vy"] / e160["vy"]) >= 1.8
+    assert np.log2(e80["omega"] / e160["omega"]) >= 1.8
+    assert np.log2(e80["omega_max"] / e160["omega_max"]) >= 1.6
+    assert e160["omega"] < 9.7e-4 and e160["omega_max"] < 3.7e-3
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        thin = [layer_errors(n, 4e-6) for n in (80, 160)]
+    predicted = unresolved_limits(1.0 / 80, gamma=4e-6)
+    assert thin[0]["omega_max"] == pytest.approx(predicted["omega_max"], rel=0.15)
+    assert thin[0]["omega"] == pytest.approx(predicted["omega"], rel=0.08)
+    assert 0.5 * predicted["omega_max"] < thin[1]["omega_max"] < thin[0]["omega_max"]
+    assert np.log2(thin[0]["vy"] / thin[1]["vy"]) >= 0.9

@@ -232,6 +232,41 @@ def test_above_the_fold_stops_with_no_steady_state():
     assert "channel: Lambda = beta Pe Ec S^2 L^4 / eta0" in text
 
 
+#: the fold of channel-thermal at beta = 1 and n = 10, measured apart from the
+#: continuation: sigma_min of the Newton Jacobian on the lower branch at Ec = 1.16248
+#: (1 - d), d = 0.04, 0.01, 0.0025, 0.000625, was 1.589e-4, 8.16e-5, 4.21e-5, 2.28e-5
+#: (like sqrt(Ec_c - Ec)); sigma^2 extrapolated to 0 from successive pairs gives
+#: Ec_c = 1.16336, 1.16273, 1.16265 (differences falling eightfold), and a
+#: quadratic in Ec through the last three 1.16265: Ec_c = 1.16264 +- 2e-5, Lambda
+#: = 5.9778, 5.84 % above the 1-D fold
+FOLD_EC_N10 = 1.16264
+
+
+def test_above_the_fold_stops_with_no_steady_state_at_n10():
+    """The default run's real refusal (the n = 20 and n = 40 ones are slow): n = 10,
+    Lambda = 1.3 Lambda_c (as the command-line test): 3.4-4.9 s in this file's run (2.8 s
+    of CPU; alone 7.3 s with the 1-D fold's shooting, two cores shared with other
+    runs).  Planted, Ec Phi at 0.9 of itself fails it.  Measured bracket Ec in [1.162476,
+    1.163382] (Lambda in [5.9769, 5.9816]): it holds FOLD_EC_N10 (1.6e-4 above its
+    low end, 7.4e-4 below its high end; the estimate is good to 2e-5), +5.83 % above
+    the 1-D fold.  The bound on that error: at least the n = 20 one, +2.4 % (the error
+    falls with n: +5.8 %, +2.4 %, +0.66 % at n = 10, 20, 40), and at most 4 x 2.4 % =
+    9.6 % (< 10 %), what n = 20's error would be at n = 10 were the fold already
+    second order there (it approaches order 2 from below: 1.28 over n = 10-20, 1.86
+    over 20-40)."""
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    lam_c = fold()[0]
+    with pytest.raises(NoSteadyStateError) as caught:
+        fm.solve(fm.scene("channel-thermal", n=10, beta=1.0, Ec=channel_Ec(1.3 * lam_c)))
+    err = caught.value
+    assert err.reason == "no-steady-state"
+    low, high = err.fold_bracket
+    assert err.last_converged == low and (high - low) <= 1.1e-3 * low
+    assert low < FOLD_EC_N10 < high
+    assert channel_Ec(1.024 * lam_c) < low and high < channel_Ec(1.10 * lam_c)
+    assert "thermal runaway" in str(err) and f"{low:.6g} (the last converged)" in str(err)
+
+
 @pytest.mark.slow      # 10 s
 def test_the_command_line_exits_non_zero_above_the_fold_and_writes_nothing(tmp_path, capsys):
     from fipymodel.cli import main

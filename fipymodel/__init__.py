@@ -15,6 +15,7 @@ from fipymodel.version import __version__
 from fipymodel.parameter import Parameter, ParameterError
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
+from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import term_matrix
 from fipymodel.geometry.gridcheck import InexactGridWarning
 from fipymodel.geometry.mesh import build_grid
@@ -38,7 +39,7 @@ from fipymodel.runner import solve, solve_steady
 
 __all__ = ["FLUX", "Balance", "Funnel", "GeometryError", "InexactGridWarning", "Linearization",
            "Model", "PARAMETERS", "Parameter", "ParameterError", "Rows", "SCENES", "Scene",
-           "SolveReport", "balance", "open_result", "outlet", "wall", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
+           "ScalarTransportBalance", "SolveReport", "SourceRates", "balance", "open_result", "outlet", "wall", "SolverDivergedError", "SolverNotConvergedError", "SolverStagnatedError",
            "State", "StepContext", "Tolerances", "TransientReport", "Unknown", "build_grid", "dimensional_scene",
            "plotting", "scale_free_norm", "scene", "scene_from_attrs", "scene_from_toml",
            "scene_to_toml", "solve", "solve_steady", "select_case", "state_dataset", "sweep", "term_matrix", "to_si", "to_vtk",

@@ -2,16 +2,14 @@
 
     dJ/dt + v . grad J = chi(J, p)
 
-as FiPy terms ``[TransientTerm] + UpwindConvectionTerm(F) + ImplicitSourceTerm(s)
-== source`` with the production law linearised about the current J,
-``chi ~ -s J + c`` (``laws/production.py``), the face velocity from the
-Rhie-Chow fluxes F, J = J0 on the inlet, free outflow on the outlet
-(``faceGrad`` constrained to 0) and no flux through walls (F = 0 there).
-
-Newton rows (scaled by 1/h like continuity): ``d R_J / d J = A - V diag(g)``
-(the whole d chi / dJ, also the increasing part g that the linear J solve
-keeps explicit: quadratic convergence for every law), ``d R_J / d F = S
-diag(J_upwind)`` and ``d R_J / d p = -V d chi / dp``.
+a transported scalar (``scalar_transport.py``: FiPy's ``UpwindConvectionTerm``
+on the Rhie-Chow fluxes, the transient term, the residual and the Newton
+blocks) whose source is the production law linearised about the current J,
+``chi ~ -s J + c`` with s >= 0 implicit and the increasing part g explicit
+(``laws/production.py``); J = J0 on the inlet, free outflow on the outlet
+(``faceGrad`` constrained to 0) and no flux through walls (F = 0 there).  The
+Newton rows hold the whole d chi/dJ (quadratic convergence for every law)
+and ``d R_J / d p = -V d chi / dp``.
 
 ``scheme="tvd"`` adds a van Leer limited deferred correction to the upwind
 flux (second order where J is smooth, bounded at jumps).
@@ -22,12 +20,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.sparse as sp
 import fipy
 
-from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
-                                     Unknown, hold_undetermined, scale_free_norm)
-from fipymodel.fv.operators import term_matrix, tvd_correction
+from fipymodel.balances.base import State, Unknown
+from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.laws.production import PRODUCTION_LAWS, ProductionLaw
 from fipymodel.parameter import choice, number, used_by
 
@@ -50,7 +46,7 @@ SCHEME = choice("scheme", SCHEMES, "upwind", "convection scheme of the J equatio
                 used_by="microinertia")
 
 
-class MicroinertiaBalance(Balance):
+class MicroinertiaBalance(ScalarTransportBalance):
     """The J equation on the flow discretisation's mesh and fluxes."""
 
     name = "microinertia"
@@ -83,15 +79,12 @@ class MicroinertiaBalance(Balance):
         unbounded = law.user or scheme == "tvd"
         self.bounds = (-math.inf, math.inf) if unbounded else (self.lower_bound, high)
         mesh = disc.mesh
-        self.var = fipy.CellVariable(mesh=mesh, name="J", value=self.J0, hasOld=True)
+        var = fipy.CellVariable(mesh=mesh, name="J", value=self.J0)
         inlet = np.asarray(disc.grid.inlet, dtype=bool)
-        self.var.constrain(self.J0, where=fipy.FaceVariable(mesh=mesh, value=inlet) > 0.5)
-        self.var.faceGrad.constrain(
+        var.constrain(self.J0, where=fipy.FaceVariable(mesh=mesh, value=inlet) > 0.5)
+        var.faceGrad.constrain(
             0.0, where=fipy.FaceVariable(mesh=mesh, value=np.asarray(disc.grid.outlet)) > 0.5)
-        self.inflow = np.where(inlet, self.J0, np.nan)
-        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="J face velocity")
-        self.sink = fipy.CellVariable(mesh=mesh, name="implicit sink")
-        self.source = fipy.CellVariable(mesh=mesh, name="source")
+        self.setup_transport(var, field="J", inflow=np.where(inlet, self.J0, np.nan))
 
     @property
     def unknowns(self) -> tuple[Unknown, ...]:
@@ -113,58 +106,9 @@ class MicroinertiaBalance(Balance):
         return [f"inlet: J = J0 = {self.J0:g}", "outlet: free outflow of J",
                 "walls: no flux of J"]
 
-    # -- assembly -------------------------------------------------------------
-    def _system(self, state: State, ctx: StepContext):
-        """FiPy's matrix and right-hand side of the J equation at ``state``
-        and the explicit growth rate g per cell (0 in cells held fixed)."""
-        ops = self.disc.ops
-        J = state["J"]
-        self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
-        s, c, growth = self.law.linearised(J, state["p"])
-        self.sink.setValue(s)
-        self.source.setValue(c + self._tvd_correction(J, state.flux))
-        term = fipy.UpwindConvectionTerm(coeff=self.face_velocity) \
-            + fipy.ImplicitSourceTerm(coeff=self.sink) - self.source
-        if ctx.transient:
-            self.var.setValue(ctx.old["J"] if ctx.old is not None else J)
-            self.var.updateOld()
-            term = fipy.TransientTerm(coeff=1.0) + term
-        A, b = term_matrix(term, self.var, dt=ctx.dt)
-        # cells that nothing flows through and nothing grinds keep their J
-        A, b, idle = hold_undetermined(A, b, J)
-        return A, b, np.where(idle, 0.0, growth)
-
-    def _tvd_correction(self, J: np.ndarray, flux: np.ndarray) -> np.ndarray:
-        """Per-volume van Leer deferred correction (``fv.operators.tvd_correction``)."""
-        if self.scheme == "upwind":
-            return np.zeros_like(J)
-        return tvd_correction(self.disc.ops, np.asarray(self.disc.mesh.cellCenters), J, flux,
-                              self.inflow)
-
-    # -- the balance -----------------------------------------------------------
-    def linearize(self, state: State, ctx: StepContext) -> Linearization:
-        A, b, growth = self._system(state, ctx)
-        J = state["J"]
-        r = A @ J - b
-        residuals = {"microinertia": scale_free_norm(r, abs(A) @ np.abs(J) + np.abs(b))}
-        frozen = State({"J": J.copy(), "p": state["p"].copy()}, state.flux.copy())
-
-        def rows(columns) -> Rows:
-            ops = self.disc.ops
-            h = self.disc.grid.h
-            V = ops.volumes
-            dR_dJ = (A - sp.diags(V * growth)).tocsr() if growth.any() else A
-            J_up = ops.upwind_face_values(frozen["J"], frozen.flux, self.inflow)
-            dR_dp = -self.law.dchi_dp(frozen["J"], frozen["p"]) * V
-            return Rows({"J": -r / h},
-                        {("J", "J"): (dR_dJ / h).tocsr(), ("J", FLUX): ops.S @ sp.diags(J_up / h),
-                         ("J", "p"): sp.diags(dR_dp / h)})
-        return Linearization(residuals, rows)
-
-    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
-        return self.linearize(state, ctx).residuals
-
-    def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
-        """The linear system ``A J = b`` for the given fluxes and pressure."""
-        A, b, _ = self._system(state, ctx)
-        return {"J": (A, b)}
+    # -- the source ----------------------------------------------------------------
+    def source_rates(self, state: State) -> SourceRates:
+        """chi linearised about J (``laws/production.py``) and d chi/dp."""
+        J, p = state["J"], state["p"]
+        s, c, growth = self.law.linearised(J, p)
+        return SourceRates(s, c, growth, {"p": self.law.dchi_dp(J, p)})

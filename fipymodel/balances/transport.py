@@ -2,22 +2,14 @@
 
     s dc/dt + div(c F) - div(Gamma grad c) = q(c, other fields, x, y)
 
-Discretised by FiPy's terms on the flow's mesh and Rhie-Chow face fluxes F:
-``UpwindConvectionTerm`` (when ``transport``) and ``-DiffusionTerm(Gamma)``
-(when a diffusivity is declared; Gamma is evaluated at the face centres and
-may depend on x, y and parameters only), with the inlet, wall and outlet
-conditions of the declaration as FiPy constraints; the transient term
-``V (c - c_old) / dt`` is added here, by the base, so no declaration can
-forget it.  The residual and every Newton block follow from the one
-declaration (rows scaled by 1/h like continuity):
-
-    R = A c - b - V q,      dR/dc = A - V diag(dq/dc),   (A: transport, diffusion, dt)
-    dR/df = -V diag(dq/df) for each other unknown f that q names,
-    dR/dF = S diag(c_upwind)  (the flux block, chained by the driver),
-
-with dq/d(field) from the law parser's symbolic derivatives.  A cell with no
-equation (nothing flows through it, no diffusion, dq/dc = 0: a medium at rest)
-keeps its value (``base.hold_undetermined``, as for J).
+a transported scalar (``scalar_transport.py``: FiPy's ``UpwindConvectionTerm``
+on the Rhie-Chow fluxes when ``transport``, the transient term, the residual
+and every Newton block) with ``-DiffusionTerm(Gamma)`` when a diffusivity is
+declared (Gamma evaluated at the face centres, a function of x, y and
+parameters only) and the inlet, wall and outlet conditions of the declaration
+as FiPy constraints.  The source is the declared expression, linearised with
+the law parser's symbolic derivatives: dq/dc for the field's own rows,
+dR/df = -V dq/df for each other unknown f that q names.
 """
 
 from __future__ import annotations
@@ -25,11 +17,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.sparse as sp
 import fipy
 
-from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
-                                     Unknown, hold_undetermined, scale_free_norm)
+from fipymodel.balances.base import State, Unknown
+from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import constrain_faces, term_matrix
 from fipymodel.laws.expression import LawExpression
 from fipymodel.parameter import ParameterError
@@ -44,7 +35,7 @@ ZERO_FLUX = "zero-flux"
 COORDINATES = ("x", "y")
 
 
-class TransportBalance(Balance):
+class TransportBalance(ScalarTransportBalance):
     """A declared field's balance, built from its :class:`FieldDeclaration`.
 
     ``parameters``: the scene's numbers (its own parameters take precedence under
@@ -73,10 +64,10 @@ class TransportBalance(Balance):
             if np.any(self.gamma < 0):
                 raise ParameterError(f"field {d.name}: diffusivity {d.diffusivity!r} is negative "
                                      f"(down to {self.gamma.min():.4g}); it must be >= 0")
-        self.var = fipy.CellVariable(mesh=mesh, name=d.name)
+        var = fipy.CellVariable(mesh=mesh, name=d.name)
         inlet = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
         outlet = np.asarray(disc.grid.outlet, dtype=bool) & ops.open
-        self.inflow = np.full(ops.nf, np.nan)
+        inflow = np.full(ops.nf, np.nan)
         fixed = np.zeros(ops.nf, dtype=bool)
         values = np.zeros(ops.nf)
         zero_gradient = outlet.copy()
@@ -85,16 +76,17 @@ class TransportBalance(Balance):
         else:
             values = np.where(inlet, place(d.inlet, "inlet", faces), values)
             fixed |= inlet
-            self.inflow = np.where(inlet, values, np.nan)
+            inflow = np.where(inlet, values, np.nan)
         if d.walls != ZERO_FLUX:
             values = np.where(ops.wall, place(d.walls, "walls", faces), values)
             fixed |= ops.wall
-        constrain_faces(self.var, values, fixed, zero_gradient)
-        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name=f"{d.name} face velocity")
-        #: the diffusion rows, built once (Gamma does not change)
-        self.diffusion = (term_matrix(-fipy.DiffusionTerm(
-            coeff=fipy.FaceVariable(mesh=mesh, value=self.gamma)), self.var)
+        constrain_faces(var, values, fixed, zero_gradient)
+        # the diffusion rows are built once (Gamma does not change)
+        diffusion = (term_matrix(-fipy.DiffusionTerm(
+            coeff=fipy.FaceVariable(mesh=mesh, value=self.gamma)), var)
             if self.gamma is not None else None)
+        self.setup_transport(var, field=d.name, inflow=inflow, transported=d.transport,
+                             diffusion=diffusion)
         self.initial = place(d.initial, "initial", cells)
 
     def _on(self, text: str, names: dict, what: str, at: np.ndarray) -> np.ndarray:
@@ -113,72 +105,19 @@ class TransportBalance(Balance):
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return {self.name: self.initial.copy()}
 
-    # -- assembly ----------------------------------------------------------------
-    def _inputs(self, state: State) -> dict[str, np.ndarray]:
-        out = {f: state.get(f, self.given.get(f)) for f in self.arguments}
-        return {**out, **self.cell_xy}
-
-    def _system(self, state: State, ctx: StepContext):
-        """(A, b): the transport, diffusion and transient rows, without the source."""
-        ops, nc = self.disc.ops, self.disc.nc
-        A, b = sp.csr_matrix((nc, nc)), np.zeros(nc)
-        if self.declaration.transport:
-            self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
-            # a fresh term each time (FiPy issue #1223: a reused term may keep its stencil)
-            A, b = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
-        if self.diffusion is not None:
-            A, b = A + self.diffusion[0], b + self.diffusion[1]
-        if ctx.transient:                           # owned by the base: V (c - c_old) / dt
-            old = ctx.old[self.name] if ctx.old is not None else state[self.name]
-            A = A + sp.diags(ops.volumes / ctx.dt)
-            b = b + ops.volumes / ctx.dt * old
-        return A.tocsr(), b
-
-    def _source(self, state: State):
-        inputs = self._inputs(state)
-        return self.source.value(**inputs), inputs
-
-    def _linearised(self, state: State, ctx: StepContext):
-        """``(A', b', idle, inputs)``: ``A' c = b'`` with the source linearised about the
-        current c (``A' = A - V dq/dc``), cells without an equation held (``idle``)."""
-        A, b = self._system(state, ctx)
-        V = self.disc.ops.volumes
-        q, inputs = self._source(state)
+    # -- the source ------------------------------------------------------------------
+    def source_rates(self, state: State) -> SourceRates:
+        """q and its derivatives by the declared expression's symbolic rules."""
+        inputs = {f: state.get(f, self.given.get(f)) for f in self.arguments}
+        inputs.update(self.cell_xy)
         c = state[self.name]
-        dq = (self.source.derivative(self.name, **inputs) if self.name in self.arguments
-              else np.zeros_like(c))
-        A, b, idle = hold_undetermined((A - sp.diags(V * dq)).tocsr(), b + V * (q - dq * c), c)
-        return A, b, idle, inputs
-
-    def linearize(self, state: State, ctx: StepContext) -> Linearization:
-        A, b, idle, inputs = self._linearised(state, ctx)
-        c = state[self.name]
-        r = A @ c - b
-        residuals = {self.name: scale_free_norm(r, abs(A) @ np.abs(c) + np.abs(b))}
-        frozen = State({k: np.array(v, copy=True) for k, v in state.fields.items()},
-                       state.flux.copy())
-
-        def rows(columns) -> Rows:
-            ops, h = self.disc.ops, self.disc.grid.h
-            keep = sp.diags((~idle) / h)
-            blocks = {(self.name, self.name): (A / h).tocsr()}
-            for f in self.arguments:
-                if f != self.name and f in columns:
-                    dq = self.source.derivative(f, **inputs)
-                    blocks[(self.name, f)] = keep @ sp.diags(-ops.volumes * dq)
-            if self.declaration.transport:
-                up = ops.upwind_face_values(frozen[self.name], frozen.flux, self.inflow)
-                blocks[(self.name, FLUX)] = (keep @ ops.S @ sp.diags(up)).tocsr()
-            return Rows({self.name: -r / h}, blocks)
-        return Linearization(residuals, rows)
-
-    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
-        return self.linearize(state, ctx).residuals
-
-    def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
-        """``A' c = b'`` with the source linearised about the current c."""
-        A, b, _, _ = self._linearised(state, ctx)
-        return {self.name: (A, b)}
+        q = self.source.value(**inputs)
+        own = (self.source.derivative(self.name, **inputs) if self.name in self.arguments
+               else np.zeros_like(c))
+        others = {f: self.source.derivative(f, **inputs)
+                  for f in self.arguments if f != self.name and f in state}
+        return SourceRates.split(np.broadcast_to(q, c.shape), np.broadcast_to(own, c.shape),
+                                 c, others)
 
     # -- results -----------------------------------------------------------------
     def diagnostics(self, state: State) -> dict[str, float]:

@@ -1,0 +1,152 @@
+"""The balance of one transported cell field c: what the J equation and every
+declared field share (docs/model.md sections 2 and 12).
+
+    [dc/dt] + div(c F) - div(Gamma grad c) = q
+
+on the flow's mesh and Rhie-Chow face fluxes F: FiPy's ``UpwindConvectionTerm``
+(and, with ``scheme = "tvd"``, a van Leer deferred correction), a diffusion
+term built once by the subclass (Gamma fixed), the transient term
+``V (c - c_old) / dt`` and the source, linearised about the current c,
+
+    q ~ -s c + e  (s = max(-dq/dc, 0) implicit),   g = max(dq/dc, 0) explicit,
+
+so a segregated solve keeps its matrix an M-matrix whatever the law.  The
+residual and every Newton block follow from that one linearisation (rows
+scaled by 1/h like continuity):
+
+    R = A c - b,   A = A_transport + V s,   b = b_transport + V e,
+    dR/dc = A - V g,   dR/df = -V dq/df (each other unknown f),   dR/dF = S diag(c_upwind).
+
+A cell with no equation (nothing flows through it, nothing diffuses, no
+source acts: a medium at rest) keeps its value (``hold_undetermined``); its
+row holds no other derivative.  A subclass gives the variable with its
+constraints, the inflow values and the diffusion rows, and :meth:`source_rates`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import fipy
+
+from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
+                                     hold_undetermined, scale_free_norm)
+from fipymodel.fv.operators import term_matrix, tvd_correction
+
+__all__ = ["ScalarTransportBalance", "SourceRates"]
+
+
+@dataclass
+class SourceRates:
+    """A source q linearised about the current c: ``q ~ -implicit c + explicit``
+    (``implicit >= 0``), ``growth = max(dq/dc, 0)`` (kept explicit in a segregated
+    solve, in the Newton rows) and ``others``: dq/df of each other unknown f."""
+
+    implicit: np.ndarray
+    explicit: np.ndarray
+    growth: np.ndarray
+    others: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def split(cls, q: np.ndarray, slope: np.ndarray, c: np.ndarray,
+              others: dict[str, np.ndarray] | None = None) -> "SourceRates":
+        """The rates of a source ``q`` with ``slope = dq/dc`` at ``c``."""
+        s = np.maximum(-slope, 0.0)
+        return cls(s, q + s * c, np.maximum(slope, 0.0), dict(others or {}))
+
+
+class ScalarTransportBalance(Balance):
+    """Base of a transported scalar's balance (see the module docstring).
+
+    A subclass calls :meth:`setup_transport` in its constructor and implements
+    :meth:`source_rates`; ``residual_names[0]`` names the residual, the first
+    unknown the field."""
+
+    #: convection scheme: "upwind" or "tvd" (van Leer deferred correction)
+    scheme: str = "upwind"
+
+    def setup_transport(self, var, *, field: str, inflow: np.ndarray, transported: bool = True,
+                        diffusion: tuple | None = None) -> None:
+        """``var``: the FiPy variable with its boundary constraints; ``inflow``: the
+        prescribed face values (NaN elsewhere); ``diffusion``: the constant
+        ``(A, b)`` of the diffusion term, or None."""
+        self.var = var
+        self.field = field
+        self.inflow = inflow
+        self.transported = bool(transported)
+        self.diffusion = diffusion
+        self.face_velocity = fipy.FaceVariable(mesh=self.disc.mesh, rank=1,
+                                               name=f"{field} face velocity")
+        self.centres = np.asarray(self.disc.mesh.cellCenters)
+
+    def source_rates(self, state: State) -> SourceRates:
+        """The source linearised about the state's field."""
+        raise NotImplementedError
+
+    # -- assembly ------------------------------------------------------------------
+    def transport_system(self, state: State, ctx: StepContext):
+        """``(A, b)``: the convection, diffusion and transient rows, without the source."""
+        ops, nc = self.disc.ops, self.disc.nc
+        A, b = sp.csr_matrix((nc, nc)), np.zeros(nc)
+        if self.transported:
+            self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
+            # a fresh term each time (FiPy issue #1223: a reused term may keep its stencil)
+            A, b = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
+        if self.diffusion is not None:
+            A, b = A + self.diffusion[0], b + self.diffusion[1]
+        if ctx.transient:                           # V (c - c_old) / dt
+            c = state[self.field]
+            old = ctx.old[self.field] if ctx.old is not None else c
+            A = A + sp.diags(ops.volumes / ctx.dt)
+            b = b + ops.volumes / ctx.dt * old
+        return A.tocsr(), b
+
+    def deferred_correction(self, state: State) -> np.ndarray:
+        """Per-volume van Leer correction of the upwind flux (0 for "upwind")."""
+        c = state[self.field]
+        if self.scheme != "tvd" or not self.transported:
+            return np.zeros_like(c)
+        return tvd_correction(self.disc.ops, self.centres, c, state.flux, self.inflow)
+
+    def _linearised(self, state: State, ctx: StepContext):
+        """``(A, b, growth, idle, rates)`` of the module docstring, idle cells held."""
+        A, b = self.transport_system(state, ctx)
+        V = self.disc.ops.volumes
+        rates = self.source_rates(state)
+        A = (A + sp.diags(V * rates.implicit)).tocsr()
+        b = b + V * (rates.explicit + self.deferred_correction(state))
+        A, b, idle = hold_undetermined(A, b, state[self.field])
+        return A, b, np.where(idle, 0.0, rates.growth), idle, rates
+
+    # -- the balance -----------------------------------------------------------------
+    def linearize(self, state: State, ctx: StepContext) -> Linearization:
+        A, b, growth, idle, rates = self._linearised(state, ctx)
+        c = state[self.field]
+        r = A @ c - b
+        residuals = {self.residual_names[0]: scale_free_norm(r, abs(A) @ np.abs(c) + np.abs(b))}
+        frozen, flux = c.copy(), state.flux.copy()
+
+        def rows(columns) -> Rows:
+            ops, h = self.disc.ops, self.disc.grid.h
+            V = ops.volumes
+            keep = sp.diags((~idle) / h)
+            dR_dc = (A - sp.diags(V * growth)) if growth.any() else A
+            blocks = {(self.field, self.field): (dR_dc / h).tocsr()}
+            for f, dq in rates.others.items():
+                if f in columns:
+                    blocks[(self.field, f)] = (keep @ sp.diags(-V * dq)).tocsr()
+            if self.transported:
+                upwind = ops.upwind_face_values(frozen, flux, self.inflow)
+                blocks[(self.field, FLUX)] = (keep @ ops.S @ sp.diags(upwind)).tocsr()
+            return Rows({self.field: -r / h}, blocks)
+        return Linearization(residuals, rows)
+
+    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
+        return self.linearize(state, ctx).residuals
+
+    def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
+        """``A c = b`` with the other fields held and the growth part explicit."""
+        A, b, _, _, _ = self._linearised(state, ctx)
+        return {self.field: (A, b)}

@@ -67,8 +67,10 @@ TIMEOUT = 1200
 BITE = "tests/test_checks_that_bite.py"
 FLOW = ["tests/test_flow.py", "tests/test_mms.py", BITE]
 GRIND = ["tests/test_grinding.py", BITE]
-SPIN = ["tests/test_spin.py", "tests/test_spin_mms.py"]
-ENERGY = ["tests/test_energy.py", "tests/test_energy_mms.py"]
+SPIN = ["tests/test_spin.py", "tests/test_spin_mms.py", "tests/test_spin_energy_mms.py",
+        "tests/test_regression.py"]
+ENERGY = ["tests/test_energy.py", "tests/test_energy_mms.py", "tests/test_spin_energy_mms.py",
+          "tests/test_regression.py"]
 SHAPES = ["tests/test_shapes.py", BITE]
 DERIVED = ["tests/test_derived.py", "tests/test_energy.py"]
 
@@ -81,6 +83,7 @@ def _m(id, file, original, replacement, breaks, tests):
 FD = "fipymodel/balances/flow_discretization.py"
 FB = "fipymodel/balances/flow.py"
 MI = "fipymodel/balances/microinertia.py"
+ST = "fipymodel/balances/scalar_transport.py"
 SP = "fipymodel/balances/spin.py"
 EN = "fipymodel/balances/energy.py"
 OPS = "fipymodel/fv/operators.py"
@@ -101,7 +104,13 @@ MUTANTS = [
        "self.disc.residuals(state, mom, eta_face, self.transpose_term)",
        "self.disc.residuals(state, mom, eta_face, False)",
        "div(eta grad v^T) left out of the momentum residual (kept in the Jacobian)",
-       ["tests/test_mms.py", BITE, "tests/test_derived.py", "tests/test_regression.py"]),
+       ["tests/test_mms.py", BITE, "tests/test_spin_energy_mms.py", "tests/test_derived.py",
+        "tests/test_regression.py"]),
+    _m("transpose-model-never", "fipymodel/model.py",
+       "transpose_term=varies if transpose_term is None else transpose_term",
+       "transpose_term=False if transpose_term is None else transpose_term",
+       "the model never asks for div(eta grad v^T), even when eta varies",
+       ["tests/test_spin_energy_mms.py", "tests/test_power_balance.py"]),
     # -- flow --------------------------------------------------------------------------
     _m("gravity-sign", FD, "(self.body_force[1] - self.g)", "(self.body_force[1] + self.g)",
        "gravity acts upwards", FLOW),
@@ -150,20 +159,20 @@ MUTANTS = [
        "W = sp.diags(1.0 / self.volumes) @ self.S @ sp.diags(self.normals[axis])",
        "Gauss cell gradient without the face areas", ["tests/test_fvops.py", "tests/test_flow.py"]),
     # -- microinertia ------------------------------------------------------------------
-    _m("J-inlet-value", MI, "self.var.constrain(self.J0, where=", "self.var.constrain(1.0, where=",
+    _m("J-inlet-value", MI, "var.constrain(self.J0, where=", "var.constrain(1.0, where=",
        "J = 1 instead of J0 on the inlet", GRIND),
-    _m("J-growth-sign", MI, "dR_dJ = (A - sp.diags(V * growth)).tocsr()",
-       "dR_dJ = (A + sp.diags(V * growth)).tocsr()",
-       "Jacobian's increasing part of d chi/dJ with the wrong sign", GRIND),
-    _m("J-dchi-dp-sign", MI, 'dR_dp = -self.law.dchi_dp(frozen["J"], frozen["p"]) * V',
-       'dR_dp = self.law.dchi_dp(frozen["J"], frozen["p"]) * V',
+    _m("J-growth-sign", ST, "dR_dc = (A - sp.diags(V * growth)) if growth.any() else A",
+       "dR_dc = (A + sp.diags(V * growth)) if growth.any() else A",
+       "Jacobian's increasing part of the source slope with the wrong sign", GRIND),
+    _m("J-dchi-dp-sign", MI, 'return SourceRates(s, c, growth, {"p": self.law.dchi_dp(J, p)})',
+       'return SourceRates(s, c, growth, {"p": -self.law.dchi_dp(J, p)})',
        "d R_J / d p with the wrong sign in the Jacobian", GRIND),
-    _m("J-flux-jacobian-half", MI, '("J", FLUX): ops.S @ sp.diags(J_up / h)',
-       '("J", FLUX): ops.S @ sp.diags(J_up / (2 * h))',
-       "J rows' flux block of the Jacobian halved", GRIND),
-    _m("J-transient-half", MI, "term = fipy.TransientTerm(coeff=1.0) + term",
-       "term = fipy.TransientTerm(coeff=0.5) + term", "dJ/dt halved",
-       ["tests/test_transient.py"]),
+    _m("J-flux-jacobian-half", ST, "(keep @ ops.S @ sp.diags(upwind)).tocsr()",
+       "(keep @ ops.S @ sp.diags(upwind / 2)).tocsr()",
+       "transported rows' flux block of the Jacobian halved", GRIND),
+    _m("J-transient-half", ST, "A = A + sp.diags(ops.volumes / ctx.dt)",
+       "A = A + sp.diags(ops.volumes / (2 * ctx.dt))", "dc/dt halved (J and declared fields)",
+       ["tests/test_transient.py", "tests/test_declared_fields.py"]),
     # -- laws ------------------------------------------------------------------------------
     _m("literal-sign", "fipymodel/laws/production.py", '"literal": "-alpha*p*(J - 1)"',
        '"literal": "alpha*p*(J - 1)"', "literal law grinds under tension, not compression",

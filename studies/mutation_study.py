@@ -388,7 +388,8 @@ def run_mutant(copy: Path, mutant: dict, pristine: dict) -> dict:
     failed = FAILED.search(log or "")
     if code == 0:
         verdict, by = "survived", ""
-    elif code == 1:
+    elif code == 1 or (code == 2 and failed):
+        # pytest-xdist ends a -x run that a failure stopped with "Interrupted" (exit 2)
         verdict, by = "killed", failed.group(1) if failed else "(see log)"
     else:
         verdict = "error"

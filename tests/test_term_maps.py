@@ -1,0 +1,215 @@
+"""The term maps of fv/term_maps.py reproduce FiPy's own discretisation.
+
+Every map is compared with ``term_matrix`` of a fresh FiPy term at random
+coefficients to 1e-12 of the matrix's largest entry, on the funnel grid of the
+``paper`` scene and on the straight channel, for every constraint combination
+the balances use (fixed values, zero normal gradient, no constraint), with
+fluxes of both signs, zero faces, inflow and outflow through the boundary.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import fipy
+
+import fipymodel as fm
+from fipymodel.fv.operators import constrain_faces, term_matrix
+from fipymodel.fv.term_maps import (CHECK_RTOL, DiffusionMap, TermMapError, UpwindConvectionMap,
+                                    assemble, colour_faces)
+
+RTOL = 1e-12
+
+
+def close(A, b, A_ref, b_ref):
+    """Matrix and rhs equal to round-off (of the matrix's largest entry)."""
+    A, A_ref = sp.csr_matrix(A), sp.csr_matrix(A_ref)
+    scale = abs(A_ref).max()
+    assert scale > 0
+    assert abs(A - A_ref).max() <= RTOL * scale
+    b_scale = max(scale, np.max(np.abs(b_ref), initial=0.0))
+    assert np.max(np.abs(b - b_ref), initial=0.0) <= RTOL * b_scale
+    return True
+
+
+@pytest.fixture(scope="module", params=["paper", "channel"])
+def model(request):
+    return fm.Model(fm.scene(request.param, n=20))
+
+
+@pytest.fixture(scope="module")
+def cavity():
+    return fm.Model(fm.scene("cavity", n=20))
+
+
+def faces(disc):
+    ops = disc.ops
+    inlet = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
+    outlet = np.asarray(disc.grid.outlet, dtype=bool) & ops.open
+    return ops, inlet, outlet
+
+
+#: (name, fixed faces, zero-gradient faces) of the constraint combinations in use
+def constraint_cases(disc):
+    ops, inlet, outlet = faces(disc)
+    none = np.zeros(ops.nf, dtype=bool)
+    return {
+        "momentum: walls fixed, open zero-gradient": (ops.wall, ops.open),
+        "energy: inlet and walls fixed, outlet zero-gradient": (inlet | ops.wall, outlet),
+        "energy adiabatic: inlet fixed, walls free, outlet zero-gradient": (inlet, outlet),
+        "energy zero-gradient inlet: walls fixed, open zero-gradient": (ops.wall, inlet | outlet),
+        "spin: all fixed but the outlet": (ops.wall | inlet, outlet),
+        "pressure correction: open fixed, walls free": (ops.open, none),
+        "no constraint": (none, none),
+        "every exterior face fixed": (ops.wall | ops.open, none),
+    }
+
+
+def constrained_var(disc, fixed, zero_gradient, seed):
+    ops = disc.ops
+    var = fipy.CellVariable(mesh=disc.mesh, name="phi")
+    values = np.random.default_rng(seed).normal(size=ops.nf)
+    constrain_faces(var, values, fixed, zero_gradient)
+    return var
+
+
+def random_flux(nf, rng, zero_share=0.15):
+    F = rng.normal(size=nf)
+    return np.where(rng.random(nf) < zero_share, 0.0, F)
+
+
+def fipy_convection(mesh, ops, flux):
+    return fipy.UpwindConvectionTerm(
+        coeff=fipy.FaceVariable(mesh=mesh, rank=1, value=ops.normals * (flux / ops.areas)))
+
+
+def fipy_diffusion(mesh, coeff):
+    return fipy.DiffusionTerm(coeff=fipy.FaceVariable(mesh=mesh, value=coeff))
+
+
+# -- the colouring ------------------------------------------------------------------------
+def test_no_two_faces_of_one_colour_share_a_cell(model):
+    mesh = model.disc.mesh
+    ops = model.disc.ops
+    colours = colour_faces(np.stack([ops.id0, ops.id1]), ops.nc)
+    for c in range(colours.max() + 1):
+        on = colours == c
+        cells = np.concatenate([ops.id0[on], ops.id1[on & (ops.id1 >= 0)]])
+        assert np.unique(cells).size == cells.size
+    assert colours.max() + 1 <= 6               # a Cartesian grid: 4 to 6 colours
+    assert DiffusionMap(fipy.CellVariable(mesh=mesh)).ncolours == colours.max() + 1
+
+
+# -- each term against FiPy at random coefficients ----------------------------------------
+@pytest.mark.parametrize("case", range(8))
+def test_diffusion_map_is_fipys_diffusion_term(model, case):
+    disc = model.disc
+    name, (fixed, zero_gradient) = list(constraint_cases(disc).items())[case]
+    var = constrained_var(disc, fixed, zero_gradient, seed=case)
+    term_map = DiffusionMap(var)
+    assert term_map.check_error <= CHECK_RTOL and term_map.reused_terms
+    rng = np.random.default_rng(10 + case)
+    nf = disc.ops.nf
+    for coeff in (rng.uniform(0.01, 2.0, nf), -rng.uniform(0.01, 2.0, nf),
+                  np.where(rng.random(nf) < 0.3, 0.0, rng.uniform(1e-3, 1e3, nf))):
+        A, b = term_map.system(coeff)
+        A_ref, b_ref = term_matrix(fipy_diffusion(disc.mesh, coeff), var)
+        assert close(A, b, A_ref, b_ref), name
+        assert A.nnz == A_ref.nnz                 # explicit zeros dropped, as FiPy's
+
+
+@pytest.mark.parametrize("case", range(8))
+def test_convection_map_is_fipys_upwind_term_for_fluxes_of_both_signs(model, case):
+    disc = model.disc
+    ops = disc.ops
+    name, (fixed, zero_gradient) = list(constraint_cases(disc).items())[case]
+    var = constrained_var(disc, fixed, zero_gradient, seed=case)
+    term_map = UpwindConvectionMap(var)
+    rng = np.random.default_rng(20 + case)
+    exterior = ops.wall | ops.open
+    for _ in range(3):
+        F = random_flux(ops.nf, rng)
+        # outflow, inflow and no flow through the boundary, on each kind of constraint
+        for on in (fixed & exterior, zero_gradient, exterior & ~fixed & ~zero_gradient):
+            at = np.flatnonzero(on)
+            if at.size >= 3:
+                F[at[0]], F[at[1]], F[at[2]] = abs(F[at[0]]) + 0.1, -abs(F[at[1]]) - 0.1, 0.0
+        assert (F[ops.interior] == 0).any()
+        A, b = term_map.system(F)
+        A_ref, b_ref = term_matrix(fipy_convection(disc.mesh, ops, F), var)
+        assert close(A, b, A_ref, b_ref), name
+        assert A.nnz == A_ref.nnz
+
+
+def test_one_map_serves_fluxes_whose_signs_change(model):
+    """A reused FiPy convection term keeps its first upwind stencil (FiPy issue #1223);
+    the map takes any sequence of fluxes."""
+    disc = model.disc
+    ops = disc.ops
+    term_map = UpwindConvectionMap(disc.vx)
+    rng = np.random.default_rng(3)
+    for F in (random_flux(ops.nf, rng), -random_flux(ops.nf, rng), np.zeros(ops.nf),
+              np.abs(random_flux(ops.nf, rng)), -np.abs(random_flux(ops.nf, rng))):
+        A, b = term_map.system(F)
+        A_ref, b_ref = term_matrix(fipy_convection(disc.mesh, ops, F), disc.vx)
+        if abs(A_ref).max() == 0:
+            assert A.nnz == 0 and not b.any()
+        else:
+            assert close(A, b, A_ref, b_ref)
+
+
+def test_the_momentum_sum_is_fipys_combined_term(model, cavity):
+    """UpwindConvectionTerm(F) - DiffusionTerm(eta) as one FiPy term (how the momentum
+    rows were assembled) and as the sum of the two maps, for vx and vy (the cavity's
+    lid gives them different wall values)."""
+    rng = np.random.default_rng(4)
+    rhs = {}
+    for disc in (model.disc, cavity.disc):
+        ops = disc.ops
+        for var in (disc.vx, disc.vy):
+            viscous, convection = DiffusionMap(var), UpwindConvectionMap(var)
+            eta, F = rng.uniform(0.01, 1.0, ops.nf), random_flux(ops.nf, rng)
+            A, b = assemble((convection, F), (viscous, -eta))
+            term = fipy_convection(disc.mesh, ops, F) - fipy_diffusion(disc.mesh, eta)
+            assert close(A, b, *term_matrix(term, var))
+            rhs[var.name] = b
+    assert np.abs(rhs["vx"]).max() > 0 and not rhs["vy"].any()    # the cavity's lid moves in x
+
+
+class UnprimedConvection(UpwindConvectionMap):
+    """Probes reusing a convection term without first fixing its upwind stencil."""
+
+    def primer(self, sign):
+        return None
+
+
+def test_stale_reused_probes_fall_back_to_fresh_terms(model):
+    """Without the primer the reused negative-flux term keeps the stencil of its first
+    probe (FiPy issue #1223), the check sees it, and the map is probed again with a
+    fresh FiPy term per probe."""
+    disc = model.disc
+    term_map = UnprimedConvection(disc.vx)
+    assert not term_map.reused_terms and term_map.check_error <= CHECK_RTOL
+    F = random_flux(disc.ops.nf, np.random.default_rng(9))
+    assert close(*term_map.system(F), *term_matrix(fipy_convection(disc.mesh, disc.ops, F),
+                                                   disc.vx))
+    assert UpwindConvectionMap(disc.vx).reused_terms
+
+
+# -- a term that is not linear is refused ---------------------------------------------
+class SquaredDiffusion(DiffusionMap):
+    """DiffusionTerm(coeff**2): not linear in its coefficient."""
+
+    def fipy_term(self, coeff):
+        return fipy.DiffusionTerm(coeff=fipy.FaceVariable(mesh=self.mesh, value=coeff ** 2))
+
+    def term_factory(self):
+        c = fipy.FaceVariable(mesh=self.mesh, value=0.0)
+        return fipy.DiffusionTerm(coeff=c), lambda v: c.setValue(np.asarray(v) ** 2)
+
+    def random_coefficient(self, rng):
+        return rng.uniform(0.5, 1.5, self.nf)
+
+
+def test_a_term_not_linear_in_its_coefficient_is_refused(model):
+    with pytest.raises(TermMapError, match="not linear in its coefficient"):
+        SquaredDiffusion(model.disc.vx)

@@ -4,7 +4,8 @@ Every map is compared with ``term_matrix`` of a fresh FiPy term at random
 coefficients to 1e-12 of the matrix's largest entry, on the funnel grid of the
 ``paper`` scene and on the straight channel, for every constraint combination
 the balances use (fixed values, zero normal gradient, no constraint), with
-fluxes of both signs, zero faces, inflow and outflow through the boundary.
+fluxes of both signs, zero faces, inflow and outflow through the boundary; and
+each balance's assembly is compared with the FiPy terms it stands for.
 """
 
 import numpy as np
@@ -13,6 +14,7 @@ import scipy.sparse as sp
 import fipy
 
 import fipymodel as fm
+from fipymodel.balances.base import StepContext
 from fipymodel.fv.operators import constrain_faces, term_matrix
 from fipymodel.fv.term_maps import (CHECK_RTOL, DiffusionMap, TermMapError, UpwindConvectionMap,
                                     assemble, colour_faces)
@@ -175,6 +177,87 @@ def test_the_momentum_sum_is_fipys_combined_term(model, cavity):
     assert np.abs(rhs["vx"]).max() > 0 and not rhs["vy"].any()    # the cavity's lid moves in x
 
 
+# -- the balances' assemblies ------------------------------------------------------------
+def solved_like_state(model):
+    """A state with a nonzero velocity and Rhie-Chow fluxes of both signs."""
+    state = model.initial_state()
+    rng = np.random.default_rng(5)
+    disc = model.disc
+    state["vx"] = rng.normal(size=disc.nc)
+    state["vy"] = rng.normal(size=disc.nc)
+    state["p"] = rng.normal(size=disc.nc)
+    eta_face = model.flow.eta_face(state)
+    mom = disc.momentum(state, model.flow.diffusion_face(eta_face))
+    state.flux = disc.face_flux(state, disc.face_D(mom.a_p))
+    return state
+
+
+@pytest.mark.parametrize("dt", [None, 0.01])
+def test_momentum_rows_are_the_fipy_terms_they_stand_for(model, cavity, dt):
+    for m in (model, cavity):
+        disc = m.disc
+        state = solved_like_state(m)
+        eta_face = m.flow.diffusion_face(m.flow.eta_face(state))
+        mom = disc.momentum(state, eta_face, dt=dt)
+        terms = [t for name, t in disc.momentum_terms(eta_face, dt) if name != "transient"]
+        if disc.inertia:
+            terms[0] = fipy_convection(disc.mesh, disc.ops, state.flux)
+        term = terms[0]
+        for t in terms[1:]:
+            term = term + t
+        A_ref, bx_ref = term_matrix(term, disc.vx)
+        _, by_ref = term_matrix(term, disc.vy)
+        assert np.max(np.abs(mom.a_p - A_ref.diagonal())) <= RTOL * abs(A_ref).max()
+        V = disc.ops.volumes
+        if dt is not None:
+            A_ref = A_ref + sp.diags(V / dt)
+            bx_ref = bx_ref + V / dt * state["vx"]
+            by_ref = by_ref + V / dt * state["vy"]
+        bx_ref = bx_ref + V * disc.body_force[0]
+        by_ref = by_ref + V * (disc.body_force[1] - disc.g)
+        assert close(mom.A, mom.bx, A_ref, bx_ref)
+        assert close(mom.A, mom.by, A_ref, by_ref)
+        assert mom.terms == [n for n, _ in disc.momentum_terms(eta_face, dt)]
+
+
+@pytest.mark.parametrize("options", [dict(), dict(thermal_walls="adiabatic"),
+                                     dict(thermal_inlet="zero-gradient")])
+def test_energy_rows_are_fipys_convection_and_conduction(options):
+    model = fm.Model(fm.scene("paper-thermal", n=20, **options))
+    energy = model.balance("energy")
+    state = solved_like_state(model)
+    state["T"] = np.random.default_rng(6).normal(size=model.disc.nc)
+    A, b = energy.segregated_system(state, StepContext())["T"]
+    ops = model.disc.ops
+    A_ref, b_ref = term_matrix(fipy_convection(model.disc.mesh, ops, state.flux)
+                               - fipy.DiffusionTerm(coeff=1.0 / energy.Pe), energy.var)
+    assert close(A, b - ops.volumes * energy.heating(state), A_ref, b_ref)
+
+
+def test_spin_rows_are_fipys_terms():
+    model = fm.Model(fm.scene("paper-micropolar", n=20))
+    spin = model.balance("spin")
+    state = solved_like_state(model)
+    state["omega"] = np.random.default_rng(7).normal(size=model.disc.nc)
+    ops = model.disc.ops
+    C, m = spin._inertia(state, StepContext())
+    C_ref, _ = term_matrix(fipy_convection(model.disc.mesh, ops, state.flux), spin.var)
+    assert close(C, 0.0, C_ref, 0.0)
+    A, _ = spin.segregated_system(state, StepContext())["omega"]
+    sJ = spin.s * state["J"]
+    assert close(A, 0.0, spin.operator + sp.diags(sJ) @ C_ref, 0.0)
+
+
+def test_pressure_correction_is_fipys_diffusion_term(model):
+    from fipymodel.solvers.simple import _PressureCorrection
+    correction = _PressureCorrection(model.disc)
+    rng = np.random.default_rng(8)
+    dc = rng.uniform(1e-4, 1e-2, model.disc.ops.nf) * model.disc.not_wall
+    correction.factorize(dc)
+    L_ref, _ = term_matrix(fipy_diffusion(model.disc.mesh, dc), correction.var)
+    assert close(correction.diffusion.matrix(dc), 0.0, L_ref, 0.0)
+
+
 class UnprimedConvection(UpwindConvectionMap):
     """Probes reusing a convection term without first fixing its upwind stencil."""
 
@@ -213,3 +296,42 @@ class SquaredDiffusion(DiffusionMap):
 def test_a_term_not_linear_in_its_coefficient_is_refused(model):
     with pytest.raises(TermMapError, match="not linear in its coefficient"):
         SquaredDiffusion(model.disc.vx)
+
+
+# -- whole solves: the maps against FiPy at every assembly ----------------------------
+class FiPyEachTime:
+    """The maps' interface answered by a fresh FiPy term at every call (the old assembly)."""
+
+    def __init__(self, cls):
+        self.cls = cls
+
+    def __call__(self, var):
+        term_map = self.cls(var)
+
+        def matrix_data(coeff):
+            A, _ = term_matrix(term_map.fipy_term(term_map.per_face(coeff).copy()), var)
+            return term_map.on_pattern(A)
+
+        def rhs(coeff):
+            return term_matrix(term_map.fipy_term(term_map.per_face(coeff).copy()), var)[1]
+
+        term_map.matrix_data, term_map.rhs = matrix_data, rhs
+        return term_map
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-micropolar"])
+def test_a_solve_takes_the_same_path_as_with_fipy_at_every_assembly(name, monkeypatch):
+    scene = fm.scene(name, n=20)
+    ds = fm.solve(scene)
+    import fipymodel.balances.flow_discretization as flow_discretization
+    import fipymodel.balances.spin as spin
+    monkeypatch.setattr(flow_discretization, "DiffusionMap", FiPyEachTime(DiffusionMap))
+    monkeypatch.setattr(flow_discretization, "UpwindConvectionMap",
+                        FiPyEachTime(UpwindConvectionMap))
+    monkeypatch.setattr(spin, "UpwindConvectionMap", FiPyEachTime(UpwindConvectionMap))
+    ref = fm.solve(scene)
+    assert ds.attrs["iterations"] == ref.attrs["iterations"]
+    assert ds.attrs["linear_krylov_iterations"] == ref.attrs["linear_krylov_iterations"]
+    for field in ("vx", "vy", "p", "J"):
+        scale = np.nanmax(np.abs(ref[field].values))
+        assert np.nanmax(np.abs(ds[field].values - ref[field].values)) <= 1e-10 * scale

@@ -5,7 +5,9 @@
 with the dissipation Phi of ``dissipation.py`` (the spin terms included when
 the spin balance is on), as FiPy terms ``UpwindConvectionTerm(F) - DiffusionTerm(1/Pe) == Ec Phi``
 (the implicit-Euler ``V (T - T_old) / dt`` added to their matrices in a
-transient) with the Rhie-Chow fluxes F (``thermal_scheme = "tvd"``: a van Leer deferred correction).
+transient) with the Rhie-Chow fluxes F (``thermal_scheme = "tvd"``: a van Leer deferred correction;
+the convection term assembled through its map of ``fv/term_maps.py``, read
+from FiPy once, a sparse product of F per assembly).
 Boundary conditions: inlet T = 0 (``thermal_inlet = "fixed"``) or zero normal
 gradient (``"zero-gradient"``: fully developed inflow), walls T = 0
 (``thermal_walls = "isothermal"``) or no flux (``"adiabatic"``), outlet free
@@ -27,6 +29,7 @@ from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, 
                                      Unknown, scale_free_norm)
 from fipymodel.balances.dissipation import Dissipation
 from fipymodel.fv.operators import constrain_faces, term_matrix, tvd_correction
+from fipymodel.fv.term_maps import UpwindConvectionMap
 from fipymodel.parameter import choice, number, switch, used_by
 
 __all__ = ["EnergyBalance", "MAXIMUM_PRINCIPLE_SLACK"]
@@ -85,7 +88,8 @@ class EnergyBalance(Balance):
         constrain_faces(self.var, values, fixed, zero_gradient)
         #: T on the faces where it is prescribed (inflow and TVD gradients)
         self.boundary_value = np.where(fixed, values, np.nan)
-        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="T face velocity")
+        #: UpwindConvectionTerm(F) of T as a map of the fluxes (built on first use)
+        self._convection = None
         #: the conduction rows, built once (they do not change)
         self.conduction = term_matrix(-fipy.DiffusionTerm(coeff=1.0 / self.Pe), self.var)
         self.extra = np.zeros(ops.nc) if source is None else np.asarray(source, dtype=float)
@@ -99,12 +103,15 @@ class EnergyBalance(Balance):
         """Ec Phi per cell (and the extra source)."""
         return self.Ec * self.dissipation.value(state, self.flow.eta_cell(state)) + self.extra
 
+    def convection(self) -> UpwindConvectionMap:
+        """The map F -> FiPy's ``UpwindConvectionTerm`` rows of T (built once)."""
+        if self._convection is None:
+            self._convection = UpwindConvectionMap(self.var)
+        return self._convection
+
     def _system(self, state: State, ctx: StepContext):
         ops = self.disc.ops
-        self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
-        # a fresh convection term each time: FiPy may keep a reused term's old
-        # stencil when its coefficient changes (FIPY_NOTES.md, FiPy issue #1223)
-        A, b = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
+        A, b = self.convection().system(state.flux)
         A, b = A + self.conduction[0], b + self.conduction[1]
         source = self.heating(state)
         if ctx.transient:                                  # TransientTerm: V (T - T_old) / dt

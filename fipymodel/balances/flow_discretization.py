@@ -7,7 +7,10 @@ On each cell (volume V), with face fluxes F (Rhie-Chow, below):
     continuity  R_c = sum_f F_f                                   = 0
 
 ``A u - b`` is FiPy's discretisation of the terms
-``[TransientTerm] + [UpwindConvectionTerm(F)] - DiffusionTerm(eta_f)``;
+``[TransientTerm] + [UpwindConvectionTerm(F)] - DiffusionTerm(eta_f)``,
+assembled through the maps of ``fv/term_maps.py`` (read from FiPy once per
+velocity component, then a sparse product of eta_f and F per assembly; the
+transient part is ``V / dt`` on the diagonal);
 ``T = div(eta (grad v)^T)`` is present only when eta varies (for constant eta
 it is ``eta grad(div v) = 0``); dp/dx is the Gauss cell gradient.
 
@@ -28,7 +31,8 @@ import numpy as np
 import scipy.sparse as sp
 import fipy
 
-from fipymodel.fv.operators import Affine, FaceOperators, term_matrix
+from fipymodel.fv.operators import Affine, FaceOperators
+from fipymodel.fv.term_maps import DiffusionMap, UpwindConvectionMap, assemble
 from fipymodel.geometry.mesh import MaskedGrid
 from fipymodel.balances.base import State
 
@@ -119,6 +123,7 @@ class FlowDiscretization:
         self.flux_vy = Affine(sp.diags(A * n[1]) @ self.v_face[1].M, A * n[1] * self.v_face[1].c)
         self._face_grad = None
         self._curl = None
+        self._term_maps = None
 
     # -- state -------------------------------------------------------------
     def velocity_flux(self, vx: np.ndarray, vy: np.ndarray) -> np.ndarray:
@@ -133,7 +138,9 @@ class FlowDiscretization:
 
     # -- momentum ------------------------------------------------------------
     def momentum_terms(self, eta_face: np.ndarray, dt: float | None = None):
-        """The FiPy terms of the momentum operator, as assembled for this scene."""
+        """The FiPy terms of the momentum operator of this scene, as :meth:`momentum`
+        assembles them through the term maps of :meth:`momentum_maps` (the convection
+        term's coefficient ``flux_velocity`` is not set here: the maps take the fluxes)."""
         self.eta_face_var.setValue(eta_face)
         terms = []
         if dt is not None:
@@ -143,21 +150,36 @@ class FlowDiscretization:
         terms.append(("viscous", -fipy.DiffusionTerm(coeff=self.eta_face_var)))
         return terms
 
+    def momentum_term_names(self, dt: float | None = None) -> list[str]:
+        """The names of :meth:`momentum_terms`, without building FiPy terms."""
+        return ((["transient"] if dt is not None else []) + (["convection"] if self.inertia else [])
+                + ["viscous"])
+
+    def momentum_maps(self) -> list[tuple[DiffusionMap, UpwindConvectionMap | None]]:
+        """``(viscous, convection)`` term maps of vx, and of vy where its wall values
+        differ from vx's (its right-hand side differs); built on first use."""
+        if self._term_maps is None:
+            same = np.array_equal(self.wall_velocity[0], self.wall_velocity[1])
+            self._term_maps = [
+                (DiffusionMap(var), UpwindConvectionMap(var) if self.inertia else None)
+                for var in ((self.vx,) if same else (self.vx, self.vy))]
+        return self._term_maps
+
     def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
                  old: State | None = None) -> MomentumSystem:
-        """Assemble ``A`` and ``b`` from FiPy terms at the current fluxes."""
+        """Assemble ``A`` and ``b`` of FiPy's terms at the current fluxes (term maps)."""
         ops = self.ops
-        self.flux_velocity.setValue(ops.normals * (state.flux / ops.areas))
-        terms = self.momentum_terms(eta_face, dt)
-        steady = [t for name, t in terms if name != "transient"]
-        steady_term = steady[0]
-        for t in steady[1:]:
-            steady_term = steady_term + t
-        A, bx = term_matrix(steady_term, self.vx)
-        if np.array_equal(self.wall_velocity[0], self.wall_velocity[1]):
+        maps = self.momentum_maps()
+
+        def parts(viscous, convection):
+            out = [(viscous, -np.asarray(eta_face, dtype=float))]   # -DiffusionTerm(eta_f)
+            return out if convection is None else [(convection, state.flux)] + out
+
+        A, bx = assemble(*parts(*maps[0]))
+        if len(maps) == 1:
             by = bx.copy()
         else:
-            _, by = term_matrix(steady_term, self.vy)
+            by = sum(term_map.rhs(coeff) for term_map, coeff in parts(*maps[1]))
         a_p = A.diagonal().copy()
         if dt is not None:
             old = old if old is not None else state
@@ -167,7 +189,7 @@ class FlowDiscretization:
             by = by + vdt * old["vy"]
         bx = bx + ops.volumes * self.body_force[0]
         by = by + ops.volumes * (self.body_force[1] - self.g)
-        return MomentumSystem(A=A, bx=bx, by=by, a_p=a_p, terms=[n for n, _ in terms])
+        return MomentumSystem(A=A, bx=bx, by=by, a_p=a_p, terms=self.momentum_term_names(dt))
 
     # -- the transpose viscous term -----------------------------------------
     def face_gradients(self):

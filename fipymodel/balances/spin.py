@@ -10,7 +10,9 @@ two terms for the flow balance (the vortex viscosity joins the momentum
 
 FiPy terms of the omega rows: ``s J [TransientTerm + UpwindConvectionTerm(F)]
 - DiffusionTerm(gamma) + ImplicitSourceTerm(2 kappa)`` (the inertia terms only
-when s > 0; each cell's row scaled by its s J) and the source ``kappa curl v``
+when s > 0; each cell's row scaled by its s J; the convection term assembled
+through its map of ``fv/term_maps.py``, a sparse product of F per assembly)
+and the source ``kappa curl v``
 with curl v = d vy/dx - d vx/dy from Gauss gradients of the velocity face
 values.  Boundary conditions: walls omega = 0 (``spin_walls = "zero"``) or
 omega = curl(v)/2 (``"half-vorticity"``: the wall's normal derivative of the
@@ -32,6 +34,7 @@ import fipy
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
 from fipymodel.fv.operators import Affine, term_matrix
+from fipymodel.fv.term_maps import UpwindConvectionMap
 from fipymodel.parameter import choice, number, used_by
 
 __all__ = ["SpinBalance", "SpinCoupling", "SPIN_WALLS"]
@@ -192,7 +195,8 @@ class SpinBalance(Balance):
         self.wall_diffusion = (-ops.S @ sp.diags(on * self.gamma * ops.areas / ops.dist)).tocsr()
         self.source = (np.zeros(ops.nc) if source is None
                        else ops.volumes * np.asarray(source, dtype=float))
-        self.face_velocity = fipy.FaceVariable(mesh=mesh, rank=1, name="omega face velocity")
+        #: UpwindConvectionTerm(F) of omega as a map of the fluxes (built on first use)
+        self._convection = None
 
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return {"omega": np.zeros(self.disc.nc)}
@@ -207,8 +211,9 @@ class SpinBalance(Balance):
         if not self.s:
             return None
         ops = self.disc.ops
-        self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
-        C, _ = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
+        if self._convection is None:
+            self._convection = UpwindConvectionMap(self.var)
+        C = self._convection.matrix(state.flux)
         m = ops.volumes / ctx.dt if ctx.transient else np.zeros(ops.nc)
         return C, m
 

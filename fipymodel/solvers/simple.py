@@ -9,7 +9,8 @@ pressure:
    rot omega are lagged; its vortex viscosity kappa joins the diffusion in A);
 2. Rhie-Chow fluxes F* of (v*, p) with the unrelaxed D = V / a_P;
 3. pressure correction, a FiPy ``DiffusionTerm(coeff=Dc_f)`` for p' with
-   p' = 0 on open faces: ``div(Dc grad p') = sum_f F*``; ``Dc = alpha_u V / a_P``
+   p' = 0 on open faces (assembled through its map of ``fv/term_maps.py``, read
+   from FiPy once): ``div(Dc grad p') = sum_f F*``; ``Dc = alpha_u V / a_P``
    (SIMPLE) or ``V / (a_P / alpha_u - sum a_nb)`` (SIMPLEC);
 4. corrections ``v = v* - Dc grad p'``, ``p += alpha_p p'``, ``F = F* - Dc_f A_f dp'/dn``.
 
@@ -28,7 +29,7 @@ import scipy.sparse as sp
 import fipy
 
 from fipymodel.balances.base import State, StepContext
-from fipymodel.fv.operators import term_matrix
+from fipymodel.fv.term_maps import DiffusionMap
 from fipymodel.parameter import choice, number
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
@@ -56,7 +57,8 @@ SWEEPS_PER_HALVING = 50
 
 
 class _PressureCorrection:
-    """``div(Dc grad p') = sum_f F*`` as a FiPy ``DiffusionTerm`` with p' = 0 on open faces."""
+    """``div(Dc grad p') = sum_f F*`` as a FiPy ``DiffusionTerm`` with p' = 0 on open faces
+    (its map: the matrix of ``Dc_f`` is a sparse product)."""
 
     def __init__(self, disc):
         self.disc = disc
@@ -64,12 +66,13 @@ class _PressureCorrection:
         self.var = fipy.CellVariable(mesh=mesh, name="p'")
         if not disc.closed:
             self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=disc.ops.open) > 0.5)
-        self.coefficient = fipy.FaceVariable(mesh=mesh, name="Dc_f")
+        self.diffusion = None                 # DiffusionMap(p'), built on first use
         self.solver = DirectSolver()
 
     def factorize(self, dc_face: np.ndarray) -> None:
-        self.coefficient.setValue(dc_face)
-        L, _ = term_matrix(fipy.DiffusionTerm(coeff=self.coefficient), self.var)
+        if self.diffusion is None:
+            self.diffusion = DiffusionMap(self.var)
+        L = self.diffusion.matrix(dc_face)
         if self.disc.closed:
             col, row = self.disc.mean_pressure_border()
             L = sp.bmat([[L, col], [row, None]])

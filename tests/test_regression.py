@@ -29,6 +29,11 @@ def test_fields_equal_the_stored_result(name):
             # channel's vx is zero but for rounding (1e-16 of vy), and its
             # rounding bits are not a result
             scale = max(np.nanmax(np.abs(stored["vx"].values)), np.nanmax(np.abs(stored["vy"].values)))
+        elif field == "p":
+            # the pressure against the scenes' pressure scale (1: p0 or the weight of the
+            # column, as for max_p below): a gravity-driven channel's p is zero but for
+            # rounding (1.7e-15), and its rounding bits are not a result
+            scale = max(scale, 1.0)
         err = np.nanmax(np.abs(new - old)) / scale
         assert err <= RTOL, f"{field}: relative max difference {err:.2e} > {RTOL:g}"
     scale = max(abs(stored.attrs["max_p"]), abs(stored.attrs["min_p"]), 1.0)

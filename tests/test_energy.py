@@ -211,25 +211,32 @@ def test_energy_jacobian_blocks_match_finite_differences():
 FOLD_EC_N20 = 1.12463
 
 
+def refusal_above_the_fold(n: int, factor: float):
+    """The NoSteadyStateError of channel-thermal (beta = 1) at Lambda = factor Lambda_c,
+    checked for what every refusal holds: the reason, a bracket 1e-3 wide whose low end
+    is the last converged Ec, and the words; ``(error, low, high, Lambda_c)``."""
+    from fipymodel.solvers.thermal_fold import NoSteadyStateError
+    lam_c = fold()[0]
+    with pytest.raises(NoSteadyStateError) as caught:
+        fm.solve(fm.scene("channel-thermal", n=n, beta=1.0, Ec=channel_Ec(factor * lam_c)))
+    err = caught.value
+    assert err.reason == "no-steady-state"
+    low, high = err.fold_bracket
+    assert err.last_converged == low and (high - low) <= 1.1e-3 * low
+    assert "thermal runaway" in str(err) and f"{low:.6g} (the last converged)" in str(err)
+    return err, low, high, lam_c
+
+
 @pytest.mark.slow
 def test_above_the_fold_stops_with_no_steady_state():
     """Lambda = 1.1 Lambda_c: continuation in Ec from Ec = 0 brackets the fold to
     1e-3 and stops, naming it; no field is returned.  Measured at n = 20: Lambda in
     [5.7823, 5.7854], 2.4 % above the 1-D fold (n = 40: 0.66 %, second order; slow
     test below)."""
-    from fipymodel.solvers.thermal_fold import NoSteadyStateError
-    lam_c = fold()[0]
-    with pytest.raises(NoSteadyStateError) as caught:
-        fm.solve(fm.scene("channel-thermal", n=20, beta=1.0, Ec=channel_Ec(1.1 * lam_c)))
-    err = caught.value
-    assert err.reason == "no-steady-state"
-    low, high = err.fold_bracket
-    assert err.last_converged == low and (high - low) <= 1.1e-3 * low
+    err, low, high, lam_c = refusal_above_the_fold(20, 1.1)
     assert channel_Ec(lam_c) < low < channel_Ec(1.03 * lam_c)      # the n = 20 error: +2.4 %
     assert low == pytest.approx(FOLD_EC_N20, rel=1e-3)
-    text = str(err)
-    assert "thermal runaway" in text and f"{low:.6g} (the last converged)" in text
-    assert "channel: Lambda = beta Pe Ec S^2 L^4 / eta0" in text
+    assert "channel: Lambda = beta Pe Ec S^2 L^4 / eta0" in str(err)
 
 
 #: the fold of channel-thermal at beta = 1 and n = 10, measured apart from the
@@ -254,17 +261,9 @@ def test_above_the_fold_stops_with_no_steady_state_at_n10():
     9.6 % (< 10 %), what n = 20's error would be at n = 10 were the fold already
     second order there (it approaches order 2 from below: 1.28 over n = 10-20, 1.86
     over 20-40)."""
-    from fipymodel.solvers.thermal_fold import NoSteadyStateError
-    lam_c = fold()[0]
-    with pytest.raises(NoSteadyStateError) as caught:
-        fm.solve(fm.scene("channel-thermal", n=10, beta=1.0, Ec=channel_Ec(1.3 * lam_c)))
-    err = caught.value
-    assert err.reason == "no-steady-state"
-    low, high = err.fold_bracket
-    assert err.last_converged == low and (high - low) <= 1.1e-3 * low
+    _, low, high, lam_c = refusal_above_the_fold(10, 1.3)
     assert low < FOLD_EC_N10 < high
     assert channel_Ec(1.024 * lam_c) < low and high < channel_Ec(1.10 * lam_c)
-    assert "thermal runaway" in str(err) and f"{low:.6g} (the last converged)" in str(err)
 
 
 @pytest.mark.slow      # 10 s

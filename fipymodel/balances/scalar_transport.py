@@ -4,7 +4,9 @@ declared field share (docs/model.md sections 2 and 12).
     [dc/dt] + div(c F) - div(Gamma grad c) = q
 
 on the flow's mesh and Rhie-Chow face fluxes F: FiPy's ``UpwindConvectionTerm``
-(and, with ``scheme = "tvd"``, a van Leer deferred correction), a diffusion
+(through its map of ``fv/term_maps.py``, read from FiPy once, then a sparse
+product of F per assembly; with ``scheme = "tvd"``, a van Leer deferred
+correction), a diffusion
 term built once by the subclass (Gamma fixed), the transient term
 ``V (c - c_old) / dt`` and the source, linearised about the current c,
 
@@ -29,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import fipy
 
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      hold_undetermined, scale_free_norm)
-from fipymodel.fv.operators import term_matrix, tvd_correction
+from fipymodel.fv.operators import tvd_correction
+from fipymodel.fv.term_maps import UpwindConvectionMap
 
 __all__ = ["ScalarTransportBalance", "SourceRates"]
 
@@ -77,8 +79,7 @@ class ScalarTransportBalance(Balance):
         self.inflow = inflow
         self.transported = bool(transported)
         self.diffusion = diffusion
-        self.face_velocity = fipy.FaceVariable(mesh=self.disc.mesh, rank=1,
-                                               name=f"{field} face velocity")
+        self._convection = None
         self.centres = np.asarray(self.disc.mesh.cellCenters)
 
     def source_rates(self, state: State) -> SourceRates:
@@ -86,14 +87,18 @@ class ScalarTransportBalance(Balance):
         raise NotImplementedError
 
     # -- assembly ------------------------------------------------------------------
+    def convection(self) -> UpwindConvectionMap:
+        """The map F -> FiPy's ``UpwindConvectionTerm`` rows of the field (built once)."""
+        if self._convection is None:
+            self._convection = UpwindConvectionMap(self.var)
+        return self._convection
+
     def transport_system(self, state: State, ctx: StepContext):
         """``(A, b)``: the convection, diffusion and transient rows, without the source."""
         ops, nc = self.disc.ops, self.disc.nc
         A, b = sp.csr_matrix((nc, nc)), np.zeros(nc)
         if self.transported:
-            self.face_velocity.setValue(ops.normals * (state.flux / ops.areas))
-            # a fresh term each time (FiPy issue #1223: a reused term may keep its stencil)
-            A, b = term_matrix(fipy.UpwindConvectionTerm(coeff=self.face_velocity), self.var)
+            A, b = self.convection().system(state.flux)
         if self.diffusion is not None:
             A, b = A + self.diffusion[0], b + self.diffusion[1]
         if ctx.transient:                           # V (c - c_old) / dt

@@ -35,6 +35,9 @@ SCENES = {
                     "viscosity": "constant", "eta0": 1.0},
     "paper-startup": {"t_end": 0.05, "snapshots": [0.05]},
     "paper-fines": {"fields": {"c": {"source": "-k * c", "inlet": "1", "parameters": {"k": 2.0}}}},
+    "paper-thermal": {},
+    "paper-thermal-tvd": {"thermal_scheme": "tvd"},
+    "paper-micropolar-thermal": {"energy": True},
 }
 
 #: what one side runs: solve the scene, print its fields' file, time and iterations
@@ -44,11 +47,12 @@ import numpy as np
 import fipymodel as fm
 spec = json.loads(sys.argv[1])
 name = spec.pop("name"); out = spec.pop("out")
-base = {"channel-tvd": "channel", "paper-fines": "paper"}.get(name, name)
+base = {"channel-tvd": "channel", "paper-fines": "paper", "paper-thermal-tvd": "paper-thermal",
+        "paper-micropolar-thermal": "paper-micropolar"}.get(name, name)
 t0 = time.perf_counter()
 ds = fm.solve(fm.scene(base, **spec))
 seconds = time.perf_counter() - t0
-fields = {k: np.asarray(ds[k].values).tolist() for k in ("vx", "vy", "p", "J", "c") if k in ds}
+fields = {k: np.asarray(ds[k].values).tolist() for k in ("vx", "vy", "p", "J", "c", "T", "omega") if k in ds}
 json.dump({"seconds": seconds, "iterations": int(ds.attrs.get("iterations", -1)),
            "fields": fields}, open(out, "w"))
 """

@@ -3,33 +3,32 @@
     dT/dt + v . grad T = (1/Pe) lap T + Ec Phi
 
 with the dissipation Phi of ``dissipation.py`` (the spin terms included when
-the spin balance is on), as FiPy terms ``UpwindConvectionTerm(F) - DiffusionTerm(1/Pe) == Ec Phi``
-(the implicit-Euler ``V (T - T_old) / dt`` added to their matrices in a
-transient) with the Rhie-Chow fluxes F (``thermal_scheme = "tvd"``: a van Leer deferred correction;
-the convection term assembled through its map of ``fv/term_maps.py``, read
-from FiPy once, a sparse product of F per assembly).
+the spin balance is on): a transported scalar (``scalar_transport.py``: FiPy's
+``UpwindConvectionTerm`` on the Rhie-Chow fluxes F through its map, the
+implicit-Euler ``V (T - T_old) / dt``, ``thermal_scheme = "tvd"``'s van Leer
+deferred correction, the residual and the segregated system) with the
+conduction rows ``-DiffusionTerm(1/Pe)`` built once and the source Ec Phi
+evaluated at the current state (explicit in a segregated solve).
 Boundary conditions: inlet T = 0 (``thermal_inlet = "fixed"``) or zero normal
 gradient (``"zero-gradient"``: fully developed inflow), walls T = 0
 (``thermal_walls = "isothermal"``) or no flux (``"adiabatic"``), outlet free
 outflow.  The viscosity law gains ``exp(-beta T)`` (``laws/viscosity.py``
 ``with_temperature``) so the flow feels the heat when beta > 0.
 
-Newton rows: ``d/dT = A - Ec V dPhi/d eta d eta/dT``, ``d/dF = S
-diag(T_upwind)``, ``d/d(vx, vy, omega) = -Ec V dPhi/d(...)`` and ``d/dJ = -Ec V
-dPhi/d eta d eta/dJ``.
+Newton rows (not scaled by 1/h): ``d/dT = A - Ec V dPhi/d eta d eta/dT``,
+``d/dF = S diag(T_upwind)``, ``d/d(vx, vy, omega) = -Ec V dPhi/d(...)`` and
+``d/dJ = -Ec V dPhi/d eta d eta/dJ``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 import fipy
 
-from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
-                                     Unknown, scale_free_norm)
+from fipymodel.balances.base import State, Unknown
 from fipymodel.balances.dissipation import Dissipation
-from fipymodel.fv.operators import constrain_faces, term_matrix, tvd_correction
-from fipymodel.fv.term_maps import UpwindConvectionMap
+from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
+from fipymodel.fv.operators import constrain_faces, term_matrix
 from fipymodel.parameter import choice, number, switch, used_by
 
 __all__ = ["EnergyBalance", "MAXIMUM_PRINCIPLE_SLACK"]
@@ -40,13 +39,15 @@ PE_MIN = 1e-6
 MAXIMUM_PRINCIPLE_SLACK = 1e-6
 
 
-class EnergyBalance(Balance):
+class EnergyBalance(ScalarTransportBalance):
     """The temperature rise T, heated by the flow's dissipation."""
 
     name = "energy"
     residual_names = ("energy",)
     unknowns = (Unknown("T", "temperature rise", "1"),)
     needs_inflow = False
+    rows_per_h = False
+    holds_idle_cells = False
     parameters = used_by(
         "energy",
         switch("energy", False, "solve the energy balance (temperature rise T)"),
@@ -82,18 +83,16 @@ class EnergyBalance(Balance):
         if walls == "isothermal":
             fixed = fixed | ops.wall
         zero_gradient = outlet_faces | (inlet_faces & (inlet == "zero-gradient"))
-        self.var = fipy.CellVariable(mesh=mesh, name="T")
+        var = fipy.CellVariable(mesh=mesh, name="T")
         values = np.zeros(ops.nf) if wall_value is None else np.where(
             ops.wall, np.asarray(wall_value, dtype=float), 0.0)
-        constrain_faces(self.var, values, fixed, zero_gradient)
+        constrain_faces(var, values, fixed, zero_gradient)
         #: T on the faces where it is prescribed (inflow and TVD gradients)
         self.boundary_value = np.where(fixed, values, np.nan)
-        #: UpwindConvectionTerm(F) of T as a map of the fluxes (built on first use)
-        self._convection = None
-        #: the conduction rows, built once (they do not change)
-        self.conduction = term_matrix(-fipy.DiffusionTerm(coeff=1.0 / self.Pe), self.var)
+        # the conduction rows are built once (they do not change)
+        self.setup_transport(var, field="T", inflow=self.boundary_value,
+                             diffusion=term_matrix(-fipy.DiffusionTerm(coeff=1.0 / self.Pe), var))
         self.extra = np.zeros(ops.nc) if source is None else np.asarray(source, dtype=float)
-        self.centres = np.asarray(mesh.cellCenters)
 
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return {"T": np.zeros(self.disc.nc)}
@@ -103,63 +102,25 @@ class EnergyBalance(Balance):
         """Ec Phi per cell (and the extra source)."""
         return self.Ec * self.dissipation.value(state, self.flow.eta_cell(state)) + self.extra
 
-    def convection(self) -> UpwindConvectionMap:
-        """The map F -> FiPy's ``UpwindConvectionTerm`` rows of T (built once)."""
-        if self._convection is None:
-            self._convection = UpwindConvectionMap(self.var)
-        return self._convection
+    def source_rates(self, state: State) -> SourceRates:
+        """Ec Phi at the current state, explicit (its T-dependence through eta(T) is in
+        the Newton rows only, :meth:`source_derivatives`)."""
+        q = self.heating(state)
+        zero = np.zeros_like(q)
+        return SourceRates(zero, q, zero)
 
-    def _system(self, state: State, ctx: StepContext):
-        ops = self.disc.ops
-        A, b = self.convection().system(state.flux)
-        A, b = A + self.conduction[0], b + self.conduction[1]
-        source = self.heating(state)
-        if ctx.transient:                                  # TransientTerm: V (T - T_old) / dt
-            old = ctx.old["T"] if ctx.old is not None else state["T"]
-            A = A + sp.diags(ops.volumes / ctx.dt)
-            source = source + old / ctx.dt
-        if self.scheme == "tvd":
-            source = source + tvd_correction(ops, self.centres, state["T"], state.flux,
-                                             self.boundary_value)
-        return A.tocsr(), b + ops.volumes * source
-
-    def linearize(self, state: State, ctx: StepContext) -> Linearization:
-        A, b = self._system(state, ctx)
-        T = state["T"]
-        r = A @ T - b
-        residuals = {"energy": scale_free_norm(r, abs(A) @ np.abs(T) + np.abs(b))}
-        frozen = state.copy()
-
-        def rows(columns) -> Rows:
-            ops = self.disc.ops
-            flow = self.flow
-            V = sp.diags(self.Ec * ops.volumes)
-            d = self.dissipation.derivatives(frozen, flow.eta_cell(frozen))
-            blocks = {("T", FLUX): ops.S @ sp.diags(
-                ops.upwind_face_values(frozen["T"], frozen.flux, self.boundary_value))}
-            for name in ("vx", "vy", "omega"):
-                if name in d:
-                    blocks[("T", name)] = (-V @ d[name]).tocsr()
-            dR_dT = A
-            if flow.varies:
-                for name in flow.viscosity.arguments:
-                    if name in columns:
-                        deta = flow.viscosity.derivative(name, **flow.law_arguments(frozen))
-                        block = -V @ sp.diags(d["eta"] * deta)
-                        if name == "T":
-                            dR_dT = dR_dT + block
-                        else:
-                            blocks[("T", name)] = block.tocsr()
-            blocks[("T", "T")] = dR_dT.tocsr()
-            return Rows({"T": -r}, blocks)
-        return Linearization(residuals, rows)
-
-    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
-        return self.linearize(state, ctx).residuals
-
-    def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
-        """``A T = b`` for the given flow (Phi evaluated at the current T)."""
-        return {"T": self._system(state, ctx)}
+    def source_derivatives(self, state: State, rates: SourceRates, columns) -> dict:
+        """Ec dPhi/d(vx, vy, omega) (sparse: Phi holds velocity gradients) and
+        Ec dPhi/d eta d eta/d(T, J, ...) through the viscosity law."""
+        flow = self.flow
+        d = self.dissipation.derivatives(state, flow.eta_cell(state))
+        out = {name: self.Ec * d[name] for name in ("vx", "vy", "omega") if name in d}
+        if flow.varies:
+            for name in flow.viscosity.arguments:
+                if name in columns:
+                    deta = flow.viscosity.derivative(name, **flow.law_arguments(state))
+                    out[name] = self.Ec * d["eta"] * deta
+        return out
 
     # -- results ---------------------------------------------------------------------
     def derived_fields(self, state: State) -> dict[str, tuple]:

@@ -21,7 +21,8 @@ scaled by 1/h like continuity):
 
 A cell with no equation (nothing flows through it, nothing diffuses, no
 source acts: a medium at rest) keeps its value (``hold_undetermined``); its
-row holds no other derivative.  A subclass gives the variable with its
+row holds no other derivative (a subclass whose rows always have an equation,
+the energy balance with its conduction, sets ``holds_idle_cells = False``).  A subclass gives the variable with its
 constraints, the inflow values and the diffusion rows, and :meth:`source_rates`.
 """
 
@@ -43,8 +44,10 @@ __all__ = ["ScalarTransportBalance", "SourceRates"]
 @dataclass
 class SourceRates:
     """A source q linearised about the current c: ``q ~ -implicit c + explicit``
-    (``implicit >= 0``), ``growth = max(dq/dc, 0)`` (kept explicit in a segregated
-    solve, in the Newton rows) and ``others``: dq/df of each other unknown f."""
+    (``implicit >= 0``), ``growth``: the part of dq/dc kept explicit in a segregated
+    solve and added in the Newton rows (``split`` makes it max(dq/dc, 0)), and
+    ``others``: dq/df of each other unknown f (a cell array, or a sparse matrix
+    for a source that depends on neighbouring cells' values)."""
 
     implicit: np.ndarray
     explicit: np.ndarray
@@ -68,6 +71,10 @@ class ScalarTransportBalance(Balance):
 
     #: convection scheme: "upwind" or "tvd" (van Leer deferred correction)
     scheme: str = "upwind"
+    #: the Newton rows divided by h, like continuity (False: the rows as assembled)
+    rows_per_h: bool = True
+    #: hold the cells without an equation (False where diffusion gives every row one)
+    holds_idle_cells: bool = True
 
     def setup_transport(self, var, *, field: str, inflow: np.ndarray, transported: bool = True,
                         diffusion: tuple | None = None) -> None:
@@ -85,6 +92,12 @@ class ScalarTransportBalance(Balance):
     def source_rates(self, state: State) -> SourceRates:
         """The source linearised about the state's field."""
         raise NotImplementedError
+
+    def source_derivatives(self, state: State, rates: SourceRates, columns) -> dict:
+        """dq/df by unknown for the Newton rows, asked only when they are built: by
+        default ``rates.others``; a source whose derivatives are costly computes them
+        here (the field's own entry, if any, adds to ``growth``)."""
+        return rates.others
 
     # -- assembly ------------------------------------------------------------------
     def convection(self) -> UpwindConvectionMap:
@@ -122,7 +135,10 @@ class ScalarTransportBalance(Balance):
         rates = self.source_rates(state)
         A = (A + sp.diags(V * rates.implicit)).tocsr()
         b = b + V * (rates.explicit + self.deferred_correction(state))
-        A, b, idle = hold_undetermined(A, b, state[self.field])
+        if self.holds_idle_cells:
+            A, b, idle = hold_undetermined(A, b, state[self.field])
+        else:
+            idle = np.zeros(A.shape[0], dtype=bool)
         return A, b, np.where(idle, 0.0, rates.growth), idle, rates
 
     # -- the balance -----------------------------------------------------------------
@@ -131,21 +147,26 @@ class ScalarTransportBalance(Balance):
         c = state[self.field]
         r = A @ c - b
         residuals = {self.residual_names[0]: scale_free_norm(r, abs(A) @ np.abs(c) + np.abs(b))}
-        frozen, flux = c.copy(), state.flux.copy()
+        frozen = state.copy()
 
         def rows(columns) -> Rows:
-            ops, h = self.disc.ops, self.disc.grid.h
-            V = ops.volumes
-            keep = sp.diags((~idle) / h)
-            dR_dc = (A - sp.diags(V * growth)) if growth.any() else A
-            blocks = {(self.field, self.field): (dR_dc / h).tocsr()}
-            for f, dq in rates.others.items():
-                if f in columns:
-                    blocks[(self.field, f)] = (keep @ sp.diags(-V * dq)).tocsr()
+            ops = self.disc.ops
+            scale = 1.0 / self.disc.grid.h if self.rows_per_h else 1.0
+            minus_V = sp.diags(-ops.volumes)
+            keep = sp.diags((~idle) * scale)
+            dR_dc = (A - sp.diags(ops.volumes * growth)) if growth.any() else A
+            blocks = {}
+            for f, dq in self.source_derivatives(frozen, rates, columns).items():
+                block = keep @ minus_V @ (dq if sp.issparse(dq) else sp.diags(dq))
+                if f == self.field:
+                    dR_dc = dR_dc + block / scale
+                elif f in columns:
+                    blocks[(self.field, f)] = block.tocsr()
+            blocks[(self.field, self.field)] = (dR_dc * scale).tocsr()
             if self.transported:
-                upwind = ops.upwind_face_values(frozen, flux, self.inflow)
+                upwind = ops.upwind_face_values(frozen[self.field], frozen.flux, self.inflow)
                 blocks[(self.field, FLUX)] = (keep @ ops.S @ sp.diags(upwind)).tocsr()
-            return Rows({self.field: -r / h}, blocks)
+            return Rows({self.field: -r * scale}, blocks)
         return Linearization(residuals, rows)
 
     def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:

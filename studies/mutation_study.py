@@ -161,8 +161,8 @@ MUTANTS = [
     # -- microinertia ------------------------------------------------------------------
     _m("J-inlet-value", MI, "var.constrain(self.J0, where=", "var.constrain(1.0, where=",
        "J = 1 instead of J0 on the inlet", GRIND),
-    _m("J-growth-sign", ST, "dR_dc = (A - sp.diags(V * growth)) if growth.any() else A",
-       "dR_dc = (A + sp.diags(V * growth)) if growth.any() else A",
+    _m("J-growth-sign", ST, "dR_dc = (A - sp.diags(ops.volumes * growth)) if growth.any() else A",
+       "dR_dc = (A + sp.diags(ops.volumes * growth)) if growth.any() else A",
        "Jacobian's increasing part of the source slope with the wrong sign", GRIND),
     _m("J-dchi-dp-sign", MI, 'return SourceRates(s, c, growth, {"p": self.law.dchi_dp(J, p)})',
        'return SourceRates(s, c, growth, {"p": -self.law.dchi_dp(J, p)})',
@@ -219,8 +219,9 @@ MUTANTS = [
     # -- energy ------------------------------------------------------------------------------
     _m("energy-conduction-Pe", EN, "fipy.DiffusionTerm(coeff=1.0 / self.Pe)",
        "fipy.DiffusionTerm(coeff=self.Pe)", "conduction Pe lap T instead of lap T / Pe", ENERGY),
-    _m("energy-transient-old-half", EN, "source = source + old / ctx.dt",
-       "source = source + old / (2 * ctx.dt)", "energy transient's old-time term halved",
+    _m("energy-transient-old-half", ST, "b = b + ops.volumes / ctx.dt * old",
+       "b = b + ops.volumes / (2 * ctx.dt) * old",
+       "the old-time term of T's (and every transported scalar's) transient halved",
        ENERGY + ["tests/test_transient.py"]),
     _m("dissipation-factor", "fipymodel/balances/dissipation.py",
        'phi = (2 * eta + self.kappa) * parts["strain"]', 'phi = (eta + self.kappa) * parts["strain"]',

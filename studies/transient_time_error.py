@@ -32,6 +32,7 @@ import numpy as np
 import xarray as xr
 
 import fipymodel as fm
+from fipymodel.output.provenance import command_line, global_attrs, without_coordinate_fill
 
 OUT = pathlib.Path(__file__).parent / "output"
 FIELDS = ("vx", "vy", "p", "J")
@@ -78,10 +79,13 @@ def study(n: int, scales: list[float]) -> xr.Dataset:
         coords={"scale": ("scale", scales, {"long_name": "time-step scale (dt0 and dt_max)",
                                             "units": "1"}),
                 "time": ("time", times, {"long_name": "snapshot time", "units": "1"})})
-    for key, values in (("wall_time_s", [w for _, _, w in runs]),
-                        ("steps", [d.attrs["steps"] for _, d, _ in runs]),
-                        ("newton_iterations", [d.attrs["iterations"] for _, d, _ in runs])):
-        out[key] = ("scale", np.asarray(values), {"units": "s" if key == "wall_time_s" else "1"})
+    for key, values, dtype, long_name in (
+            ("wall_time_s", [w for _, _, w in runs], float, "wall time of the march"),
+            ("steps", [d.attrs["steps"] for _, d, _ in runs], np.int32, "time steps taken"),
+            ("newton_iterations", [d.attrs["iterations"] for _, d, _ in runs], np.int32,
+             "Newton iterations (all steps)")):
+        out[key] = ("scale", np.asarray(values, dtype=dtype),   # CF-1.8: no 64-bit integers
+                    {"long_name": long_name, "units": "s" if key == "wall_time_s" else "1"})
     worst = np.max([errors[name] for name in FIELDS], axis=0)
     out["error"] = (("scale", "time"), worst, {"long_name": "largest field error", "units": "1"})
     if len(scales) >= 3:
@@ -99,9 +103,10 @@ def study(n: int, scales: list[float]) -> xr.Dataset:
         out["default_error"] = ("time", estimate,
                                 {"long_name": "Richardson estimate of the s = 1 run's time error",
                                  "units": "1"})
-    out.attrs.update(scene="paper-startup", n=n, reference_scale=scales[-1],
-                     fipymodel_version=fm.__version__)
-    return out
+    out.attrs.update(global_attrs("paper-startup: snapshot error against the time step",
+                                  command_line()))
+    out.attrs.update(scene="paper-startup", n=n, reference_scale=scales[-1])
+    return without_coordinate_fill(out)
 
 
 def report(out: xr.Dataset) -> None:

@@ -57,7 +57,8 @@ import xarray as xr
 import fipymodel as fm
 from fipymodel.verification.exact import characteristic_J, micropolar_channel, poiseuille_vy
 from fipymodel.verification.manufactured import manufactured_errors
-from work_precision_plot import plot
+from fipymodel.output.provenance import command_line, global_attrs, without_coordinate_fill
+from work_precision_plot import load, plot
 
 OUT = pathlib.Path(__file__).parent / "output"
 
@@ -231,9 +232,21 @@ PROBLEMS = {"poiseuille": poiseuille_rows, "characteristic": characteristic_rows
             "thermal-channel": thermal_channel_rows}
 
 
+def save(ds: xr.Dataset, path: pathlib.Path) -> None:
+    """The table as CF-1.8 allows it: no text coordinate variable (the case names are the
+    auxiliary coordinate ``case_name``, a char array; ``work_precision_plot.load`` reads
+    it back), no 64-bit integers, Conventions."""
+    out = ds.rename_vars({"case": "case_name"})
+    out = out.assign_coords(n=("n", ds["n"].values.astype(np.int32), ds["n"].attrs))
+    out["repeats"] = out["repeats"].astype(np.int32)
+    out["case_name"].attrs["long_name"] = "problem/solver of the row"
+    out.attrs.update(global_attrs("error against run time", command_line()))
+    without_coordinate_fill(out).to_netcdf(path)
+
+
 def merged(ds: xr.Dataset, path: pathlib.Path) -> xr.Dataset:
     """``ds``'s cases replace (or join) those of the netCDF at ``path``; the others stay."""
-    old = xr.load_dataset(path)
+    old = load(path)
     if "repeats" not in old:               # written before --repeat: every point timed once
         old["repeats"] = ("case", np.ones(old.sizes["case"], dtype=int), ds["repeats"].attrs)
     if int(old.attrs.get("quick", 0)) != int(ds.attrs["quick"]):
@@ -289,7 +302,7 @@ def main(argv=None):
         ds = merged(ds, out / "work_precision.nc")
         labels, ns = list(ds["case"].values), list(ds["n"].values)
         err, wall = ds["error"].values, ds["wall_time"].values
-    ds.to_netcdf(out / "work_precision.nc")
+    save(ds, out / "work_precision.nc")
     print(f"{'case':<36}{'n':>5}{'error':>12}{'wall s':>9}")
     for i, label in enumerate(labels):
         for j, n in enumerate(ns):

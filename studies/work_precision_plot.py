@@ -130,6 +130,14 @@ def figure(ds: xr.Dataset, ncols: int = 4):
     return fig
 
 
+def load(path) -> xr.Dataset:
+    """The table of ``work_precision.py`` (its ``save``), indexed by case name."""
+    ds = xr.load_dataset(path)
+    if "case_name" in ds.coords:
+        ds = ds.rename_vars({"case_name": "case"}).set_xindex("case")
+    return ds
+
+
 def plot(ds: xr.Dataset, path: pathlib.Path) -> pathlib.Path:
     """Draw ``figure(ds)`` to ``path`` (PNG)."""
     import matplotlib
@@ -147,7 +155,7 @@ def main(argv=None) -> None:
     ap.add_argument("png", nargs="?", help="default: the netCDF's name with .png")
     args = ap.parse_args(argv)
     png = args.png or str(pathlib.Path(args.nc).with_suffix(".png"))
-    print("written", plot(xr.load_dataset(args.nc), pathlib.Path(png)))
+    print("written", plot(load(args.nc), pathlib.Path(png)))
 
 
 if __name__ == "__main__":

@@ -13,6 +13,12 @@ STUDIES = pathlib.Path(__file__).parents[1] / "studies"
 ENV = {**os.environ, "MPLBACKEND": "Agg"}
 
 
+def assert_cf_clean(path):
+    """The CF-1.8 checker of tests/test_cf_checker.py finds nothing in ``path``."""
+    from test_cf_checker import cf_messages
+    assert cf_messages(path) == {"errors": [], "warnings": [], "suggestions": []}, path
+
+
 def run(script, *args, timeout=600):
     r = subprocess.run([sys.executable, str(STUDIES / script), *args], capture_output=True,
                        text=True, env=ENV, timeout=timeout)
@@ -21,7 +27,7 @@ def run(script, *args, timeout=600):
 
 
 @pytest.mark.slow      # 33 s with the micropolar and thermal rows: keeps the default run < 10 min
-def test_work_precision_quick(tmp_path):
+def test_work_precision_quick(tmp_path, monkeypatch):
     """The micropolar rows are run on their own and merged into the others' netCDF
     (--problems, --merge): the file then holds every quick case."""
     run("work_precision.py", "--quick", "--out-dir", str(tmp_path), "--repeat", "1",
@@ -31,7 +37,10 @@ def test_work_precision_quick(tmp_path):
     run("work_precision.py", "--quick", "--out-dir", str(tmp_path), "--repeat", "2",
         "--problems", "thermal-channel", "--merge")
     assert (tmp_path / "work_precision.png").stat().st_size > 0
-    ds = xr.load_dataset(tmp_path / "work_precision.nc")
+    assert_cf_clean(tmp_path / "work_precision.nc")
+    monkeypatch.syspath_prepend(str(STUDIES))
+    from work_precision_plot import load
+    ds = load(tmp_path / "work_precision.nc")
     # 12 cases on n = 25, 50 and the paper's two (coupled) on its quick grids n = 10, 20, 40
     # (Richardson needs three): the others are read on their own grids
     assert len(ds["case"]) == 14 and "paper-outflow/coupled" in ds["case"].values
@@ -203,6 +212,8 @@ def test_calibration_quick(tmp_path):
     for law in ("exponential", "exponential-width"):
         assert 1 in summary[law]["statements_held"]          # symmetry holds at any grid
         assert f"law={law}" in text
+    for name in ("calibration.nc", "constant.nc"):
+        assert_cf_clean(tmp_path / name)
     table = (tmp_path / "calibration.md").read_text()
     assert table.count("| exponential") == 6 and (tmp_path / "calibration.png").stat().st_size > 0
 
@@ -219,6 +230,7 @@ def test_micropolar_kappa_quick(tmp_path):
     assert len(rows) == 5 and all(np.diff(outflow) < 0) and all(np.diff(J) < 0)
     assert outflow[-1] < 0.85 * outflow[0]
     assert (tmp_path / "kappa_n20.nc").is_file() and (tmp_path / "kappa_n20.png").is_file()
+    assert_cf_clean(tmp_path / "kappa_n20.nc")
 
 
 @pytest.mark.slow      # 13 s
@@ -243,6 +255,7 @@ def test_thermal_study_quick(tmp_path):
     assert float(rows[3, 1.0]["max_T"]) < float(rows[0, 1.0]["max_T"])
     ds = xr.load_dataset(tmp_path / "thermal_n20.nc")
     assert ds["outflow_rate"].dims == ("beta", "Ec") and (tmp_path / "thermal_n20.png").is_file()
+    assert_cf_clean(tmp_path / "thermal_n20.nc")
 
 
 def test_thermal_study_names_the_stop(monkeypatch):
@@ -265,6 +278,7 @@ def test_transient_time_error_quick(tmp_path):
     out = tmp_path / "tte.nc"
     stdout = run("transient_time_error.py", "--quick", "--out", str(out))
     assert "RESULT scale=1 n=20" in stdout
+    assert_cf_clean(out)
     ds = xr.open_dataset(out)
     assert list(ds.scale.values) == [1.0, 0.5, 0.25]
     err = ds["error"].values

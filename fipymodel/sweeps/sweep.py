@@ -147,7 +147,7 @@ def plan_cases(scene: Scene, axes: dict, zipped: dict | None = None, zip_dim: st
     if zipped:
         k = next(iter(lengths.values()))
         dims[zip_dim] = list(range(k))
-        coords[zip_dim] = (zip_dim, np.arange(k), {"long_name": "position in the zipped lists",
+        coords[zip_dim] = (zip_dim, np.arange(k, dtype=np.int32), {"long_name": "position in the zipped lists",
                                                    "units": "1"})
         coords.update({name: (zip_dim, list(values), _coordinate_attrs(name))
                        for name, values in zipped.items()})

@@ -38,6 +38,10 @@ SCENES = {
     "paper-thermal": {},
     "paper-thermal-tvd": {"thermal_scheme": "tvd"},
     "paper-micropolar-thermal": {"energy": True},
+    "paper-micropolar": {},
+    "startup-micropolar": {"t_end": 0.02, "snapshots": [0.01, 0.02], "kappa": 0.01,
+                           "gamma": 9e-6, "s": 4e-6},
+    "channel-micropolar-walls": {"spin_walls": "half-vorticity"},
 }
 
 #: what one side runs: solve the scene, print its fields' file, time and iterations
@@ -48,7 +52,8 @@ import fipymodel as fm
 spec = json.loads(sys.argv[1])
 name = spec.pop("name"); out = spec.pop("out")
 base = {"channel-tvd": "channel", "paper-fines": "paper", "paper-thermal-tvd": "paper-thermal",
-        "paper-micropolar-thermal": "paper-micropolar"}.get(name, name)
+        "paper-micropolar-thermal": "paper-micropolar", "startup-micropolar": "paper-startup",
+        "channel-micropolar-walls": "channel-micropolar"}.get(name, name)
 t0 = time.perf_counter()
 ds = fm.solve(fm.scene(base, **spec))
 seconds = time.perf_counter() - t0
@@ -77,9 +82,13 @@ def run_side(path: Path, name: str, changes: dict, n: int, out: Path) -> dict:
 def difference(old: dict, new: dict) -> float:
     import numpy as np
     worst = 0.0
+    speed = max(np.nanmax(np.abs(np.asarray(old["fields"][k], float))) for k in ("vx", "vy"))
     for k, a in old["fields"].items():
         a, b = np.asarray(a, float), np.asarray(new["fields"][k], float)
-        scale = max(np.nanmax(np.abs(a)), 1e-300)
+        # velocity components against the speed, p against the pressure scale 1: a
+        # component or pressure that is zero but for rounding has no scale of its own
+        scale = (speed if k in ("vx", "vy") else max(np.nanmax(np.abs(a)), 1.0) if k == "p"
+                 else max(np.nanmax(np.abs(a)), 1e-300))
         worst = max(worst, float(np.nanmax(np.abs(b - a)) / scale))
     return worst
 

@@ -77,7 +77,7 @@ def test_the_newton_blocks_are_the_derivatives_of_the_residual():
 
     def residual(c):
         s = State({**state.fields, "c": c}, state.flux)
-        A, b, *_ = tracer._linearised(s, ctx)
+        A, b = tracer.segregated_system(s, ctx)["c"]
         return (A @ c - b) / h
     J = tracer.linearize(state, ctx).rows({"c"}).blocks[("c", "c")].toarray()
     c0, eps = state["c"], 1e-6

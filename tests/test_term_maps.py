@@ -240,9 +240,9 @@ def test_spin_rows_are_fipys_terms():
     state = solved_like_state(model)
     state["omega"] = np.random.default_rng(7).normal(size=model.disc.nc)
     ops = model.disc.ops
-    C, m = spin._inertia(state, StepContext())
-    C_ref, _ = term_matrix(fipy_convection(model.disc.mesh, ops, state.flux), spin.var)
-    assert close(C, 0.0, C_ref, 0.0)
+    C, b_C = spin.inertia_rows(state, StepContext())
+    C_ref, b_ref = term_matrix(fipy_convection(model.disc.mesh, ops, state.flux), spin.var)
+    assert close(C, b_C, C_ref, b_ref)
     A, _ = spin.segregated_system(state, StepContext())["omega"]
     sJ = spin.s * state["J"]
     assert close(A, 0.0, spin.operator + sp.diags(sJ) @ C_ref, 0.0)
@@ -324,11 +324,12 @@ def test_a_solve_takes_the_same_path_as_with_fipy_at_every_assembly(name, monkey
     scene = fm.scene(name, n=20)
     ds = fm.solve(scene)
     import fipymodel.balances.flow_discretization as flow_discretization
-    import fipymodel.balances.spin as spin
+    import fipymodel.balances.scalar_transport as scalar_transport
     monkeypatch.setattr(flow_discretization, "DiffusionMap", FiPyEachTime(DiffusionMap))
     monkeypatch.setattr(flow_discretization, "UpwindConvectionMap",
                         FiPyEachTime(UpwindConvectionMap))
-    monkeypatch.setattr(spin, "UpwindConvectionMap", FiPyEachTime(UpwindConvectionMap))
+    # J, omega and T: the transported scalars' base
+    monkeypatch.setattr(scalar_transport, "UpwindConvectionMap", FiPyEachTime(UpwindConvectionMap))
     ref = fm.solve(scene)
     assert ds.attrs["iterations"] == ref.attrs["iterations"]
     assert ds.attrs["linear_krylov_iterations"] == ref.attrs["linear_krylov_iterations"]

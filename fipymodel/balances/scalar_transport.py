@@ -1,7 +1,7 @@
 """The balance of one transported cell field c: what the J equation and every
 declared field share (docs/model.md sections 2 and 12).
 
-    [dc/dt] + div(c F) - div(Gamma grad c) = q
+    sigma [dc/dt + div(c F)] - div(Gamma grad c) = q
 
 on the flow's mesh and Rhie-Chow face fluxes F: FiPy's ``UpwindConvectionTerm``
 (through its map of ``fv/term_maps.py``, read from FiPy once, then a sparse
@@ -13,11 +13,16 @@ term built once by the subclass (Gamma fixed), the transient term
     q ~ -s c + e  (s = max(-dq/dc, 0) implicit),   g = max(dq/dc, 0) explicit,
 
 so a segregated solve keeps its matrix an M-matrix whatever the law.  The
-residual and every Newton block follow from that one linearisation (rows
-scaled by 1/h like continuity):
+capacity sigma (1 unless a subclass says otherwise, e.g. the spin inertia s J)
+multiplies the storage and convection rows.  The residual and every Newton
+block follow from that one linearisation (rows scaled by 1/h like continuity):
 
     R = A c - b,   A = A_transport + V s,   b = b_transport + V e,
-    dR/dc = A - V g,   dR/df = -V dq/df (each other unknown f),   dR/dF = S diag(c_upwind).
+    dR/dc = A - V g,   dR/df = -V dq/df + diag(dsigma/df) R_inertia (each other unknown f),
+    dR/dF = sigma S diag(c_upwind),
+
+with R_inertia = (C c - b_C) + V (c - c_old)/dt the storage and convection rows
+per unit capacity.
 
 A cell with no equation (nothing flows through it, nothing diffuses, no
 source acts: a medium at rest) keeps its value (``hold_undetermined``); its
@@ -75,6 +80,8 @@ class ScalarTransportBalance(Balance):
     rows_per_h: bool = True
     #: hold the cells without an equation (False where diffusion gives every row one)
     holds_idle_cells: bool = True
+    #: whether the field has a time derivative (False: quasi-static, e.g. spin without inertia)
+    stores: bool = True
 
     def setup_transport(self, var, *, field: str, inflow: np.ndarray, transported: bool = True,
                         diffusion: tuple | None = None) -> None:
@@ -93,6 +100,11 @@ class ScalarTransportBalance(Balance):
         """The source linearised about the state's field."""
         raise NotImplementedError
 
+    def capacity(self, state: State) -> tuple[np.ndarray | None, dict]:
+        """``(sigma, {f: dsigma/df})``: the per-cell factor of the storage and convection
+        rows and its derivatives; ``(None, {})`` for sigma = 1."""
+        return None, {}
+
     def source_derivatives(self, state: State, rates: SourceRates, columns) -> dict:
         """dq/df by unknown for the Newton rows, asked only when they are built: by
         default ``rates.others``; a source whose derivatives are costly computes them
@@ -106,19 +118,34 @@ class ScalarTransportBalance(Balance):
             self._convection = UpwindConvectionMap(self.var)
         return self._convection
 
-    def transport_system(self, state: State, ctx: StepContext):
-        """``(A, b)``: the convection, diffusion and transient rows, without the source."""
+    def inertia_rows(self, state: State, ctx: StepContext):
+        """``(A, b)``: the convection and storage rows per unit capacity, or None."""
         ops, nc = self.disc.ops, self.disc.nc
+        if not (self.transported or (ctx.transient and self.stores)):
+            return None
         A, b = sp.csr_matrix((nc, nc)), np.zeros(nc)
         if self.transported:
             A, b = self.convection().system(state.flux)
-        if self.diffusion is not None:
-            A, b = A + self.diffusion[0], b + self.diffusion[1]
-        if ctx.transient:                           # V (c - c_old) / dt
+        if ctx.transient and self.stores:           # V (c - c_old) / dt
             c = state[self.field]
             old = ctx.old[self.field] if ctx.old is not None else c
             A = A + sp.diags(ops.volumes / ctx.dt)
             b = b + ops.volumes / ctx.dt * old
+        return A, b
+
+    def transport_system(self, state: State, ctx: StepContext, inertia=None):
+        """``(A, b)``: the convection, storage (times the capacity) and diffusion rows,
+        without the source; ``inertia``: :meth:`inertia_rows` if already made."""
+        nc = self.disc.nc
+        inertia = inertia if inertia is not None else self.inertia_rows(state, ctx)
+        A, b = sp.csr_matrix((nc, nc)), np.zeros(nc)
+        if inertia is not None:
+            A, b = inertia
+            sigma, _ = self.capacity(state)
+            if sigma is not None:
+                A, b = sp.diags(sigma) @ A, sigma * b
+        if self.diffusion is not None:
+            A, b = A + self.diffusion[0], b + self.diffusion[1]
         return A.tocsr(), b
 
     def deferred_correction(self, state: State) -> np.ndarray:
@@ -129,8 +156,9 @@ class ScalarTransportBalance(Balance):
         return tvd_correction(self.disc.ops, self.centres, c, state.flux, self.inflow)
 
     def _linearised(self, state: State, ctx: StepContext):
-        """``(A, b, growth, idle, rates)`` of the module docstring, idle cells held."""
-        A, b = self.transport_system(state, ctx)
+        """``(A, b, growth, idle, rates, inertia)`` of the module docstring, idle cells held."""
+        inertia = self.inertia_rows(state, ctx)
+        A, b = self.transport_system(state, ctx, inertia)
         V = self.disc.ops.volumes
         rates = self.source_rates(state)
         A = (A + sp.diags(V * rates.implicit)).tocsr()
@@ -139,11 +167,11 @@ class ScalarTransportBalance(Balance):
             A, b, idle = hold_undetermined(A, b, state[self.field])
         else:
             idle = np.zeros(A.shape[0], dtype=bool)
-        return A, b, np.where(idle, 0.0, rates.growth), idle, rates
+        return A, b, np.where(idle, 0.0, rates.growth), idle, rates, inertia
 
     # -- the balance -----------------------------------------------------------------
     def linearize(self, state: State, ctx: StepContext) -> Linearization:
-        A, b, growth, idle, rates = self._linearised(state, ctx)
+        A, b, growth, idle, rates, inertia = self._linearised(state, ctx)
         c = state[self.field]
         r = A @ c - b
         residuals = {self.residual_names[0]: scale_free_norm(r, abs(A) @ np.abs(c) + np.abs(b))}
@@ -163,9 +191,18 @@ class ScalarTransportBalance(Balance):
                 elif f in columns:
                     blocks[(self.field, f)] = block.tocsr()
             blocks[(self.field, self.field)] = (dR_dc * scale).tocsr()
+            sigma, dsigma = self.capacity(frozen)
+            if inertia is not None and dsigma:
+                A_in, b_in = inertia
+                r_in = A_in @ frozen[self.field] - b_in
+                for f, ds in dsigma.items():
+                    if f in columns:
+                        blocks[(self.field, f)] = (blocks.get((self.field, f), 0)
+                                                   + keep @ sp.diags(ds * r_in)).tocsr()
             if self.transported:
                 upwind = ops.upwind_face_values(frozen[self.field], frozen.flux, self.inflow)
-                blocks[(self.field, FLUX)] = (keep @ ops.S @ sp.diags(upwind)).tocsr()
+                flux_rows = keep if sigma is None else keep @ sp.diags(sigma)
+                blocks[(self.field, FLUX)] = (flux_rows @ ops.S @ sp.diags(upwind)).tocsr()
             return Rows({self.field: -r * scale}, blocks)
         return Linearization(residuals, rows)
 
@@ -174,5 +211,5 @@ class ScalarTransportBalance(Balance):
 
     def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
         """``A c = b`` with the other fields held and the growth part explicit."""
-        A, b, _, _, _ = self._linearised(state, ctx)
+        A, b = self._linearised(state, ctx)[:2]
         return {self.field: (A, b)}

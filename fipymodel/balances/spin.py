@@ -8,11 +8,11 @@ inertia s J.  The momentum balance gains ``kappa lap v + kappa rot omega``,
 two terms for the flow balance (the vortex viscosity joins the momentum
 ``DiffusionTerm``; rot omega is a Gauss gradient of omega's face values).
 
-FiPy terms of the omega rows: ``s J [TransientTerm + UpwindConvectionTerm(F)]
-- DiffusionTerm(gamma) + ImplicitSourceTerm(2 kappa)`` (the inertia terms only
-when s > 0; each cell's row scaled by its s J; the convection term assembled
-through its map of ``fv/term_maps.py``, a sparse product of F per assembly)
-and the source ``kappa curl v``
+The omega rows are a transported scalar (``scalar_transport.py``) with the
+capacity s J: ``s J [TransientTerm + UpwindConvectionTerm(F)]`` (only when
+s > 0; the convection through its map of ``fv/term_maps.py``) plus the
+constant rows ``- DiffusionTerm(gamma) + ImplicitSourceTerm(2 kappa)`` and
+the source ``kappa curl v``
 with curl v = d vy/dx - d vx/dy from Gauss gradients of the velocity face
 values.  Boundary conditions: walls omega = 0 (``spin_walls = "zero"``) or
 omega = curl(v)/2 (``"half-vorticity"``: the wall's normal derivative of the
@@ -31,10 +31,9 @@ import numpy as np
 import scipy.sparse as sp
 import fipy
 
-from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
-                                     Unknown, scale_free_norm)
+from fipymodel.balances.base import State, Unknown
+from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import Affine, term_matrix
-from fipymodel.fv.term_maps import UpwindConvectionMap
 from fipymodel.parameter import choice, number, used_by
 
 __all__ = ["SpinBalance", "SpinCoupling", "SPIN_WALLS"]
@@ -143,7 +142,7 @@ class SpinCoupling:
         return blocks
 
 
-class SpinBalance(Balance):
+class SpinBalance(ScalarTransportBalance):
     """The microrotation rate omega on the flow discretisation."""
 
     name = "spin"
@@ -151,6 +150,8 @@ class SpinBalance(Balance):
     #: a closed domain is fine: omega needs no inflow
     needs_inflow = False
     unknowns = (Unknown("omega", "microrotation rate", "1"),)
+    rows_per_h = False
+    holds_idle_cells = False
     parameters = used_by(
         "spin",
         number("kappa", float, 0.0, 0.0, 1e6,
@@ -175,16 +176,19 @@ class SpinBalance(Balance):
         self.kappa, self.gamma, self.s = coupling.kappa, float(gamma), float(s)
         self.J0 = float(J0)
         mesh = disc.mesh
-        self.var = fipy.CellVariable(mesh=mesh, name="omega", hasOld=True)
+        var = fipy.CellVariable(mesh=mesh, name="omega")
         fixed = np.asarray(mesh.exteriorFaces, dtype=bool) & ~coupling.zero_gradient
-        self.var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
-        self.var.faceGrad.constrain(
+        var.constrain(0.0, where=fipy.FaceVariable(mesh=mesh, value=fixed) > 0.5)
+        var.faceGrad.constrain(
             0.0, where=fipy.FaceVariable(mesh=mesh, value=coupling.zero_gradient) > 0.5)
         ops = disc.ops
         A, _ = term_matrix(-fipy.DiffusionTerm(coeff=self.gamma)
-                           + fipy.ImplicitSourceTerm(coeff=2 * self.kappa), self.var)
+                           + fipy.ImplicitSourceTerm(coeff=2 * self.kappa), var)
         #: the steady, field-independent part of the omega rows
         self.operator = A
+        self.transported = self.stores = bool(self.s)       # the inertia s J, when s > 0
+        self.setup_transport(var, field="omega", inflow=coupling.inflow,
+                             transported=self.transported, diffusion=(A, np.zeros(ops.nc)))
         V = sp.diags(ops.volumes)
         dvy_dx, dvx_dy = disc.curl_operators()
         #: V d vx/dy and V d vy/dx (Gauss, with the velocity's face values)
@@ -195,8 +199,7 @@ class SpinBalance(Balance):
         self.wall_diffusion = (-ops.S @ sp.diags(on * self.gamma * ops.areas / ops.dist)).tocsr()
         self.source = (np.zeros(ops.nc) if source is None
                        else ops.volumes * np.asarray(source, dtype=float))
-        #: UpwindConvectionTerm(F) of omega as a map of the fluxes (built on first use)
-        self._convection = None
+        self._velocity_derivatives = None
 
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return {"omega": np.zeros(self.disc.nc)}
@@ -205,72 +208,33 @@ class SpinBalance(Balance):
         """V kappa curl v = V kappa (d vy/dx - d vx/dy) (with a moving wall's part)."""
         return 2 * self.kappa * self.disc.ops.volumes * self.disc.half_vorticity(state)
 
-    def _inertia(self, state: State, ctx: StepContext):
-        """``(C, m)``: the upwind convection matrix ``C`` of ``F omega`` and the
-        per-cell transient weight ``m = V / dt`` (0: steady); None if s = 0."""
-        if not self.s:
-            return None
-        ops = self.disc.ops
-        if self._convection is None:
-            self._convection = UpwindConvectionMap(self.var)
-        C = self._convection.matrix(state.flux)
-        m = ops.volumes / ctx.dt if ctx.transient else np.zeros(ops.nc)
-        return C, m
+    def capacity(self, state: State):
+        """sigma = s J (J0 where the state has no J), dsigma/dJ = s."""
+        J = state.get("J")
+        sJ = self.s * (J if J is not None else np.full(self.disc.nc, self.J0))
+        return sJ, ({"J": np.full(self.disc.nc, self.s)} if J is not None else {})
 
-    def _system(self, state: State, ctx: StepContext):
-        """``(A, b, inertia)``: omega's rows ``A omega = b`` with the velocity,
-        fluxes and J held fixed, and ``_inertia``'s parts."""
+    def source_rates(self, state: State) -> SourceRates:
+        """V q = V kappa curl v + the extra couple - the walls' omega through the
+        diffusion; explicit (the vorticity is the flow's)."""
         b = self.curl_source(state) + self.source
         if self.coupling.walls_nonzero:
             b = b - self.wall_diffusion @ self.coupling.wall_omega(state)
-        A = self.operator
-        inertia = self._inertia(state, ctx)
-        if inertia is not None:
-            C, m = inertia
-            sJ = self.s * state.get("J", np.full(self.disc.nc, self.J0))
-            A = (A + sp.diags(sJ) @ (C + sp.diags(m))).tocsr()
-            if ctx.transient:
-                old = ctx.old if ctx.old is not None else state
-                b = b + sJ * m * old["omega"]
-        return A, b, inertia
+        zero = np.zeros(self.disc.nc)
+        return SourceRates(zero, b / self.disc.ops.volumes, zero)
 
-    def linearize(self, state: State, ctx: StepContext) -> Linearization:
-        omega = state["omega"]
-        A, b, inertia = self._system(state, ctx)
-        r = A @ omega - b
-        residuals = {"spin": scale_free_norm(r, abs(A) @ np.abs(omega) + np.abs(b))}
-        frozen = state.copy()
-
-        def rows(columns) -> Rows:
-            k = self.kappa
-            blocks = {("omega", "omega"): A, ("omega", "vx"): k * self.v_dvx_dy,
-                      ("omega", "vy"): -k * self.v_dvy_dx}
-            coupling = self.coupling
-            if coupling.wall_rate is not None:
-                Wx, Wy, _ = coupling.wall_rate
-                blocks[("omega", "vx")] = (blocks[("omega", "vx")]
-                                           + self.wall_diffusion @ Wx).tocsr()
-                blocks[("omega", "vy")] = (blocks[("omega", "vy")]
-                                           + self.wall_diffusion @ Wy).tocsr()
-            if inertia is not None:
-                C, m = inertia
-                ops = self.disc.ops
-                J = frozen.get("J", np.full(self.disc.nc, self.J0))
-                up = ops.upwind_face_values(frozen["omega"], frozen.flux, coupling.inflow)
-                blocks[("omega", FLUX)] = sp.diags(self.s * J) @ ops.S @ sp.diags(up)
-                if "J" in columns:
-                    old = ctx.old["omega"] if ctx.old is not None else frozen["omega"]
-                    blocks[("omega", "J")] = sp.diags(
-                        self.s * (C @ frozen["omega"] + m * (frozen["omega"] - old)))
-            return Rows({"omega": -r}, blocks)
-        return Linearization(residuals, rows)
-
-    def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
-        return self.linearize(state, ctx).residuals
-
-    def segregated_system(self, state: State, ctx: StepContext) -> dict[str, tuple]:
-        A, b, _ = self._system(state, ctx)
-        return {"omega": (A, b)}
+    def source_derivatives(self, state: State, rates: SourceRates, columns) -> dict:
+        """dq/d(vx, vy): the curl source and the half-vorticity walls (per volume;
+        constant, built on first use)."""
+        if self._velocity_derivatives is None:
+            k, inv_V = self.kappa, sp.diags(1.0 / self.disc.ops.volumes)
+            d_vx, d_vy = -k * self.v_dvx_dy, k * self.v_dvy_dx
+            if self.coupling.wall_rate is not None:
+                Wx, Wy, _ = self.coupling.wall_rate
+                d_vx, d_vy = d_vx - self.wall_diffusion @ Wx, d_vy - self.wall_diffusion @ Wy
+            self._velocity_derivatives = {"vx": (inv_V @ d_vx).tocsr(),
+                                          "vy": (inv_V @ d_vy).tocsr()}
+        return self._velocity_derivatives
 
     def terms(self, transient: bool) -> dict[str, list[str]]:
         lines = []

@@ -23,8 +23,11 @@ writes the mutated one, and runs
 in the copy with ``PYTHONPATH=<copy>``.  The venv has the original work tree
 installed editable, so before the first mutant a one-line import check
 (``import fipymodel; print(fipymodel.__file__)``) must name the copy's
-package, or the study stops.  A mutant is ``killed`` when pytest fails (the
-first failing test id is reported), ``survived`` when every test passes, and
+package, or the study stops.  The consistency files (:data:`CONSISTENCY`: the stored
+regression set) run only when the other test files let the mutant survive.  A mutant
+is ``killed`` when pytest fails on a check of physics or accuracy (the first failing
+test id is reported), ``killed (consistency only)`` when only the consistency files
+fail, ``survived`` when every test passes, and
 ``error`` when pytest could not run (collection error, timeout).  The
 markdown table goes to ``studies/output/mutation.md`` and to stdout.
 
@@ -167,8 +170,8 @@ MUTANTS = [
     _m("J-dchi-dp-sign", MI, 'return SourceRates(s, c, growth, {"p": self.law.dchi_dp(J, p)})',
        'return SourceRates(s, c, growth, {"p": -self.law.dchi_dp(J, p)})',
        "d R_J / d p with the wrong sign in the Jacobian", GRIND),
-    _m("J-flux-jacobian-half", ST, "(keep @ ops.S @ sp.diags(upwind)).tocsr()",
-       "(keep @ ops.S @ sp.diags(upwind / 2)).tocsr()",
+    _m("J-flux-jacobian-half", ST, "(flux_rows @ ops.S @ sp.diags(upwind)).tocsr()",
+       "(flux_rows @ ops.S @ sp.diags(upwind / 2)).tocsr()",
        "transported rows' flux block of the Jacobian halved", GRIND),
     _m("J-transient-half", ST, "A = A + sp.diags(ops.volumes / ctx.dt)",
        "A = A + sp.diags(ops.volumes / (2 * ctx.dt))", "dc/dt halved (J and declared fields)",
@@ -209,8 +212,9 @@ MUTANTS = [
        "Wx = (sp.diags(-0.5 * on * ops.normals[1]) @ gx.M).tocsr()",
        "Wx = (sp.diags(0.5 * on * ops.normals[1]) @ gx.M).tocsr()",
        "half-vorticity wall value with the wrong sign of d vx/dn", SPIN),
-    _m("spin-jacobian-curl-sign", SP, '("omega", "vx"): k * self.v_dvx_dy,',
-       '("omega", "vx"): -k * self.v_dvx_dy,', "d(spin)/d vx with the wrong sign in the Jacobian",
+    _m("spin-jacobian-curl-sign", SP, "d_vx, d_vy = -k * self.v_dvx_dy, k * self.v_dvy_dx",
+       "d_vx, d_vy = k * self.v_dvx_dy, k * self.v_dvy_dx",
+       "d(spin)/d vx with the wrong sign in the Jacobian",
        SPIN),
     _m("spin-vortex-viscosity-half", FB,
        "return eta_face if self.spin is None else eta_face + self.spin.kappa",
@@ -370,32 +374,54 @@ def check_unique(mutants) -> list[str]:
 FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)
 
 
+#: test files that compare with stored answers or hold the code to itself: a mutant they
+#: alone kill is reported as "killed (consistency only)", not as killed by a check of
+#: physics or accuracy; they run only after the others let the mutant survive
+CONSISTENCY = ("tests/test_regression.py",)
+
+
+def _pytest(copy: Path, tests: list[str]) -> tuple[int | None, str]:
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE", *tests]
+    try:
+        out = subprocess.run(cmd, cwd=copy, env=environment(copy), capture_output=True, text=True,
+                             timeout=TIMEOUT)
+        return out.returncode, out.stdout + out.stderr
+    except subprocess.TimeoutExpired as exc:
+        return None, f"timeout after {TIMEOUT} s\n{exc.stdout or ''}"
+
+
+def _verdict(code: int | None, log: str) -> tuple[str, str]:
+    failed = FAILED.search(log or "")
+    if code == 0:
+        return "survived", ""
+    if code == 1 or (code == 2 and failed):
+        # pytest-xdist ends a -x run that a failure stopped with "Interrupted" (exit 2)
+        return "killed", failed.group(1) if failed else "(see log)"
+    return "error", (failed.group(1) if failed
+                     else (log.strip().splitlines() or ["?"])[-1][:120])
+
+
 def run_mutant(copy: Path, mutant: dict, pristine: dict) -> dict:
+    """The mutant against its checks of physics and accuracy, then (if it survived them)
+    against the consistency files (:data:`CONSISTENCY`)."""
     path = copy / mutant["file"]
     text = pristine[mutant["file"]]
     path.write_text(text.replace(mutant["original"], mutant["replacement"], 1))
     t0 = time.perf_counter()
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-           "-rfE", *mutant["tests"]]
+    physics = [f for f in mutant["tests"] if f not in CONSISTENCY]
+    consistency = [f for f in mutant["tests"] if f in CONSISTENCY]
     try:
-        out = subprocess.run(cmd, cwd=copy, env=environment(copy), capture_output=True, text=True,
-                             timeout=TIMEOUT)
-        code, log = out.returncode, out.stdout + out.stderr
-    except subprocess.TimeoutExpired as exc:
-        code, log = None, f"timeout after {TIMEOUT} s\n{exc.stdout or ''}"
+        code, log = _pytest(copy, physics) if physics else (0, "")
+        verdict, by = _verdict(code, log)
+        if verdict == "survived" and consistency:
+            code, log = _pytest(copy, consistency)
+            verdict, by = _verdict(code, log)
+            if verdict == "killed":
+                verdict = "killed (consistency only)"
     finally:
         path.write_text(text)
-    seconds = time.perf_counter() - t0
-    failed = FAILED.search(log or "")
-    if code == 0:
-        verdict, by = "survived", ""
-    elif code == 1 or (code == 2 and failed):
-        # pytest-xdist ends a -x run that a failure stopped with "Interrupted" (exit 2)
-        verdict, by = "killed", failed.group(1) if failed else "(see log)"
-    else:
-        verdict = "error"
-        by = failed.group(1) if failed else (log.strip().splitlines() or ["?"])[-1][:120]
-    return {"id": mutant["id"], "verdict": verdict, "by": by, "seconds": seconds,
+    return {"id": mutant["id"], "verdict": verdict, "by": by,
+            "seconds": time.perf_counter() - t0,
             "log_tail": "\n".join((log or "").strip().splitlines()[-15:])}
 
 
@@ -409,7 +435,9 @@ def table(mutants, results, header: str) -> str:
         lines.append(f"| {r['id']} | {m['file'].removeprefix('fipymodel/')} | {m['breaks']} | "
                      f"{tests} | **{r['verdict']}** | {r['by'] or '-'} | {r['seconds']:.0f} |")
     killed = sum(r["verdict"] == "killed" for r in results)
-    lines += ["", f"{killed} of {len(results)} killed, "
+    consistency = sum(r["verdict"] == "killed (consistency only)" for r in results)
+    lines += ["", f"{killed} of {len(results)} killed by a check of physics or accuracy, "
+                  f"{consistency} only by a consistency check, "
                   f"{sum(r['verdict'] == 'survived' for r in results)} survived, "
                   f"{sum(r['verdict'] == 'error' for r in results)} errors."]
     return "\n".join(lines) + "\n"

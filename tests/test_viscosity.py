@@ -35,3 +35,19 @@ def test_the_two_readings_of_lam_differ_as_documented():
 def test_width_law_needs_positive_lam():
     with pytest.raises(fm.ParameterError, match="lam=0.0 must be > 0"):
         fm.scene("paper", viscosity="exponential-width", lam=0.0)
+
+
+def test_a_callable_laws_derivative_is_the_exact_one_to_second_order():
+    """A Python callable eta(J) is differentiated by central differences with the step
+    1e-6 max(|J|, 1): for eta = 0.05 + 0.2 exp(-0.3 J) the error is the O(eps^2) term,
+    eta''' eps^2 / 6 ~ 1e-14 of d eta/dJ, plus rounding (1e-16 / eps ~ 1e-10 relative);
+    the Newton Jacobian of a user law is this derivative (its solved answer does not
+    depend on it, so only a direct check can hold it)."""
+    law = viscosity_law(lambda J: 0.05 + 0.2 * np.exp(-0.3 * J))
+    exact = -0.06 * np.exp(-0.3 * J)
+    assert np.abs(law.derivative("J", J) / exact - 1).max() < 1e-7
+    thermal = fm.Model(fm.scene("paper-thermal", n=10, beta=0.5,
+                                viscosity=lambda J: 0.05 + 0.2 * np.exp(-0.3 * J))).flow.viscosity
+    T = np.linspace(0.0, 2.0, J.size)
+    assert np.abs(thermal.derivative("J", J, T) / (exact * np.exp(-0.5 * T)) - 1).max() < 1e-7
+    assert np.abs(thermal.derivative("T", J, T) / (-0.5 * thermal(J, T)) - 1).max() < 1e-12

@@ -434,3 +434,26 @@ def test_spin_layers_at_n160():
     assert thin[0]["omega"] == pytest.approx(predicted["omega"], rel=0.08)
     assert 0.5 * predicted["omega_max"] < thin[1]["omega_max"] < thin[0]["omega_max"]
     assert np.log2(thin[0]["vy"] / thin[1]["vy"]) >= 0.9
+
+
+@pytest.mark.parametrize("name", ["paper-micropolar", "cavity"])
+def test_half_vorticity_wall_value_is_half_the_wall_vorticity(name):
+    """omega_b = curl(v)/2 on every wall face, computed here from its definition: v is
+    uniform along a wall, so curl v = n_x dvy/dn - n_y dvx/dn with dv/dn = (v_b - v_P)/d
+    (d: centre-to-face distance, as the viscous wall flux takes it).  The funnel's
+    staircase has horizontal and vertical wall faces and the cavity a moving lid, so
+    both velocity components and the wall velocity enter; any velocity field will do."""
+    scene = fm.scene(name, n=20, spin_walls="half-vorticity",
+                     **({} if name == "paper-micropolar" else dict(kappa=0.5, gamma=0.01)))
+    model = fm.Model(scene)
+    ops, disc = model.disc.ops, model.disc
+    rng = np.random.default_rng(3)
+    state = model.initial_state()
+    state["vx"], state["vy"] = rng.normal(size=disc.nc), rng.normal(size=disc.nc)
+    wall = ops.wall
+    P, d, (nx, ny) = ops.id0[wall], ops.dist[wall], ops.normals[:, wall]
+    vxb, vyb = disc.wall_velocity[0][wall], disc.wall_velocity[1][wall]
+    expected = 0.5 * (nx * (vyb - state["vy"][P]) / d - ny * (vxb - state["vx"][P]) / d)
+    assert np.abs(nx * ny).max() == 0 and np.abs(ny).max() == 1 and np.abs(nx).max() == 1
+    got = model.balance("spin").coupling.wall_omega(state)[wall]
+    assert np.abs(got - expected).max() <= 1e-12 * np.abs(expected).max()

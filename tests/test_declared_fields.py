@@ -6,6 +6,7 @@ import pytest
 
 import fipymodel as fm
 from fipymodel.balances.base import StepContext
+from conftest import observed_order
 from fipymodel.cli import main
 
 DECAY = {"source": "q - r*c", "diffusivity": "D", "walls": "0", "inlet": "zero-gradient",
@@ -204,3 +205,26 @@ def test_a_misspelt_block_key_is_refused_by_name(monkeypatch):
     monkeypatch.setattr(balance, "linearize", misspelt)
     with pytest.raises(ValueError, match="balance 'c' returned the Jacobian block \\('c', 'j'\\)"):
         fm.solve_steady(model)
+
+
+def decaying_field_error(n, scheme):
+    """A field decaying along the channel's streamlines, v . grad c = -k c, c = 1 at the
+    inlet: exact c = exp(-k (H - y)/|vy(x)|) with the Hagen-Poiseuille vy."""
+    k = 0.5
+    sc = fm.scene("channel", n=n, p0=1.0, viscosity="constant", eta0=1.0,
+                  fields={"c": {"source": "-k*c", "inlet": "1", "initial": "1",
+                                "scheme": scheme, "parameters": {"k": k}}})
+    ds = fm.solve(sc)
+    X, Y = np.meshgrid(ds.x.values, ds.y.values)
+    exact = np.exp(-k * (sc.H - Y) / np.abs(-(sc.p0 + sc.g) * (sc.L ** 2 - X ** 2) / (2 * sc.eta0)))
+    inside = np.isfinite(ds["c"].values)
+    return np.abs(ds["c"].values - exact)[inside].sum() / exact[inside].sum()
+
+
+def test_a_declared_field_with_tvd_is_second_order():
+    """Measured relative L1 errors at n = 20, 40, 80: upwind 4.55e-2, 2.37e-2, 1.22e-2
+    (first order; the same numbers as the Python subclass of tests/test_scalar_transport.py),
+    tvd 5.82e-3, 1.55e-3, 4.14e-4 (orders 1.91, 1.91)."""
+    tvd = [decaying_field_error(n, "tvd") for n in (20, 40)]
+    assert observed_order([20, 40], tvd) >= 1.8 and tvd[-1] < 2e-3
+    assert tvd[0] < 0.2 * decaying_field_error(20, "upwind")

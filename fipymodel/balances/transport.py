@@ -85,6 +85,7 @@ class TransportBalance(ScalarTransportBalance):
         diffusion = (term_matrix(-fipy.DiffusionTerm(
             coeff=fipy.FaceVariable(mesh=mesh, value=self.gamma)), var)
             if self.gamma is not None else None)
+        self.scheme = d.scheme
         self.setup_transport(var, field=d.name, inflow=inflow, transported=d.transport,
                              diffusion=diffusion)
         self.initial = place(d.initial, "initial", cells)
@@ -140,7 +141,8 @@ class TransportBalance(ScalarTransportBalance):
         d = self.declaration
         lines = [f"TransientTerm: d{d.name}/dt"] if transient else []
         if d.transport:
-            lines.append(f"UpwindConvectionTerm: div({d.name} v) (Rhie-Chow fluxes)")
+            lines.append(f"UpwindConvectionTerm: div({d.name} v) (Rhie-Chow fluxes)"
+                         + (" + van Leer deferred correction" if d.scheme == "tvd" else ""))
         if d.diffusivity is not None:
             lines.append(f"DiffusionTerm: div(Gamma grad {d.name}), Gamma = {d.diffusivity}")
         lines.append(f"source: q = {d.source}"

@@ -14,7 +14,8 @@ result's ``scene`` attribute records, and what
 
 Keys (all optional but none unknown): ``long_name``, ``units``, ``source``
 (default "0"), ``diffusivity`` (absent: no diffusion term), ``transport``
-(default true: div(c v) with the flow's face fluxes), ``scheme`` ("upwind"),
+(default true: div(c v) with the flow's face fluxes), ``scheme`` ("upwind", or "tvd":
+a van Leer deferred correction as for J),
 ``inlet`` (an expression, default "0", or "zero-gradient"), ``walls``
 ("zero-flux", default, or an expression: a fixed value), ``initial`` (for
 transients, default "0"), ``bounds`` ([low, high]: judged and reported, never
@@ -37,7 +38,7 @@ DECLARATION_KEYS = {"long_name": None, "units": "1", "source": "0", "diffusivity
                     "transport": True, "scheme": "upwind", "inlet": "0", "walls": "zero-flux",
                     "initial": "0", "bounds": None, "parameters": ()}
 #: schemes of the convection term
-SCHEMES = ("upwind",)
+SCHEMES = ("upwind", "tvd")
 #: names a declared field may not take: the model's fields and coordinates, the
 #: balances and their residuals, and the functions and constants of the laws
 RESERVED_NAMES = frozenset({

@@ -202,7 +202,11 @@ def _residual_vectors(model, system, state):
     return {name: -value for name, value in rhs.items()}
 
 
-def test_the_newton_jacobian_is_the_derivative_of_the_residuals():
+@pytest.mark.parametrize("name, changes, columns", [
+    ("paper", {}, ["vx", "vy", "p", "J"]),
+    ("paper-thermal", {"beta": 1.0}, ["vx", "vy", "p", "J", "T"]),
+    ("paper-micropolar", {}, ["vx", "vy", "p", "J", "omega"])])
+def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, columns):
     """Mutants ``continuity-jacobian-half``, ``J-flux-jacobian-half``,
     ``J-dchi-dp-sign``, ``viscous-jacobian-half``, ``convection-jacobian-missing``,
     ``transpose-never-assembled`` (a residual without the term its Jacobian has):
@@ -217,16 +221,20 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals():
     (studies/mutation_study.py, this test alone): continuity block halved 0.50
     (continuity rows), J flux block halved 0.47 (J rows), transpose term missing
     from the residual 0.44 (y-momentum), convection blocks missing 0.24,
-    d(momentum)/dJ halved 0.087, d R_J/dp sign 0.065, upwind taken downwind 0.055."""
+    d(momentum)/dJ halved 0.087, d R_J/dp sign 0.065, upwind taken downwind 0.055.
+    With thermal thinning (paper-thermal, beta = 1) the T rows measure 6.2e-3 and
+    ``energy-eta-jacobian-sign`` (d/dT through eta(T) with the wrong sign) 0.20, a
+    mutant that otherwise only slows Newton down (the study timed it out); with the
+    spin (paper-micropolar) the omega rows measure 4.8e-4, the others as above."""
     from fipymodel.balances.base import StepContext
     from fipymodel.solvers.newton_system import assemble
-    model = fm.Model(fm.scene("paper", n=10))
+    model = fm.Model(fm.scene(name, n=10, **changes))
     state, report = fm.solve_steady(model)
     assert report.converged
     system = assemble(model, state.copy(), StepContext())
     flow_cols, other_cols, sizes, _, _, _ = system._assemble()
     cols = flow_cols + other_cols
-    assert cols == ["vx", "vy", "p", "J"]
+    assert cols == columns
     rng = np.random.default_rng(0)
     d = {c: rng.standard_normal(sizes[c]) * np.abs(state[c]).max() for c in cols}
     e = 1e-6

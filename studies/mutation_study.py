@@ -236,7 +236,7 @@ MUTANTS = [
        ENERGY + ["tests/test_power_balance.py"]),
     _m("energy-eta-jacobian-sign", EN, 'out[name] = self.Ec * d["eta"] * deta',
        'out[name] = -self.Ec * d["eta"] * deta', "d(energy)/dT through eta(T) with the wrong sign",
-       ENERGY),
+       [BITE] + ENERGY),
     _m("energy-outlet-mean-unweighted", EN, "mean = float(np.sum(F * T_out) / np.sum(F))",
        "mean = float(np.mean(T_out))", "outlet mean T not flux-weighted", ENERGY),
     _m("energy-power-no-volume", EN, '"dissipated_power": float(np.sum(phi * ops.volumes))',

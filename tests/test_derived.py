@@ -34,6 +34,12 @@ def test_channel_wall_shear_is_the_exact_s_l(channel_push):
     # each row carries S 2L h between its two walls (conservation, fully developed):
     # the discrete shear is exact to rounding
     np.testing.assert_allclose(w["shear_stress"].values, S * ds.attrs["L"], rtol=1e-10)
+    # the normal part: the medium presses on each wall with the exact pressure p0 y / H
+    # (the viscous normal stress of a fully developed flow is 0), outwards: t_x = p n_x
+    nx = ds["wall_normal_x"].values
+    np.testing.assert_allclose(w["traction_x"].values,
+                               nx * ds.attrs["p0"] * w["wall_y"].values / ds.attrs["H"],
+                               rtol=0, atol=1e-12)
     # the force of the medium on the walls: its weight and the inlet push, downwards
     assert float(w["force_y"]) == pytest.approx(-S * 2 * ds.attrs["L"] * ds.attrs["H"], rel=1e-10)
     assert abs(float(w["force_x"])) < 1e-12

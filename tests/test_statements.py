@@ -282,3 +282,16 @@ def test_an_unconverged_snapshot_fails(ds):
     verdict = st.statement_8(transient([(0.001, early(ds)), (105.0, ds), (120.0, ds)],
                                        ["converged", "converged", "max-iterations"]), ds)
     assert verdict.failed_checks() == ["every step converged"]
+
+
+def test_the_centreline_is_x_equal_zero_on_an_even_grid():
+    """n = 10 puts a face, not a centre, on x = 0: the centre line is the mean of the two
+    central columns.  Held by symmetry on Eringen's channel: omega is odd in x, so it is 0
+    on x = 0 (measured 3.6e-17), while either central column alone holds omega(+-h/2),
+    0.23 of the maximum; vy is even, so the centre line equals either central column."""
+    ds = fm.solve(fm.scene("channel-micropolar", n=10))
+    assert ds.sizes["x"] % 2 == 0
+    omega = st.centreline(ds, "omega")
+    assert np.abs(omega).max() < 1e-12 * np.nanmax(np.abs(ds["omega"].values))
+    column = ds["vy"].values[:, ds.sizes["x"] // 2]
+    np.testing.assert_allclose(st.centreline(ds, "vy"), column, rtol=1e-12)

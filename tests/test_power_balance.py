@@ -61,12 +61,13 @@ def without(b: PowerBalance, *terms: str) -> float:
     return dataclasses.replace(b, **{t: 0.0 for t in terms}).relative_imbalance
 
 
-@pytest.mark.parametrize("inertia, order, bound", [
-    (True, 0.9, 0.06),    # measured 1.16, 5.32e-2 at n = 40
-    (False, 1.1, 0.03),   # measured 1.35, 2.69e-2
-], ids=["inertia", "stokes"])
-def test_funnel_imbalance_falls_at_first_order(inertia, order, bound):
-    b20, b40 = balance("paper", 20, inertia=inertia), balance("paper", 40, inertia=inertia)
+@pytest.mark.parametrize("name, inertia, order, bound", [
+    ("paper", True, 0.9, 0.06),               # measured 1.16, 5.32e-2 at n = 40
+    ("paper", False, 1.1, 0.03),              # measured 1.35, 2.69e-2
+    ("paper-micropolar", True, 0.9, 0.065),   # measured 1.21, 5.30e-2 (the slow test: n = 100)
+], ids=["inertia", "stokes", "micropolar"])
+def test_funnel_imbalance_falls_at_first_order(name, inertia, order, bound):
+    b20, b40 = balance(name, 20, inertia=inertia), balance(name, 40, inertia=inertia)
     assert b40.kinetic_outflow > 0 if inertia else b40.kinetic_outflow == 0
     assert observed_order((20, 40), [b20.relative_imbalance, b40.relative_imbalance]) >= order
     assert b40.relative_imbalance < bound

@@ -56,6 +56,7 @@ import argparse
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -381,13 +382,21 @@ CONSISTENCY = ("tests/test_regression.py",)
 
 
 def _pytest(copy: Path, tests: list[str]) -> tuple[int | None, str]:
+    """pytest on ``tests`` in the copy, in a process group of its own: a timeout, an
+    interrupt or a killed study ends the pytest-xdist workers too (they would go on
+    solving, orphaned, for as long as the mutant lets them)."""
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE", *tests]
+    proc = subprocess.Popen(cmd, cwd=copy, env=environment(copy), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
-        out = subprocess.run(cmd, cwd=copy, env=environment(copy), capture_output=True, text=True,
-                             timeout=TIMEOUT)
-        return out.returncode, out.stdout + out.stderr
-    except subprocess.TimeoutExpired as exc:
-        return None, f"timeout after {TIMEOUT} s\n{exc.stdout or ''}"
+        out, _ = proc.communicate(timeout=TIMEOUT)
+        return proc.returncode, out
+    except subprocess.TimeoutExpired:
+        return None, f"timeout after {TIMEOUT} s"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 def _verdict(code: int | None, log: str) -> tuple[str, str]:
@@ -443,7 +452,13 @@ def table(mutants, results, header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _terminated(signum, frame):
+    """SIGTERM (``kill``) ends the study through its ``finally`` clauses, workers and all."""
+    raise SystemExit(f"mutation study stopped by signal {signum}")
+
+
 def main(argv=None) -> int:
+    signal.signal(signal.SIGTERM, _terminated)
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--only", help="comma-separated mutant ids")
     parser.add_argument("--list", action="store_true", help="list the mutants and check them")

@@ -5,7 +5,6 @@ vy (constant viscosity, p0 = 1).  Measured relative L1 errors: 4.55e-2, 2.37e-2,
 1.22e-2 at n = 20, 40, 80 (first-order upwind: orders 0.94, 0.96)."""
 
 import numpy as np
-import pytest
 import fipy
 
 import fipymodel as fm

@@ -33,7 +33,7 @@ constraints, the inflow values and the diffusion rows, and :meth:`source_rates`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field as dataclass_field
 
 import numpy as np
 import scipy.sparse as sp
@@ -57,7 +57,7 @@ class SourceRates:
     implicit: np.ndarray
     explicit: np.ndarray
     growth: np.ndarray
-    others: dict[str, np.ndarray] = field(default_factory=dict)
+    others: dict[str, np.ndarray] = dataclass_field(default_factory=dict)
 
     @classmethod
     def split(cls, q: np.ndarray, slope: np.ndarray, c: np.ndarray,

@@ -35,6 +35,28 @@ def test_decay_diffusion_across_the_channel_is_second_order():
     assert errors[1] < 4e-4 and order >= 1.8
 
 
+def nonlinear_diffusion_error(n: int) -> float:
+    """Max error of c = cos(k x), k = pi / (2 L), across the channel with Gamma = D (1 + a c):
+    the source q = -(Gamma(c) c')' written in x makes it exact (c = 0 on the walls, no
+    variation along the flow)."""
+    L, D, a = 0.5, 0.2, 2.0
+    ds = fm.solve(fm.scene("channel", n=n, fields={"c": {
+        "diffusivity": "D*(1 + a*c)", "walls": "0", "inlet": "zero-gradient",
+        "source": "D*k*k*((1 + a*cos(k*x))*cos(k*x) - a*sin(k*x)**2)",
+        "parameters": {"D": D, "a": a, "k": np.pi / (2 * L)}}}))
+    c = ds["c"].values
+    x = np.broadcast_to(ds["x"].values, c.shape)
+    inside = np.isfinite(c)
+    return float(np.max(np.abs(c[inside] - np.cos(np.pi / (2 * L) * x[inside]))))
+
+
+def test_a_diffusivity_of_the_field_itself_is_second_order():
+    errors = [nonlinear_diffusion_error(n) for n in (20, 40)]
+    # measured: 3.42e-3, 8.56e-4 (order 2.00; 2.00 from n = 40 to 80).  Gamma on a wall face
+    # from the cell's value instead of the wall's c = 0 gave 9.38e-3, 2.66e-3 (order 1.82)
+    assert observed_order([20, 40], errors) >= 1.9 and errors[1] < 1e-3
+
+
 @pytest.fixture(scope="module")
 def fines():
     return fm.solve(fm.scene("paper", n=20, fields={"c": FINES}))
@@ -68,8 +90,13 @@ def test_the_j_balance_declared_as_a_field_is_the_built_in_one():
     assert declared.attrs["iterations"] == built.attrs["iterations"]
 
 
-def test_newton_blocks_against_central_differences():
+@pytest.mark.parametrize("diffusivity", ["D", "D*(1 + c*c) + 0.01*J*Max(p, 0)"],
+                         ids=["constant", "of-c-J-p"])
+def test_newton_blocks_against_central_differences(diffusivity):
+    """Every block of the c rows, with a constant diffusivity and one of c, J and p
+    (its derivatives chained through the face interpolation)."""
     sc = fm.scene("paper", n=10, fields={"c": {**FINES, "source": "k*Max(p, 0)*(J - 1) - r*c*c",
+                                               "diffusivity": diffusivity,
                                                "parameters": {"D": 0.01, "k": 0.5, "r": 2.0}}})
     model = fm.Model(sc)
     state, _ = fm.solve_steady(model)

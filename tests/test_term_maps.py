@@ -119,6 +119,24 @@ def test_diffusion_map_is_fipys_diffusion_term(model, case):
         assert A.nnz == A_ref.nnz                 # explicit zeros dropped, as FiPy's
 
 
+@pytest.mark.parametrize("case", [1, 7])
+def test_coefficient_rows_are_the_derivative_in_the_face_coefficient(model, case):
+    """d(A(k) phi - b(k))/dk against FiPy's own terms at two coefficients: the map is
+    affine in k, so the difference quotient is exact (to round-off) for any step."""
+    disc = model.disc
+    fixed, zero_gradient = list(constraint_cases(disc).values())[case]
+    var = constrained_var(disc, fixed, zero_gradient, seed=case)
+    rng = np.random.default_rng(case)
+    phi, k, dk = (rng.normal(size=disc.nc), rng.uniform(0.5, 1.5, disc.ops.nf),
+                  rng.normal(size=disc.ops.nf))
+    value = [A @ phi - b for A, b in (term_matrix(fipy_diffusion(disc.mesh, k + s * dk), var)
+                                      for s in (0.0, 1.0))]
+    rows = DiffusionMap(var).coefficient_rows(phi)
+    assert np.allclose(rows @ dk, value[1] - value[0], rtol=0, atol=1e-12 * np.abs(value[1]).max())
+    with pytest.raises(ValueError, match="not linear in one coefficient"):
+        UpwindConvectionMap(var).coefficient_rows(phi)
+
+
 @pytest.mark.parametrize("case", range(8))
 def test_convection_map_is_fipys_upwind_term_for_fluxes_of_both_signs(model, case):
     disc = model.disc

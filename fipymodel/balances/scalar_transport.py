@@ -6,8 +6,9 @@ declared field share (docs/model.md sections 2 and 12).
 on the flow's mesh and Rhie-Chow face fluxes F: FiPy's ``UpwindConvectionTerm``
 (through its map of ``fv/term_maps.py``, read from FiPy once, then a sparse
 product of F per assembly; with ``scheme = "tvd"``, a van Leer deferred
-correction), a diffusion
-term built once by the subclass (Gamma fixed), the transient term
+correction), a diffusion term (built once by the subclass when Gamma is fixed;
+FiPy's ``DiffusionTerm`` through its map at every assembly when the subclass's
+:meth:`face_diffusivity` makes Gamma_f a function of the unknowns), the transient term
 ``V (c - c_old) / dt`` and the source, linearised about the current c,
 
     q ~ -s c + e  (s = max(-dq/dc, 0) implicit),   g = max(dq/dc, 0) explicit,
@@ -20,6 +21,11 @@ block follow from that one linearisation (rows scaled by 1/h like continuity):
     R = A c - b,   A = A_transport + V s,   b = b_transport + V e,
     dR/dc = A - V g,   dR/df = -V dq/df + diag(dsigma/df) R_inertia (each other unknown f),
     dR/dF = sigma S diag(c_upwind),
+    dR/df += -D_c diag(dGamma_f/df_f) I     (a diffusivity of the unknowns),
+
+with D_c = d(A_D(Gamma) c - b_D(Gamma))/dGamma the diffusion rows per unit face
+coefficient (``DiffusionMap.coefficient_rows``) and I the face interpolation
+of the unknown f (``face_diffusivity``'s second part),
 
 with R_inertia = (C c - b_C) + V (c - c_old)/dt the storage and convection rows
 per unit capacity.
@@ -41,7 +47,7 @@ import scipy.sparse as sp
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      hold_undetermined, scale_free_norm)
 from fipymodel.fv.operators import tvd_correction
-from fipymodel.fv.term_maps import UpwindConvectionMap
+from fipymodel.fv.term_maps import DiffusionMap, UpwindConvectionMap
 
 __all__ = ["ScalarTransportBalance", "SourceRates"]
 
@@ -94,6 +100,7 @@ class ScalarTransportBalance(Balance):
         self.transported = bool(transported)
         self.diffusion = diffusion
         self._convection = None
+        self._diffusion_map = None
         self.centres = np.asarray(self.disc.mesh.cellCenters)
 
     def source_rates(self, state: State) -> SourceRates:
@@ -105,6 +112,12 @@ class ScalarTransportBalance(Balance):
         rows and its derivatives; ``(None, {})`` for sigma = 1."""
         return None, {}
 
+    def face_diffusivity(self, state: State) -> tuple[np.ndarray, dict] | None:
+        """``(Gamma_f, {f: (dGamma_f/df_f, I_f)})`` of a diffusivity that depends on the
+        unknowns (``I_f``: the faces x cells interpolation of f the derivative is taken
+        through); None (the default): the constant rows of :meth:`setup_transport`."""
+        return None
+
     def source_derivatives(self, state: State, rates: SourceRates, columns) -> dict:
         """dq/df by unknown for the Newton rows, asked only when they are built: by
         default ``rates.others``; a source whose derivatives are costly computes them
@@ -112,6 +125,12 @@ class ScalarTransportBalance(Balance):
         return rates.others
 
     # -- assembly ------------------------------------------------------------------
+    def diffusion_map(self) -> DiffusionMap:
+        """The map Gamma_f -> FiPy's ``DiffusionTerm`` rows of the field (built once)."""
+        if self._diffusion_map is None:
+            self._diffusion_map = DiffusionMap(self.var)
+        return self._diffusion_map
+
     def convection(self) -> UpwindConvectionMap:
         """The map F -> FiPy's ``UpwindConvectionTerm`` rows of the field (built once)."""
         if self._convection is None:
@@ -144,8 +163,11 @@ class ScalarTransportBalance(Balance):
             sigma, _ = self.capacity(state)
             if sigma is not None:
                 A, b = sp.diags(sigma) @ A, sigma * b
-        if self.diffusion is not None:
-            A, b = A + self.diffusion[0], b + self.diffusion[1]
+        varying = self.face_diffusivity(state)
+        diffusion = (self.diffusion_map().system(-varying[0]) if varying is not None
+                     else self.diffusion)
+        if diffusion is not None:
+            A, b = A + diffusion[0], b + diffusion[1]
         return A.tocsr(), b
 
     def deferred_correction(self, state: State) -> np.ndarray:
@@ -199,6 +221,14 @@ class ScalarTransportBalance(Balance):
                     if f in columns:
                         blocks[(self.field, f)] = (blocks.get((self.field, f), 0)
                                                    + keep @ sp.diags(ds * r_in)).tocsr()
+            varying = self.face_diffusivity(frozen)
+            if varying is not None:                 # -div(Gamma(f) grad c): dR/dGamma_f = -D_c
+                D_c = self.diffusion_map().coefficient_rows(frozen[self.field])
+                for f, (slope, interpolation) in varying[1].items():
+                    if f in columns:
+                        block = -keep @ D_c @ sp.diags(slope) @ interpolation
+                        blocks[(self.field, f)] = (blocks.get((self.field, f), 0)
+                                                   + block).tocsr()
             if self.transported:
                 upwind = ops.upwind_face_values(frozen[self.field], frozen.flux, self.inflow)
                 flux_rows = keep if sigma is None else keep @ sp.diags(sigma)

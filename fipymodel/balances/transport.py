@@ -5,10 +5,13 @@
 a transported scalar (``scalar_transport.py``: FiPy's ``UpwindConvectionTerm``
 on the Rhie-Chow fluxes when ``transport``, the transient term, the residual
 and every Newton block) with ``-DiffusionTerm(Gamma)`` when a diffusivity is
-declared (Gamma evaluated at the face centres, a function of x, y and
-parameters only) and the inlet, wall and outlet conditions of the declaration
-as FiPy constraints.  The source is the declared expression, linearised with
-the law parser's symbolic derivatives: dq/dc for the field's own rows,
+declared and the inlet, wall and outlet conditions of the declaration as FiPy
+constraints.  Gamma is evaluated at the face centres: once, when it names
+only x, y and parameters; at every assembly, with the fields it names
+interpolated to the faces (the mean of the two cells, the cell's value on a
+boundary face), when it names fields, its derivatives chained into the Newton
+blocks.  The source is the declared expression, linearised with the law
+parser's symbolic derivatives: dq/dc for the field's own rows,
 dR/df = -V dq/df for each other unknown f that q names.
 """
 
@@ -17,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.sparse as sp
 import fipy
 
 from fipymodel.balances.base import State, Unknown
@@ -25,7 +29,7 @@ from fipymodel.fv.operators import constrain_faces, term_matrix
 from fipymodel.laws.expression import LawExpression
 from fipymodel.parameter import ParameterError
 
-__all__ = ["TransportBalance", "ZERO_GRADIENT", "ZERO_FLUX"]
+__all__ = ["DiffusivityError", "TransportBalance", "ZERO_GRADIENT", "ZERO_FLUX"]
 
 #: the inlet condition that takes the cell's own value (a developed inflow)
 ZERO_GRADIENT = "zero-gradient"
@@ -33,6 +37,10 @@ ZERO_GRADIENT = "zero-gradient"
 ZERO_FLUX = "zero-flux"
 #: coordinates every declared expression may name
 COORDINATES = ("x", "y")
+
+
+class DiffusivityError(FloatingPointError):
+    """A declared diffusivity that depends on the fields turned negative in a state."""
 
 
 class TransportBalance(ScalarTransportBalance):
@@ -58,12 +66,21 @@ class TransportBalance(ScalarTransportBalance):
                                     parameters=names, what=f"field {d.name}: source")
         self.arguments = [f for f in self.source.arguments if f not in COORDINATES]
         place = lambda text, what, at: self._on(text, names, what, at)
-        self.gamma = None
+        self.gamma = self.gamma_law = None
         if d.diffusivity is not None:
-            self.gamma = place(d.diffusivity, "diffusivity", faces)
-            if np.any(self.gamma < 0):
-                raise ParameterError(f"field {d.name}: diffusivity {d.diffusivity!r} is negative "
-                                     f"(down to {self.gamma.min():.4g}); it must be >= 0")
+            law = LawExpression(d.diffusivity, fields=tuple(fields) + COORDINATES,
+                                parameters=names, what=f"field {d.name}: diffusivity")
+            if any(f not in COORDINATES for f in law.arguments):
+                self.gamma_law = law
+                self.face_xy = {"x": faces[0], "y": faces[1]}
+                self.to_faces = (disc.ops.average + sp.diags(1.0 * ~disc.ops.interior)
+                                 @ disc.ops.first).tocsr()
+            else:
+                self.gamma = place(d.diffusivity, "diffusivity", faces)
+                if np.any(self.gamma < 0):
+                    raise ParameterError(f"field {d.name}: diffusivity {d.diffusivity!r} is "
+                                         f"negative (down to {self.gamma.min():.4g}); it must "
+                                         "be >= 0")
         var = fipy.CellVariable(mesh=mesh, name=d.name)
         inlet = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
         outlet = np.asarray(disc.grid.outlet, dtype=bool) & ops.open
@@ -81,7 +98,8 @@ class TransportBalance(ScalarTransportBalance):
             values = np.where(ops.wall, place(d.walls, "walls", faces), values)
             fixed |= ops.wall
         constrain_faces(var, values, fixed, zero_gradient)
-        # the diffusion rows are built once (Gamma does not change)
+        self.fixed_faces, self.fixed_values = fixed, values
+        # the diffusion rows are built once when Gamma does not change
         diffusion = (term_matrix(-fipy.DiffusionTerm(
             coeff=fipy.FaceVariable(mesh=mesh, value=self.gamma)), var)
             if self.gamma is not None else None)
@@ -105,6 +123,33 @@ class TransportBalance(ScalarTransportBalance):
 
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return {self.name: self.initial.copy()}
+
+    # -- a diffusivity of the fields ------------------------------------------------------
+    def face_diffusivity(self, state: State):
+        """Gamma_f at the fields interpolated to the faces, with its derivatives."""
+        law = self.gamma_law
+        if law is None:
+            return None
+        names = [f for f in law.arguments if f not in COORDINATES]
+        inputs = {f: self.to_faces @ np.asarray(state.get(f, self.given.get(f)), dtype=float)
+                  for f in names}
+        if self.name in inputs:                     # the field's own boundary values
+            inputs[self.name] = np.where(self.fixed_faces, self.fixed_values,
+                                         inputs[self.name])
+        inputs.update(self.face_xy)
+        gamma = np.broadcast_to(law.value(**inputs), self.disc.ops.nf)
+        if np.any(gamma < 0):
+            f = int(np.argmin(gamma))
+            raise DiffusivityError(
+                f"field {self.name}: diffusivity {self.declaration.diffusivity!r} is "
+                f"{gamma[f]:.4g} < 0 at the face ({self.face_xy['x'][f]:.4g}, "
+                f"{self.face_xy['y'][f]:.4g}) "
+                + ", ".join(f"{k} = {inputs[k][f]:.4g}" for k in names)
+                + "; a diffusivity must be >= 0")
+        slopes = {f: (np.broadcast_to(law.derivative(f, **inputs), gamma.shape)
+                      * (~self.fixed_faces if f == self.name else 1.0), self.to_faces)
+                  for f in names if f in state}
+        return gamma, slopes
 
     # -- the source ------------------------------------------------------------------
     def source_rates(self, state: State) -> SourceRates:
@@ -144,7 +189,8 @@ class TransportBalance(ScalarTransportBalance):
             lines.append(f"UpwindConvectionTerm: div({d.name} v) (Rhie-Chow fluxes)"
                          + (" + van Leer deferred correction" if d.scheme == "tvd" else ""))
         if d.diffusivity is not None:
-            lines.append(f"DiffusionTerm: div(Gamma grad {d.name}), Gamma = {d.diffusivity}")
+            lines.append(f"DiffusionTerm: div(Gamma grad {d.name}), Gamma = {d.diffusivity}"
+                         + (" (fields at the faces)" if self.gamma_law is not None else ""))
         lines.append(f"source: q = {d.source}"
                      + (f" ({', '.join(f'{k} = {v:g}' for k, v in d.parameters)})"
                         if d.parameters else ""))

@@ -120,6 +120,10 @@ class _Layout:
         self.indptr, self.indices, self.shape = P.indptr, P.indices, (nc, nc)
         #: the row of each pattern entry, and its key row * nc + column (sorted)
         self.rows = np.repeat(np.arange(nc), np.diff(P.indptr))
+        #: sums the pattern's entries by row (cells x entries)
+        entries = np.arange(self.rows.size)
+        self.row_sum = sp.csr_matrix((np.ones(entries.size), (self.rows, entries)),
+                                     shape=(nc, entries.size))
         self.keys = self.rows.astype(np.int64) * nc + self.indices
         self.colours = colours = colour_faces(np.stack([id0, id1]), nc)
         self.ncolours = int(colours.max()) + 1 if nf else 0
@@ -173,6 +177,7 @@ class TermMap:
         self.normals, self.areas = layout.normals, layout.areas
         self.indptr, self.indices, self.shape = layout.indptr, layout.indices, layout.shape
         self._rows, self._keys = layout.rows, layout.keys
+        self._row_sum = layout.row_sum
         self.ncolours = layout.ncolours
         self._colours, self._owner = layout.colours, layout.owner
         self._seed = seed
@@ -329,6 +334,16 @@ class TermMap:
     def system(self, coeff: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
         """``(A, b)`` as ``term_matrix(term, var)`` returns them."""
         return self.matrix(coeff), self.rhs(coeff)
+
+    def coefficient_rows(self, phi: np.ndarray) -> sp.csr_matrix:
+        """d(A(k) phi - b(k))/dk (cells x faces) of a map with one part, linear in its
+        face coefficient k: the chain-rule block of a coefficient that depends on the
+        unknowns (a diffusivity of the field itself)."""
+        if len(self.signs) != 1:
+            raise ValueError(f"coefficient_rows: the {self.kind} is not linear in one "
+                             "coefficient")
+        phi = np.asarray(phi, dtype=float)
+        return (self._row_sum @ sp.diags(phi[self.indices]) @ self.W_A[0] - self.W_b[0]).tocsr()
 
     def csr(self, data: np.ndarray) -> sp.csr_matrix:
         """A CSR matrix of entries ``data`` on the pattern, explicit zeros dropped."""

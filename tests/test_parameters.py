@@ -230,10 +230,13 @@ def test_a_balance_declares_its_parameters_and_the_table_holds_them(balance):
 
 def _declarations() -> dict[int, tuple[str, Parameter]]:
     """Every Parameter a module of the package declares (a module-level tuple of
-    Parameters, or a balance class's ``parameters``), by id, with its declarer;
-    the scenes package only collects, so it is left out."""
+    Parameters, or a balance class's ``parameters``), by id, with its declarer:
+    ``fipymodel.parameter_tables`` before the balances and solvers that hold the
+    same objects; the scenes package only collects, so it is left out."""
     found = {}
-    for info in pkgutil.walk_packages(fm.__path__, "fipymodel."):
+    infos = sorted(pkgutil.walk_packages(fm.__path__, "fipymodel."),
+                   key=lambda info: not info.name.startswith("fipymodel.parameter_tables"))
+    for info in infos:
         if info.name.startswith("fipymodel.scenes"):
             continue
         module = importlib.import_module(info.name)
@@ -254,11 +257,11 @@ def test_the_table_is_exactly_the_union_of_the_declarations():
     assert set(declared) == {id(p) for p in PARAMETERS.values()}
     by_name = {p.name: where for where, p in declared.values()}
     assert set(by_name) == set(PARAMETERS)
-    assert by_name["relax_velocity"] == "fipymodel.solvers.simple.SIMPLE_PARAMETERS"
-    assert by_name["linear_solver"].startswith("fipymodel.solvers.")
+    assert by_name["relax_velocity"] == "fipymodel.parameter_tables.solvers.SIMPLE_PARAMETERS"
+    assert by_name["linear_solver"].startswith("fipymodel.parameter_tables.solvers.")
     assert by_name["n"] == "fipymodel.geometry.gridcheck.GRID_PARAMETERS"
     assert by_name["H"] == "fipymodel.geometry.shapes.GEOMETRY_PARAMETERS"
-    assert by_name["lam"] == "fipymodel.balances.flow.FlowBalance.parameters"
+    assert by_name["lam"] == "fipymodel.parameter_tables.balances.FLOW_PARAMETERS"
     assert {p.used_by for p in PARAMETERS.values()} == {
         "flow", "microinertia", "spin", "energy", "geometry", "grid", "solver", "newton", "simple",
         "transient"}

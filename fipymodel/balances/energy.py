@@ -29,12 +29,10 @@ from fipymodel.balances.base import State, Unknown
 from fipymodel.balances.dissipation import Dissipation
 from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import constrain_faces, term_matrix
-from fipymodel.parameter import choice, number, switch, used_by
+from fipymodel.parameter_tables.balances import ENERGY_PARAMETERS
 
 __all__ = ["EnergyBalance", "MAXIMUM_PRINCIPLE_SLACK"]
 
-#: the least Peclet number: below it conduction 1/Pe swamps every other term (1e-308 overflowed)
-PE_MIN = 1e-6
 #: relative undershoot of T below its least boundary value accepted as round-off
 MAXIMUM_PRINCIPLE_SLACK = 1e-6
 
@@ -48,20 +46,7 @@ class EnergyBalance(ScalarTransportBalance):
     needs_inflow = False
     rows_per_h = False
     holds_idle_cells = False
-    parameters = used_by(
-        "energy",
-        switch("energy", False, "solve the energy balance (temperature rise T)"),
-        number("Pe", float, 100.0, PE_MIN, 1e9, "Peclet number (convection over conduction; "
-               "the conduction coefficient 1/Pe must stay finite)"),
-        number("Ec", float, 1.0, 0.0, 1e9, "Eckert number (dissipation heating)"),
-        number("beta", float, 0.0, 0.0, 1e3,
-               "thermal thinning of the viscosity, eta(J, T) = eta(J) exp(-beta T) (0: one-way)"),
-        choice("thermal_inlet", ("fixed", "zero-gradient"), "fixed",
-               "T on the inlet: fixed (T = 0, the inflow temperature) or zero-gradient "
-               "(fully developed inflow)"),
-        choice("thermal_walls", ("isothermal", "adiabatic"), "isothermal",
-               "T on the walls: isothermal (T = 0) or adiabatic (no heat flux)"),
-        choice("thermal_scheme", ("upwind", "tvd"), "upwind", "convection scheme of T"))
+    parameters = ENERGY_PARAMETERS
 
     def __init__(self, disc, flow, *, Pe: float, Ec: float, inlet: str = "fixed",
                  walls: str = "isothermal", scheme: str = "upwind", spin=None,

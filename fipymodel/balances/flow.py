@@ -29,8 +29,8 @@ from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, 
                                      Unknown, scale_free_norm)
 from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.geometry.ordering import unknown_ordering
-from fipymodel.laws.viscosity import VISCOSITY_LAWS, ViscosityLaw, nonpositive_viscosity_message
-from fipymodel.parameter import choice, number, switch, used_by
+from fipymodel.laws.viscosity import ViscosityError, ViscosityLaw, nonpositive_viscosity_message
+from fipymodel.parameter_tables.balances import FLOW_PARAMETERS
 
 __all__ = ["FlowBalance", "FlowLinearization", "ViscosityError"]
 
@@ -42,10 +42,6 @@ FLUX_ETA_FIELDS = ("T",)
 
 #: the unknown of a closed domain's zero-mean pressure condition (a Lagrange multiplier)
 MEAN_PRESSURE = "mean-pressure multiplier"
-
-
-class ViscosityError(FloatingPointError):
-    """The viscosity law gave non-positive or non-finite values."""
 
 
 class FlowLinearization(Linearization):
@@ -69,25 +65,7 @@ class FlowBalance(Balance):
     owns_flux = True
     unknowns = (Unknown("vx", "horizontal velocity"), Unknown("vy", "vertical velocity"),
                 Unknown("p", "pressure"))
-    #: the flow (docs/model.md sections 2 and 4) and its viscosity law eta(J) (section 5)
-    parameters = used_by(
-        "flow",
-        number("g", float, 0.907, 0.0, 1e3, "gravity, acting in -y"),
-        number("p0", float, 0.0, 0.0, 1e3, "pressure on the inlet (outlet: 0)"),
-        switch("inertia", True, "include (v . grad) v (false: Stokes)"),
-        choice("domain", ("crusher", "cavity"), "crusher",
-               "crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, "
-               "lid moving +x"),
-        choice("viscosity", tuple(VISCOSITY_LAWS), "exponential",
-               "viscosity law eta(J): a built-in name or an expression in J and the parameters",
-               callable_ok=True, expression_ok=True),
-        number("eta0", float, 0.01, 0.0, 1e6, "minimum viscosity (coarse grains)", low_open=True),
-        number("eta_star", float, 0.1, 0.0, 1e9,
-               "maximum viscosity (ground, J = 1); not in the paper: chosen by the calibration "
-               "study studies/calibrate_viscosity.py", low_open=True),
-        number("lam", float, 0.125, 0.0, 1e2,
-               "lambda of the viscosity law: decay rate (exponential) or J-width "
-               "(exponential-width)"))
+    parameters = FLOW_PARAMETERS
 
     def __init__(self, disc: FlowDiscretization, viscosity: ViscosityLaw, *,
                  given: dict[str, float], varies: bool, transpose_term: bool,

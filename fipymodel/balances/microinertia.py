@@ -24,8 +24,8 @@ import fipy
 
 from fipymodel.balances.base import State, Unknown
 from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
-from fipymodel.laws.production import PRODUCTION_LAWS, ProductionLaw
-from fipymodel.parameter import choice, number, used_by
+from fipymodel.laws.production import ProductionLaw
+from fipymodel.parameter_tables.balances import MICROINERTIA_PARAMETERS, SCHEME, SCHEMES
 
 __all__ = ["MicroinertiaBalance", "J_BOUND_MARGIN", "SCHEME", "SCHEMES", "bound_margin"]
 
@@ -39,11 +39,6 @@ def bound_margin(J0: float) -> float:
     return max(J_BOUND_MARGIN, 64 * float(np.finfo(float).eps) * J0)
 
 
-#: convection schemes of the J equation (``scheme``)
-SCHEMES = ("upwind", "tvd")
-#: the scheme parameter, which the balance checks its ``scheme`` with
-SCHEME = choice("scheme", SCHEMES, "upwind", "convection scheme of the J equation",
-                used_by="microinertia")
 
 
 class MicroinertiaBalance(ScalarTransportBalance):
@@ -51,15 +46,7 @@ class MicroinertiaBalance(ScalarTransportBalance):
 
     name = "microinertia"
     residual_names = ("microinertia",)
-    #: the J equation's parameters (docs/model.md section 2)
-    parameters = used_by(
-        "microinertia",
-        choice("grinding", tuple(PRODUCTION_LAWS) + ("none",), "compression-only",
-               "production law chi of J ('none': no J equation): a built-in name or an "
-               "expression in J, p and the parameters", callable_ok=True, expression_ok=True),
-        number("alpha", float, 1.575, 0.0, 1e8, "grinding rate in chi = -alpha p (J - 1)"),
-        number("J0", float, 20.0, 1.0, 1e8, "microinertia of the inflowing grains (J* = 1)"),
-        SCHEME)
+    parameters = MICROINERTIA_PARAMETERS
 
     def __init__(self, disc, *, J0: float, law: ProductionLaw, scheme: str = SCHEME.default,
                  lower_bound: float = 1.0):
@@ -105,6 +92,16 @@ class MicroinertiaBalance(ScalarTransportBalance):
     def boundary_conditions(self) -> list[str]:
         return [f"inlet: J = J0 = {self.J0:g}", "outlet: free outflow of J",
                 "walls: no flux of J"]
+
+    def diagnostics(self, state: State) -> dict[str, float]:
+        """Min and max J, J*, and the fraction of cells with J outside [J*, J0] by more
+        than :func:`bound_margin`; J* = 1, or 0 in a transient from the empty crusher
+        (J = 0 where no grain has arrived yet).  Counted from the returned J, which the
+        solver judged unprojected (see ``solvers/newton.py``)."""
+        J, margin = state["J"], bound_margin(self.J0)
+        outside = (J < self.lower_bound - margin) | (J > self.J0 + margin)
+        return {"min_J": float(np.min(J)), "max_J": float(np.max(J)),
+                "J_lower_bound": self.lower_bound, "fraction_J_outside": float(np.mean(outside))}
 
     # -- the source ----------------------------------------------------------------
     def source_rates(self, state: State) -> SourceRates:

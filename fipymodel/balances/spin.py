@@ -34,12 +34,10 @@ import fipy
 from fipymodel.balances.base import State, Unknown
 from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import Affine, term_matrix
-from fipymodel.parameter import choice, number, used_by
+from fipymodel.parameter_tables.balances import SPIN_PARAMETERS, SPIN_WALLS
 
 __all__ = ["SpinBalance", "SpinCoupling", "SPIN_WALLS"]
 
-#: wall conditions of omega (``spin_walls``)
-SPIN_WALLS = ("zero", "half-vorticity")
 
 
 def _half_vorticity(disc):
@@ -152,19 +150,7 @@ class SpinBalance(ScalarTransportBalance):
     unknowns = (Unknown("omega", "microrotation rate", "1"),)
     rows_per_h = False
     holds_idle_cells = False
-    parameters = used_by(
-        "spin",
-        number("kappa", float, 0.0, 0.0, 1e6,
-               "vortex viscosity (0: no micro-rotation coupling, spin balance left out)"),
-        number("gamma", float, 0.0, 0.0, 1e6,
-               "spin-gradient viscosity (required > 0 when kappa > 0)"),
-        number("s", float, 0.0, 0.0, 1e6,
-               "spin inertia factor J*/H^2 (squared radius of gyration over H^2)"),
-        choice("spin_walls", SPIN_WALLS, "zero",
-               "omega on the walls: zero (strict adherence) or half-vorticity (curl(v)/2)"),
-        choice("spin_inlet", ("zero", "zero-gradient"), "zero",
-               "omega on the inlet: zero (fresh grains without spin) or zero-gradient "
-               "(fully developed inflow)"))
+    parameters = SPIN_PARAMETERS
 
     def __init__(self, disc, coupling: SpinCoupling, *, gamma: float, s: float,
                  J0: float = 1.0, source: np.ndarray | None = None):

@@ -38,8 +38,8 @@ import numpy as np
 from fipymodel.laws.expression import LawExpression, LawExpressionError
 
 __all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "THERMAL_FIELDS",
-           "VISCOSITY_LAWS", "VISCOSITY_RANGE", "nonpositive_viscosity_message", "viscosity_law",
-           "with_temperature"]
+           "VISCOSITY_LAWS", "VISCOSITY_RANGE", "ViscosityError", "nonpositive_viscosity_message",
+           "viscosity_law", "with_temperature"]
 
 #: the built-in laws: name -> expression
 VISCOSITY_LAWS = {
@@ -54,6 +54,10 @@ VISCOSITY_FIELDS = ("J",)
 THERMAL_FIELDS = ("J", "T")
 #: the values a constant expression law may take (a margin inside the float range)
 VISCOSITY_RANGE = (1e-100, 1e100)
+
+
+class ViscosityError(FloatingPointError):
+    """The viscosity law gave non-positive or non-finite values."""
 
 
 class ViscosityLaw:

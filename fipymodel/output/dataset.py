@@ -18,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from fipymodel.balances.microinertia import bound_margin
 from fipymodel.output.derived import boundary_variables, headline_numbers
 from fipymodel.output.provenance import (call_history, global_attrs, short_name,
                                         without_coordinate_fill)
@@ -56,14 +55,8 @@ def _attr(value):
 
 
 def diagnostics(model, state) -> dict:
-    """Numbers every result reports: flow rates, extremes, bound violations.
-
-    ``fraction_J_outside`` is the fraction of cells with J outside [J*, J0]
-    by more than ``microinertia.bound_margin(J0)``; J* = 1, or 0 in a
-    transient from the empty crusher (J = 0 where no grain has arrived yet).
-    It is counted from the returned J, which the solver judged unprojected
-    (see ``solvers/newton.py``).
-    """
+    """Numbers every result reports: flow rates and extremes, then each balance's
+    own (:meth:`~fipymodel.Balance.diagnostics`: bound violations, outlet means)."""
     inflow, outflow = model.disc.boundary_flow_rates(state.flux)
     vx, vy, p = state["vx"], state["vy"], state["p"]
     out = {"inflow_rate": inflow, "outflow_rate": outflow,
@@ -71,14 +64,6 @@ def diagnostics(model, state) -> dict:
            "max_abs_vy": float(np.max(np.abs(vy))), "max_abs_vx": float(np.max(np.abs(vx))),
            "max_p": float(np.max(p)), "min_p": float(np.min(p)),
            "fraction_p_negative": float(np.mean(p < 0))}
-    micro = model.balance("microinertia")
-    if micro is not None:
-        J = state["J"]
-        margin = bound_margin(micro.J0)
-        outside = (J < micro.lower_bound - margin) | (J > micro.J0 + margin)
-        out.update({"min_J": float(np.min(J)), "max_J": float(np.max(J)),
-                    "J_lower_bound": micro.lower_bound,
-                    "fraction_J_outside": float(np.mean(outside))})
     for balance in model.balances:
         out.update(balance.diagnostics(state))
     return out

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from fipymodel.verification.exact import poiseuille_vy
+from fipymodel.exact_profiles import poiseuille_vy
 
 __all__ = ["inside", "values", "grid", "scalar", "spacing", "wall_cells", "outlet_values",
            "centreline", "segment_distance", "wall_distances", "outer_cells_per_row",

@@ -5,18 +5,21 @@
 ``Scene`` docstring, ``fipymodel parameters``, ``--set`` parsing, scene files,
 the result attributes and the validation of every value all come from it.
 
-Each entry is declared by the module that uses it, which checks its values
-with the same :class:`~fipymodel.parameter.Parameter`; the table only
-collects the declarations, in this order (the order of the Scene's fields):
+Each entry is declared once, as data the modules that use it check their
+values with (the same :class:`~fipymodel.parameter.Parameter`); a scene
+imports no balance or solver, so the tables of the balances and solvers live
+in ``fipymodel.parameter_tables``, below both.  The table only collects the
+declarations, in this order (the order of the Scene's fields):
 
-* the flow balance and its viscosity law (``FlowBalance.parameters``),
-* the microinertia balance (``MicroinertiaBalance.parameters``), the spin
-  and energy balances (``SpinBalance.parameters``, ``EnergyBalance.parameters``),
+* the flow balance and its viscosity law (``parameter_tables.balances.FLOW_PARAMETERS``,
+  which is ``FlowBalance.parameters``),
+* the microinertia, spin and energy balances (``MICROINERTIA_PARAMETERS``,
+  ``SPIN_PARAMETERS``, ``ENERGY_PARAMETERS``, likewise),
 * the shape (``geometry.shapes.GEOMETRY_PARAMETERS``) and the grid
   (``geometry.gridcheck.GRID_PARAMETERS``),
-* the steady solve (``solvers.steady.STEADY_PARAMETERS``, with the backend
-  of ``solvers.linear``), SIMPLE (``solvers.simple.SIMPLE_PARAMETERS``) and
-  the time march (``solvers.transient.TRANSIENT_PARAMETERS``).
+* the steady solve (``parameter_tables.solvers.STEADY_PARAMETERS``, with the
+  backend that ``solvers.linear`` checks), SIMPLE (``SIMPLE_PARAMETERS``) and
+  the time march (``TRANSIENT_PARAMETERS``).
 
 Names follow docs/model.md; every quantity there is dimensionless (unit "1").
 A check that relates several parameters lives in ``Scene.__post_init__``.
@@ -24,25 +27,22 @@ A check that relates several parameters lives in ``Scene.__post_init__``.
 
 from __future__ import annotations
 
-from fipymodel.balances.energy import EnergyBalance
-from fipymodel.balances.flow import FlowBalance
-from fipymodel.balances.microinertia import MicroinertiaBalance
-from fipymodel.balances.spin import SpinBalance
 from fipymodel.geometry.gridcheck import GRID_PARAMETERS
 from fipymodel.geometry.shapes import GEOMETRY_PARAMETERS
 from fipymodel.parameter import Parameter, ParameterError
-from fipymodel.solvers.simple import SIMPLE_PARAMETERS
-from fipymodel.solvers.steady import STEADY_PARAMETERS
-from fipymodel.solvers.transient import TRANSIENT_PARAMETERS
+from fipymodel.parameter_tables.balances import (ENERGY_PARAMETERS, FLOW_PARAMETERS,
+                                                 MICROINERTIA_PARAMETERS, SPIN_PARAMETERS)
+from fipymodel.parameter_tables.solvers import (SIMPLE_PARAMETERS, STEADY_PARAMETERS,
+                                                TRANSIENT_PARAMETERS)
 
 __all__ = ["Parameter", "PARAMETERS", "ParameterError", "CALLABLE_OK", "DECLARATIONS", "lookup",
            "validate", "parse_value"]
 
 #: the declarations the table collects, in the order of the Scene's fields
 DECLARATIONS: tuple[tuple[Parameter, ...], ...] = (
-    FlowBalance.parameters, MicroinertiaBalance.parameters, SpinBalance.parameters,
-    EnergyBalance.parameters, GEOMETRY_PARAMETERS,
-    GRID_PARAMETERS, STEADY_PARAMETERS, SIMPLE_PARAMETERS, TRANSIENT_PARAMETERS)
+    FLOW_PARAMETERS, MICROINERTIA_PARAMETERS, SPIN_PARAMETERS, ENERGY_PARAMETERS,
+    GEOMETRY_PARAMETERS, GRID_PARAMETERS, STEADY_PARAMETERS, SIMPLE_PARAMETERS,
+    TRANSIENT_PARAMETERS)
 
 
 def _collect(declarations) -> dict[str, Parameter]:

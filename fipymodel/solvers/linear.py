@@ -40,21 +40,13 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fipymodel.geometry.memory import AUTO_ITERATIVE_FRACTION
-from fipymodel.parameter import ParameterError, choice
+from fipymodel.parameter import ParameterError
+from fipymodel.parameter_tables.solvers import LINEAR_SOLVER
 from fipymodel.solvers.report import LinearWork
 
 __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
            "block_gauss_seidel_gmres", "capped_gmres"]
 
-#: the backend parameter (a scene's ``linear_solver``; ``DirectSolver(backend=...)``)
-LINEAR_SOLVER = choice("linear_solver", ("auto", "superlu", "pardiso", "iterative"), "auto",
-                       "linear solver of the coupled solver: sparse direct (superlu, pardiso) or "
-                       "GMRES with AMG (iterative; not a closed domain); auto: superlu, or "
-                       "iterative above 100,000 cells or where the direct path's memory "
-                       "estimate exceeds "
-                       f"{100 * AUTO_ITERATIVE_FRACTION:.0f} % of the machine's",
-                       used_by="newton")
 
 
 #: a kept factorisation is replaced after a GMRES solve that took more than

@@ -22,8 +22,8 @@ import time
 import numpy as np
 
 from fipymodel.balances.base import State, StepContext
-from fipymodel.balances.flow import ViscosityError
 from fipymodel.laws.production import LawError
+from fipymodel.laws.viscosity import ViscosityError
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances, law_stop
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.iterative import IterativeSolver, KrylovSolveError, make_linear_solver
@@ -56,14 +56,14 @@ def apply_correction(model, state: State, system: NewtonSystem, correction: dict
     Bounded unknowns are projected (``Unknown.project``); returns the number
     of cells projected.
     """
-    for name in ("vx", "vy", "p"):
-        state[name] = state[name] + correction[name]
+    for unknown in model.flow.unknowns:
+        state[unknown.name] = state[unknown.name] + correction[unknown.name]
     state.flux = system.flow.flux_of(state)
     t0 = time.perf_counter()
     if model.transported and not all(u.name in correction for u in model.unknowns):
         segregated_update(model, state, ctx, solver or transport_solver())
     else:
-        for unknown in model.unknowns[3:]:
+        for unknown in (u for balance in model.transported for u in balance.unknowns):
             state[unknown.name] = state[unknown.name] + correction[unknown.name]
     if report is not None and model.transported:
         report.timings.add(model.transported[0].name, time.perf_counter() - t0)

@@ -30,7 +30,9 @@ import fipy
 
 from fipymodel.balances.base import State, StepContext
 from fipymodel.fv.term_maps import DiffusionMap
-from fipymodel.parameter import choice, number
+from fipymodel.parameter import choice
+from fipymodel.parameter_tables.solvers import (RELAX_PRESSURE, RELAX_VELOCITY, SIMPLE_PARAMETERS,
+                                                VARIANTS)
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import segregated_update, transport_solver
@@ -38,17 +40,9 @@ from fipymodel.solvers.report import SolveReport
 
 __all__ = ["solve_simple", "SIMPLE_PARAMETERS", "VARIANTS"]
 
-#: the values of the steady ``solver`` parameter that are SIMPLE sweeps
-VARIANTS = ("simplec", "simple")
 #: ``solve_simple``'s ``variant``: the ``solver`` parameter's SIMPLE values
 VARIANT = choice("variant", VARIANTS, "simplec", "SIMPLE or SIMPLEC correction",
                  used_by="simple")
-RELAX_VELOCITY = number("relax_velocity", float, 0.9, 0.0, 0.999, "SIMPLE velocity relaxation",
-                        low_open=True, used_by="simple")
-RELAX_PRESSURE = number("relax_pressure", float, 0.2, 0.0, 1.0, "SIMPLE pressure relaxation",
-                        low_open=True, used_by="simple")
-#: the relaxation factors (scene parameters)
-SIMPLE_PARAMETERS = (RELAX_VELOCITY, RELAX_PRESSURE)
 
 #: sweeps within which a SIMPLE(C) residual not yet at round-off halves: the
 #: paper and funnel scenes at n = 20 (SIMPLEC, 0.9) lose a factor 0.64 per 4

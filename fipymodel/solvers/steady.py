@@ -16,42 +16,21 @@ import logging
 import time
 from dataclasses import dataclass, field
 
-from fipymodel.balances.flow import ViscosityError
-from fipymodel.parameter import choice, number, switch
+from fipymodel.laws.viscosity import ViscosityError
+from fipymodel.parameter_tables.solvers import SIMPLE_PARAMETERS, SOLVER, STEADY_PARAMETERS
 from fipymodel.solvers.acceptance import check_steady_state_exists, rejection, wrong_branch_error
 from fipymodel.solvers.continuation import pseudo_transient_start
 from fipymodel.solvers.convergence import (SolverDivergedError, SolverNotConvergedError,
                                            Tolerances)
-from fipymodel.solvers.linear import LINEAR_SOLVER
 from fipymodel.solvers.newton import solve_newton
 from fipymodel.solvers.report import CoarseLevel
 from fipymodel.solvers.sequencing import coarse_levels, interpolate_state
-from fipymodel.solvers.simple import SIMPLE_PARAMETERS, VARIANTS, solve_simple
+from fipymodel.solvers.simple import solve_simple
 from fipymodel.solvers.thermal_fold import (FIRST_ITERATIONS, branch, heating_continuation,
                                             runs_away)
 
 __all__ = ["SteadyStrategy", "solve_steady", "STEADY_PARAMETERS"]
 
-#: the steady solver: the block-Newton solver or SIMPLE(C) sweeps
-SOLVER = choice("solver", ("coupled",) + VARIANTS, "coupled", "steady solver", used_by="solver")
-#: the steady solve's parameters: the solver and its stop, then the Newton
-#: solver's options (the backend is declared by ``linear.py``, which checks it)
-STEADY_PARAMETERS = (
-    SOLVER,
-    number("tolerance", float, 1e-8, 0.0, 0.1, "relative residual tolerance", low_open=True,
-           used_by="solver"),
-    number("max_iterations", int, 200, 1, 10**7, "iteration limit of the steady solver",
-           used_by="solver"),
-    LINEAR_SOLVER,
-    choice("jacobian", ("auto", "full", "compact"), "auto",
-           "Newton Jacobian of the coupled solver: full Rhie-Chow flux, or its 5-point "
-           "pressure part only (less LU memory, more iterations, same answer); auto: "
-           "compact above 300,000 flow unknowns (n > ~330) on the direct path", used_by="newton"),
-    switch("continuation", True,
-           "retry a coupled steady solve that diverged from a cold start from a "
-           "pseudo-transient start (implicit-Euler steps of growing dt)", used_by="newton"),
-    switch("grid_sequencing", True, "start the coupled solver from coarser-grid solutions",
-           used_by="newton"))
 #: the declared defaults, which :class:`SteadyStrategy` starts from
 _DEFAULT = {p.name: p.default for p in STEADY_PARAMETERS + SIMPLE_PARAMETERS}
 

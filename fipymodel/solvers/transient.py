@@ -46,7 +46,7 @@ import numpy as np
 
 from fipymodel.balances.base import State, StepContext
 from fipymodel.laws.production import LawError
-from fipymodel.parameter import FLOATS, choice, number, switch, used_by
+from fipymodel.parameter_tables.solvers import TRANSIENT_PARAMETERS
 from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
                                            law_stop)
 from fipymodel.solvers.iterative import IterativeSolver, make_linear_solver
@@ -63,22 +63,6 @@ log = logging.getLogger("fipymodel")
 
 MIN_DT = 1e-9
 
-#: the time march's parameters
-TRANSIENT_PARAMETERS = used_by(
-    "transient",
-    switch("transient", False, "march in time instead of solving the steady state"),
-    number("dt", float, 0.001, 0.0, 1e6, "(initial) time step", low_open=True),
-    number("t_end", float, 105.0, 0.0, 1e9, "final time of a transient run", low_open=True),
-    switch("adaptive_dt", True, "grow dt while the fields settle"),
-    number("dt_max", float, 10.0, 0.0, 1e9, "largest adaptive time step (>= dt)", low_open=True),
-    choice("initial", ("empty", "filled"), "empty",
-           "initial state: v = 0 and J = 0 (empty) or J = J0"),
-    number("snapshots", FLOATS, (), 0.0, 1e9,
-           "times at which the fields are kept, each <= t_end (none: t_end only; "
-           "--set snapshots=0.1,1,105)", low_open=True),
-    number("max_steps", int, 100_000, 1, 10**9,
-           "most time steps a transient may take: a fixed-step run of more (t_end / dt) is "
-           "refused before it starts, an adaptive one stops at it with 'max-steps'"))
 
 
 @dataclass

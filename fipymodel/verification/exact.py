@@ -1,9 +1,8 @@
 """Exact solutions for verification (docs/model.md section 8).
 
 Straight channel of half-width L, constant viscosity eta, pressure p0 on the
-inlet (y = H) and 0 on the outlet: p = p0 y / H, q = dp/dy = p0 / H and
-
-    vy(x) = -(q + g) (L^2 - x^2) / (2 eta),   vx = 0.
+inlet (y = H) and 0 on the outlet: p = p0 y / H and the Hagen-Poiseuille
+vy(x) of ``fipymodel.exact_profiles.poiseuille_vy`` (re-exported here).
 
 With compression-only grinding and one-way coupling (eta independent of J),
 J is constant along each vertical streamline except for the sink:
@@ -16,13 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from fipymodel.exact_profiles import poiseuille_vy
+
 __all__ = ["poiseuille_vy", "characteristic_J"]
-
-
-def poiseuille_vy(x, *, p0: float, g: float, eta: float, L: float = 0.5, H: float = 1.0):
-    """Plane Hagen-Poiseuille velocity (negative: downward)."""
-    q = p0 / H
-    return -(q + g) * (L ** 2 - np.asarray(x) ** 2) / (2 * eta)
 
 
 def characteristic_J(x, y, *, p0: float, g: float, eta: float, alpha: float, J0: float,

@@ -17,6 +17,10 @@ import time
 
 import numpy as np
 
+from fipymodel.model import Model
+from fipymodel.runner import solve_steady
+from fipymodel.scenes.scene import scene
+
 __all__ = ["closed_box_model", "flow_errors", "flow_fields", "manufactured_errors",
            "manufactured_model", "stress_divergence"]
 
@@ -64,12 +68,11 @@ def closed_box_model(n: int, velocity, force, J, *, scene_changes: dict | None =
     (vx, vy) on every exterior face, the body ``force`` (fx, fy) and the
     prescribed ``J`` (callables of x, y); ``scene_changes`` go to the scene,
     ``model_extras`` to :class:`fipymodel.Model`."""
-    import fipymodel as fm
     (fu, fw), (fx, fy) = velocity, force
     # a closed box with exact wall values: any mask will do, so any n (allow_inexact_grid)
-    sc = fm.scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0,
-                  allow_inexact_grid=True, J_field=lambda x, y: J(x, y) + 0 * x,
-                  max_iterations=100000, **(scene_changes or {}))
+    sc = scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0,
+               allow_inexact_grid=True, J_field=lambda x, y: J(x, y) + 0 * x,
+               max_iterations=100000, **(scene_changes or {}))
 
     def body(grid):
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
@@ -79,9 +82,9 @@ def closed_box_model(n: int, velocity, force, J, *, scene_changes: dict | None =
         x, y = (np.asarray(c) for c in grid.mesh.faceCenters)
         return np.array([fu(x, y), fw(x, y)])
 
-    return fm.Model(sc, body_force=body, wall_velocity=wall_velocity,
-                    open_faces=lambda grid: np.zeros(grid.mesh.numberOfFaces, bool),
-                    **model_extras)
+    return Model(sc, body_force=body, wall_velocity=wall_velocity,
+                 open_faces=lambda grid: np.zeros(grid.mesh.numberOfFaces, bool),
+                 **model_extras)
 
 
 def manufactured_model(n: int, *, inertia: bool = False, transpose: bool = True,
@@ -130,9 +133,8 @@ def solved_errors(model, exact, fields: dict | None = None) -> dict:
     mean-free pressure (``exact`` = (vx, vy, p) callables) and of each of
     ``fields`` (name -> exact callable) at the cell centres, the wall time, the
     reason, the residuals and whether the viscosity varies and the box is closed."""
-    import fipymodel as fm
     t0 = time.perf_counter()
-    state, info = fm.solve_steady(model)
+    state, info = solve_steady(model)
     wall = time.perf_counter() - t0
     ev, ep = flow_errors(model, state, exact)
     x, y = (np.asarray(c) for c in model.grid.mesh.cellCenters)
@@ -148,11 +150,10 @@ def solved_errors(model, exact, fields: dict | None = None) -> dict:
 def manufactured_errors(n: int, *, inertia: bool = False, transpose: bool = True,
                         solver: str = "coupled") -> dict:
     """Relative L2 errors of velocity and (mean-free) pressure, and the wall time."""
-    import fipymodel as fm
     t0 = time.perf_counter()
     model, (fu, fw, fp, _) = manufactured_model(n, inertia=inertia, transpose=transpose,
                                                 solver=solver)
-    state, info = fm.solve_steady(model)
+    state, info = solve_steady(model)
     wall = time.perf_counter() - t0
     ev, ep = flow_errors(model, state, (fu, fw, fp))
     return {"velocity": ev, "pressure": ep, "wall_time_s": wall,

@@ -1,0 +1,84 @@
+"""The parameters of the built-in balances: flow, microinertia, spin and energy.
+
+Each balance class holds its table as ``parameters`` (``FlowBalance.parameters
+is FLOW_PARAMETERS``).
+"""
+
+from __future__ import annotations
+
+from fipymodel.laws.production import PRODUCTION_LAWS
+from fipymodel.laws.viscosity import VISCOSITY_LAWS
+from fipymodel.parameter import choice, number, switch, used_by
+
+__all__ = ["ENERGY_PARAMETERS", "FLOW_PARAMETERS", "MICROINERTIA_PARAMETERS", "PE_MIN", "SCHEME",
+           "SCHEMES", "SPIN_PARAMETERS", "SPIN_WALLS"]
+
+#: the flow balance (docs/model.md sections 2 and 4) and its viscosity law eta(J) (section 5)
+FLOW_PARAMETERS = used_by(
+    "flow",
+    number("g", float, 0.907, 0.0, 1e3, "gravity, acting in -y"),
+    number("p0", float, 0.0, 0.0, 1e3, "pressure on the inlet (outlet: 0)"),
+    switch("inertia", True, "include (v . grad) v (false: Stokes)"),
+    choice("domain", ("crusher", "cavity"), "crusher",
+           "crusher: inlet p0 on top, outlet p = 0 at the bottom; cavity: closed box, "
+           "lid moving +x"),
+    choice("viscosity", tuple(VISCOSITY_LAWS), "exponential",
+           "viscosity law eta(J): a built-in name or an expression in J and the parameters",
+           callable_ok=True, expression_ok=True),
+    number("eta0", float, 0.01, 0.0, 1e6, "minimum viscosity (coarse grains)", low_open=True),
+    number("eta_star", float, 0.1, 0.0, 1e9,
+           "maximum viscosity (ground, J = 1); not in the paper: chosen by the calibration "
+           "study studies/calibrate_viscosity.py", low_open=True),
+    number("lam", float, 0.125, 0.0, 1e2,
+           "lambda of the viscosity law: decay rate (exponential) or J-width "
+           "(exponential-width)"))
+
+#: convection schemes of the J equation (``scheme``)
+SCHEMES = ("upwind", "tvd")
+#: the scheme parameter, which the balance checks its ``scheme`` with
+SCHEME = choice("scheme", SCHEMES, "upwind", "convection scheme of the J equation",
+                used_by="microinertia")
+#: the microinertia balance, the J equation (docs/model.md section 2)
+MICROINERTIA_PARAMETERS = used_by(
+    "microinertia",
+    choice("grinding", tuple(PRODUCTION_LAWS) + ("none",), "compression-only",
+           "production law chi of J ('none': no J equation): a built-in name or an "
+           "expression in J, p and the parameters", callable_ok=True, expression_ok=True),
+    number("alpha", float, 1.575, 0.0, 1e8, "grinding rate in chi = -alpha p (J - 1)"),
+    number("J0", float, 20.0, 1.0, 1e8, "microinertia of the inflowing grains (J* = 1)"),
+    SCHEME)
+
+#: wall conditions of omega (``spin_walls``)
+SPIN_WALLS = ("zero", "half-vorticity")
+#: the spin balance (micropolar medium)
+SPIN_PARAMETERS = used_by(
+    "spin",
+    number("kappa", float, 0.0, 0.0, 1e6,
+           "vortex viscosity (0: no micro-rotation coupling, spin balance left out)"),
+    number("gamma", float, 0.0, 0.0, 1e6,
+           "spin-gradient viscosity (required > 0 when kappa > 0)"),
+    number("s", float, 0.0, 0.0, 1e6,
+           "spin inertia factor J*/H^2 (squared radius of gyration over H^2)"),
+    choice("spin_walls", SPIN_WALLS, "zero",
+           "omega on the walls: zero (strict adherence) or half-vorticity (curl(v)/2)"),
+    choice("spin_inlet", ("zero", "zero-gradient"), "zero",
+           "omega on the inlet: zero (fresh grains without spin) or zero-gradient "
+           "(fully developed inflow)"))
+
+#: the least Peclet number: below it conduction 1/Pe swamps every other term (1e-308 overflowed)
+PE_MIN = 1e-6
+#: the energy balance
+ENERGY_PARAMETERS = used_by(
+    "energy",
+    switch("energy", False, "solve the energy balance (temperature rise T)"),
+    number("Pe", float, 100.0, PE_MIN, 1e9, "Peclet number (convection over conduction; "
+           "the conduction coefficient 1/Pe must stay finite)"),
+    number("Ec", float, 1.0, 0.0, 1e9, "Eckert number (dissipation heating)"),
+    number("beta", float, 0.0, 0.0, 1e3,
+           "thermal thinning of the viscosity, eta(J, T) = eta(J) exp(-beta T) (0: one-way)"),
+    choice("thermal_inlet", ("fixed", "zero-gradient"), "fixed",
+           "T on the inlet: fixed (T = 0, the inflow temperature) or zero-gradient "
+           "(fully developed inflow)"),
+    choice("thermal_walls", ("isothermal", "adiabatic"), "isothermal",
+           "T on the walls: isothermal (T = 0) or adiabatic (no heat flux)"),
+    choice("thermal_scheme", ("upwind", "tvd"), "upwind", "convection scheme of T"))

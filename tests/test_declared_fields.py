@@ -7,6 +7,7 @@ import pytest
 import fipymodel as fm
 from fipymodel.balances.base import StepContext
 from conftest import observed_order
+from fipymodel.verification.exact import poiseuille_vy
 from fipymodel.cli import main
 
 DECAY = {"source": "q - r*c", "diffusivity": "D", "walls": "0", "inlet": "zero-gradient",
@@ -55,6 +56,39 @@ def test_a_diffusivity_of_the_field_itself_is_second_order():
     # measured: 3.42e-3, 8.56e-4 (order 2.00; 2.00 from n = 40 to 80).  Gamma on a wall face
     # from the cell's value instead of the wall's c = 0 gave 9.38e-3, 2.66e-3 (order 1.82)
     assert observed_order([20, 40], errors) >= 1.9 and errors[1] < 1e-3
+
+
+def transported_profile_error(n: int) -> float:
+    """Max error above y = 0.3 H, relative to max |c|, of the transported profile
+    c = a y + f(x): constant source q, diffusivity D, walls zero flux, D f'' = a vy(x) - q,
+    f'(+-L) = 0, so a = 2 L q / integral(vy dx) = 3 q / (2 V0) with the Poiseuille centre
+    velocity V0.  The outlet has no diffusive flux where the exact c has D dc/dy = D a: a
+    layer of its own, thin (D / |vy|) in the core, reaching up along the walls where vy
+    vanishes (there the error does not fall: 1.5e-2 to 2.2e-2 of max |c| from n = 20 to 80)."""
+    sc = fm.scene("channel", n=n)
+    L, q, D = 0.5, 1.0, 1e-3
+    V0 = float(poiseuille_vy(0.0, p0=sc.p0, g=sc.g, eta=sc.eta0, L=L, H=sc.H))
+    a = 3 * q / (2 * V0)
+    profile = "a*y + (a*V0*(x**2/2 - x**4/(12*Lw**2)) - q*x**2/2)/D"
+    ds = fm.solve(fm.scene("channel", n=n, fields={"c": {
+        "source": "q", "diffusivity": "D", "inlet": profile,
+        "parameters": {"q": q, "D": D, "a": a, "V0": V0, "Lw": L}}}))
+    c = ds["c"].values
+    x = np.broadcast_to(ds["x"].values, c.shape)
+    y = np.broadcast_to(ds["y"].values[:, None], c.shape)
+    exact = a * y + (a * V0 * (x ** 2 / 2 - x ** 4 / (12 * L ** 2)) - q * x ** 2 / 2) / D
+    inside = np.isfinite(c) & (y > 0.3 * sc.H)
+    return float(np.max(np.abs(c - exact)[inside]) / np.max(np.abs(exact[inside])))
+
+
+def test_a_transported_profile_converges():
+    """Measured at n = 10, 20, 40, 80: 2.1e-2, 9.1e-3, 3.6e-3, 1.3e-3 of max |c| (orders
+    1.23, 1.34, 1.50, rising towards 2).  Two errors mix: the outlet's upwind value and
+    missing diffusive flux shift the whole field by O(h) (the balance of c sets the shift),
+    and the flow's own O(h^2) error in vy enters f'' amplified by a / D.  Upwind itself is
+    exact here (c is linear along the flow)."""
+    errors = [transported_profile_error(n) for n in (20, 40)]
+    assert observed_order([20, 40], errors) >= 1.2 and errors[1] < 4e-3
 
 
 @pytest.fixture(scope="module")
@@ -166,6 +200,47 @@ def test_a_scene_file_declares_and_re_runs_a_field(tmp_path, monkeypatch, capsys
     text = capsys.readouterr().out
     assert "source: q = k * Max(p, 0) * (J - 1) - r * c (D = 0.01, k = 0.5, r = 0)" in text
     assert "DiffusionTerm: div(Gamma grad c), Gamma = D" in text
+
+
+FINES_EQUATION = {"long_name": "fines concentration", "bounds": [0, 10],
+                  "equation": "dt(c) + div(c*v) = div(D*grad(c)) + k*Max(p, 0)*(J - 1) - r*c",
+                  "parameters": {"D": 0.01, "k": 0.5, "r": 0.0}}
+
+
+def test_the_equation_form_is_the_table_form(fines, tmp_path, monkeypatch, capsys):
+    """One equation text gives the table's balance (the same fields, bit for bit), its
+    result re-runs from a scene file, and describe prints it."""
+    ds = fm.solve(fm.scene("paper", n=20, fields={"c": FINES_EQUATION}))
+    np.testing.assert_array_equal(ds["c"].values, fines["c"].values)
+    assert ds.attrs["iterations"] == fines.attrs["iterations"]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "again.toml").write_text(fm.scene_to_toml(fm.scene_from_attrs(ds.attrs)))
+    text = (tmp_path / "again.toml").read_text()
+    assert "equation = " in text and "source = " not in text
+    assert main(["run", "again.toml", "--quiet", "--out", "again.nc"]) == 0
+    np.testing.assert_array_equal(fm.open_result("again.nc")["c"].values, ds["c"].values)
+    assert main(["describe", "again.toml"]) == 0
+    assert "equation: dt(c) + div(c*v) = div(D*grad(c))" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("equation, words", [
+    ("div(c*v) = q", "has no dt\\(c\\) term"),
+    ("2*dt(c) = q", "uses dt outside the forms"),
+    ("dt(c) = -div(D*grad(c))", "is anti-diffusion"),
+    ("dt(c) = div(D*grad(J))", "is not a term a declared balance has"),
+    ("dt(c) + div(c*v) = grad(c)", "uses grad outside"),
+    ("dt(c) + div(c*v) == q", "one '='"),
+    ("dt(c) = c + b", "unknown symbol 'b'"),
+])
+def test_an_equation_it_cannot_express_is_refused_by_name(equation, words):
+    with pytest.raises(fm.ParameterError, match=words):
+        fm.solve(fm.scene("channel", n=10, fields={"c": {"equation": equation,
+                                                           "parameters": {"q": 1.0, "D": 1.0}}}))
+
+
+def test_an_equation_and_its_parts_are_not_given_together():
+    with pytest.raises(fm.ParameterError, match="either equation or source"):
+        fm.scene("channel", fields={"c": {"equation": "dt(c) = 1", "source": "1"}})
 
 
 @pytest.mark.parametrize("fields, words", [

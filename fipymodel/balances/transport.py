@@ -184,7 +184,8 @@ class TransportBalance(ScalarTransportBalance):
     # -- words (from the declaration) -------------------------------------------------
     def terms(self, transient: bool) -> dict[str, list[str]]:
         d = self.declaration
-        lines = [f"TransientTerm: d{d.name}/dt"] if transient else []
+        lines = [f"equation: {d.equation}"] if d.equation is not None else []
+        lines += [f"TransientTerm: d{d.name}/dt"] if transient else []
         if d.transport:
             lines.append(f"UpwindConvectionTerm: div({d.name} v) (Rhie-Chow fluxes)"
                          + (" + van Leer deferred correction" if d.scheme == "tvd" else ""))

@@ -20,7 +20,9 @@ a van Leer deferred correction as for J),
 ("zero-flux", default, or an expression: a fixed value), ``initial`` (for
 transients, default "0"), ``bounds`` ([low, high]: judged and reported, never
 clipped), ``parameters`` (a table name -> number; ``--set c.D=0.02`` changes
-one).
+one), ``equation`` (the balance as one text, ``"dt(c) + div(c*v) =
+div(D*grad(c)) + q"``, read into ``source``, ``diffusivity`` and ``transport``
+by ``scenes/equation.py``; it replaces those three keys).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import numbers
 from dataclasses import dataclass, field, replace
 
 from fipymodel.parameter import ParameterError, is_finite_number, named_numbers
+from fipymodel.scenes.equation import parse_equation
 
 __all__ = ["DECLARATION_KEYS", "FieldDeclaration", "RESERVED_NAMES", "declared_fields",
            "field_parameter"]
@@ -36,7 +39,9 @@ __all__ = ["DECLARATION_KEYS", "FieldDeclaration", "RESERVED_NAMES", "declared_f
 #: the keys of a field's table, with their defaults
 DECLARATION_KEYS = {"long_name": None, "units": "1", "source": "0", "diffusivity": None,
                     "transport": True, "scheme": "upwind", "inlet": "0", "walls": "zero-flux",
-                    "initial": "0", "bounds": None, "parameters": ()}
+                    "initial": "0", "bounds": None, "parameters": (), "equation": None}
+#: the keys an ``equation`` replaces
+EQUATION_PARTS = ("source", "diffusivity", "transport")
 #: schemes of the convection term
 SCHEMES = ("upwind", "tvd")
 #: names a declared field may not take: the model's fields and coordinates, the
@@ -64,6 +69,7 @@ class FieldDeclaration:
     initial: str = "0"
     bounds: tuple[float, float] | None = None
     parameters: tuple[tuple[str, float], ...] = field(default=())
+    equation: str | None = None
 
     @property
     def label(self) -> str:
@@ -78,6 +84,8 @@ class FieldDeclaration:
         """The declaration as a scene file's ``[fields.NAME]`` table (defaults left out)."""
         out = {}
         for key, default in DECLARATION_KEYS.items():
+            if self.equation is not None and key in EQUATION_PARTS:
+                continue
             value = getattr(self, key)
             if value != default and value is not None:
                 out[key] = dict(value) if key == "parameters" else (
@@ -143,6 +151,11 @@ def _from_table(name: str, table: dict) -> FieldDeclaration:
         raise ParameterError(f"field {name!r}: unknown key {unknown[0]!r}; allowed: "
                              f"{', '.join(DECLARATION_KEYS)}")
     values = dict(table)
+    if values.get("equation") is not None:
+        both = [k for k in EQUATION_PARTS if k in values]
+        if both:
+            raise ParameterError(f"field {name!r}: give either equation or {both[0]}, not "
+                                 f"both (the equation says {', '.join(EQUATION_PARTS)})")
     if "parameters" in values:
         values["parameters"] = _checked_parameters(name, values["parameters"])
     if values.get("bounds") is not None:
@@ -162,7 +175,22 @@ def _checked_parameters(name: str, value) -> tuple[tuple[str, float], ...]:
     return tuple(sorted((k, float(v)) for k, v in pairs))
 
 
+def _with_equation(d: FieldDeclaration) -> FieldDeclaration:
+    """``d`` with the parts its equation says (refused if they contradict it)."""
+    parts = parse_equation(d.equation, d.name)
+    said = {"source": parts.source, "diffusivity": parts.diffusivity,
+            "transport": parts.transport}
+    for key, value in said.items():
+        mine = getattr(d, key)
+        if mine != DECLARATION_KEYS[key] and mine != value:
+            raise ParameterError(f"field {d.name!r}: {key}={mine!r} contradicts its equation "
+                                 f"(which gives {value!r}); give one of them")
+    return replace(d, **said)
+
+
 def _checked(d: FieldDeclaration, taken) -> FieldDeclaration:
+    if d.equation is not None:
+        d = _with_equation(d)
     texts = {"source": d.source, "initial": d.initial, "inlet": d.inlet, "walls": d.walls}
     if d.diffusivity is not None:
         texts["diffusivity"] = d.diffusivity

@@ -99,6 +99,8 @@ class TransportBalance(ScalarTransportBalance):
             fixed |= ops.wall
         constrain_faces(var, values, fixed, zero_gradient)
         self.fixed_faces, self.fixed_values = fixed, values
+        # a closed domain gives the field its values through fixed walls only
+        self.needs_inflow = d.walls == ZERO_FLUX
         # the diffusion rows are built once when Gamma does not change
         diffusion = (term_matrix(-fipy.DiffusionTerm(
             coeff=fipy.FaceVariable(mesh=mesh, value=self.gamma)), var)

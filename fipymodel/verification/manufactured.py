@@ -64,15 +64,15 @@ def identity_law(J):
 
 def closed_box_model(n: int, velocity, force, J, *, scene_changes: dict | None = None,
                      **model_extras):
-    """The funnel mask as a closed box with eta(J) = J: the exact ``velocity``
-    (vx, vy) on every exterior face, the body ``force`` (fx, fy) and the
-    prescribed ``J`` (callables of x, y); ``scene_changes`` go to the scene,
-    ``model_extras`` to :class:`fipymodel.Model`."""
+    """The funnel mask as a closed box with eta(J) = J (unless ``scene_changes`` give
+    another viscosity): the exact ``velocity`` (vx, vy) on every exterior face, the
+    body ``force`` (fx, fy) and the prescribed ``J`` (callables of x, y);
+    ``scene_changes`` go to the scene, ``model_extras`` to :class:`fipymodel.Model`."""
     (fu, fw), (fx, fy) = velocity, force
     # a closed box with exact wall values: any mask will do, so any n (allow_inexact_grid)
-    sc = scene("funnel-newtonian", n=n, viscosity=identity_law, g=0.0,
-               allow_inexact_grid=True, J_field=lambda x, y: J(x, y) + 0 * x,
-               max_iterations=100000, **(scene_changes or {}))
+    settings = dict(viscosity=identity_law, g=0.0, allow_inexact_grid=True,
+                    J_field=lambda x, y: J(x, y) + 0 * x, max_iterations=100000)
+    sc = scene("funnel-newtonian", n=n, **{**settings, **(scene_changes or {})})
 
     def body(grid):
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)

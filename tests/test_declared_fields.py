@@ -238,6 +238,16 @@ def test_an_equation_it_cannot_express_is_refused_by_name(equation, words):
                                                            "parameters": {"q": 1.0, "D": 1.0}}}))
 
 
+def test_a_diffusivity_that_turns_negative_stops_by_name():
+    """Gamma = D (c - 0.5) is negative at the first guess c = 0: a named stop, the face,
+    the field values and the law in the message."""
+    with pytest.raises(fm.SolverDivergedError) as err:
+        fm.solve(fm.scene("channel", n=10, fields={"c": {**DECAY, "diffusivity": "D*(c - 0.5)"}}))
+    assert err.value.reason == "diverged-law"
+    assert "diffusivity 'D*(c - 0.5)' is -0.1 < 0 at the face" in str(err.value)
+    assert "c = 0" in str(err.value) and "must be >= 0" in str(err.value)
+
+
 def test_an_equation_and_its_parts_are_not_given_together():
     with pytest.raises(fm.ParameterError, match="either equation or source"):
         fm.scene("channel", fields={"c": {"equation": "dt(c) = 1", "source": "1"}})

@@ -27,6 +27,7 @@ from fipymodel.balances.base import State, Unknown
 from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import constrain_faces, term_matrix
 from fipymodel.laws.expression import LawExpression
+from fipymodel.laws.law_vocabulary import LawRangeError
 from fipymodel.parameter import ParameterError
 
 __all__ = ["DiffusivityError", "TransportBalance", "ZERO_GRADIENT", "ZERO_FLUX"]
@@ -39,8 +40,10 @@ ZERO_FLUX = "zero-flux"
 COORDINATES = ("x", "y")
 
 
-class DiffusivityError(FloatingPointError):
+class DiffusivityError(LawRangeError):
     """A declared diffusivity that depends on the fields turned negative in a state."""
+
+    hint = "fix the diffusivity: it must be >= 0 wherever the fields go"
 
 
 class TransportBalance(ScalarTransportBalance):

@@ -15,6 +15,7 @@ from __future__ import annotations
 from fipymodel.parameter import ParameterError
 
 __all__ = ["BUDGET", "CONSTANTS", "COORDINATES", "FIELDS", "FUNCTIONS", "LawExpressionError",
+           "LawRangeError",
            "MAX_ARGUMENTS", "MAX_DEPTH", "MAX_DERIVATIVE_NODES", "MAX_LENGTH", "MAX_NODES",
            "MAX_POWER_DIGITS", "TARGETS", "VARIADIC", "located", "quote", "shown", "sympy"]
 
@@ -74,6 +75,13 @@ BUDGET = (f"a law may have at most {MAX_LENGTH} characters, {MAX_NODES} parts (n
 
 class LawExpressionError(ParameterError):
     """A law text that cannot be parsed, names what is not allowed, or fails on its parameters."""
+
+
+class LawRangeError(FloatingPointError):
+    """A law's values left the range its use allows (a viscosity <= 0, a diffusivity < 0);
+    ``hint`` says what to fix."""
+
+    hint = "fix the law: its values must stay in the range its use allows"
 
 
 def quote(text: str) -> str:

@@ -36,6 +36,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from fipymodel.laws.expression import LawExpression, LawExpressionError
+from fipymodel.laws.law_vocabulary import LawRangeError
 
 __all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "THERMAL_FIELDS",
            "VISCOSITY_LAWS", "VISCOSITY_RANGE", "ViscosityError", "nonpositive_viscosity_message",
@@ -56,8 +57,10 @@ THERMAL_FIELDS = ("J", "T")
 VISCOSITY_RANGE = (1e-100, 1e100)
 
 
-class ViscosityError(FloatingPointError):
+class ViscosityError(LawRangeError):
     """The viscosity law gave non-positive or non-finite values."""
+
+    hint = "fix the viscosity law: it must be positive and finite for every J the scene reaches"
 
 
 class ViscosityLaw:

@@ -23,7 +23,7 @@ import numpy as np
 
 from fipymodel.balances.base import State, StepContext
 from fipymodel.laws.production import LawError
-from fipymodel.laws.viscosity import ViscosityError
+from fipymodel.laws.law_vocabulary import LawRangeError
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances, law_stop
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.iterative import IterativeSolver, KrylovSolveError, make_linear_solver
@@ -228,11 +228,9 @@ def _first_system(search: _LineSearch, state: State) -> NewtonSystem:
         return search.assemble(state)
     except LawError as exc:
         raise law_stop(exc, 0, {}) from exc
-    except ViscosityError as exc:
+    except LawRangeError as exc:
         # the law itself is wrong at the first guess: no other start can help
-        raise SolverDivergedError("diverged-law", 0, {}, "fix the viscosity law: it must be "
-                                  "positive and finite for every J the scene reaches",
-                                  str(exc)) from exc
+        raise SolverDivergedError("diverged-law", 0, {}, exc.hint, str(exc)) from exc
     except FloatingPointError as exc:
         raise SolverDivergedError("diverged-nan", 0, {},
                                   "the first guess is outside the range where the laws "

@@ -112,6 +112,21 @@ def test_the_fines_leave_as_they_are_made(fines):
     assert 0 < into < 0.05 * made
 
 
+def test_a_declared_field_reaches_the_vtk_file_and_the_map(fines, tmp_path):
+    """c is a cell field of the VTK file (its medium cells' values exactly) and of the
+    field map, whose colour bar names it by its long_name and units."""
+    import meshio
+    from fipymodel.output import plotting
+    mesh = meshio.read(fm.to_vtk(fines, tmp_path / "fines.vtu"))
+    (c,) = mesh.cell_data["c"]
+    inside = fines["mask"].values == 1
+    np.testing.assert_array_equal(np.sort(c), np.sort(fines["c"].values[inside]))
+    ax = plotting.field_map(fines, "c")
+    assert ax.figure.axes[-1].get_ylabel() == "fines concentration [1]"
+    drawn = np.ma.asarray(ax.collections[0].get_array()).reshape(inside.shape)
+    np.testing.assert_array_equal(drawn[inside], fines["c"].values[inside])
+
+
 def test_the_j_balance_declared_as_a_field_is_the_built_in_one():
     built = fm.solve(fm.scene("paper", n=20))
     declared = fm.solve(fm.scene(

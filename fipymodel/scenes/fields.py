@@ -31,6 +31,7 @@ import numbers
 from dataclasses import dataclass, field, replace
 
 from fipymodel.parameter import ParameterError, is_finite_number, named_numbers
+from fipymodel.parameter_tables.balances import SCHEMES
 from fipymodel.scenes.equation import parse_equation
 
 __all__ = ["DECLARATION_KEYS", "FieldDeclaration", "RESERVED_NAMES", "declared_fields",
@@ -42,8 +43,6 @@ DECLARATION_KEYS = {"long_name": None, "units": "1", "source": "0", "diffusivity
                     "initial": "0", "bounds": None, "parameters": (), "equation": None}
 #: the keys an ``equation`` replaces
 EQUATION_PARTS = ("source", "diffusivity", "transport")
-#: schemes of the convection term
-SCHEMES = ("upwind", "tvd")
 #: names a declared field may not take: the model's fields and coordinates, the
 #: balances and their residuals, and the functions and constants of the laws
 RESERVED_NAMES = frozenset({

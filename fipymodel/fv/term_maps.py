@@ -301,7 +301,7 @@ class TermMap:
             np.max(np.abs(rhs), initial=0.0), np.max(np.abs(mine_b), initial=0.0), 1e-300)
         self._last_check = (err_A, err_b)
         err = max(err_A, err_b)
-        if err > CHECK_RTOL:
+        if not err <= CHECK_RTOL:                 # NaN fails too
             raise TermMapError(self._check_message())
         return err
 
@@ -376,8 +376,10 @@ class UpwindConvectionMap(TermMap):
     signs = (1.0, -1.0)
 
     def velocity(self, flux: np.ndarray) -> np.ndarray:
-        """The face velocity ``normals * F / areas`` of fluxes ``F`` (FiPy's coefficient)."""
-        return self.normals * (self.per_face(flux) / self.areas)
+        """The face velocity ``normals * F / areas`` of fluxes ``F`` (FiPy's coefficient;
+        0 on faces of zero area, such as the axis of a cylindrical mesh)."""
+        areas = np.where(self.areas > 0, self.areas, 1.0)
+        return self.normals * np.where(self.areas > 0, self.per_face(flux) / areas, 0.0)
 
     def fipy_term(self, coeff):
         return fipy.UpwindConvectionTerm(

@@ -195,6 +195,10 @@ def _cmd_describe(args) -> int:
     model = Model(sc)
     d = model.describe()
     print(f"scene {sc.name}: {sc.description}")
+    print("geometry: axisymmetric, the half section 0 <= r <= L (x is the radius; areas and "
+          "volumes weighted by r, per radian: flows and forces in results are for the full "
+          "turn)" if model.grid.axisymmetric else "geometry: plane (flows and forces per "
+          "length of depth)")
     grid = model.grid.representation_attrs()
     print(f"grid n={sc.n}: {model.grid.number_of_cells} cells, outlet "
           f"{grid['outlet_width_represented']:.4g} wide on the grid (2*L0={2 * sc.L0:g}); "

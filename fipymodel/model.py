@@ -62,8 +62,9 @@ class Model:
                             open_faces=open_faces, transpose_term=transpose_term,
                             spin_source=spin_source, spin_wall_value=spin_wall_value,
                             heat_source=heat_source, heat_wall_value=heat_wall_value)
-        self.grid = grid = build_grid(scene.geometry, scene.n, inside=scene.mask,
-                                      linear_solver=self._linear_path(scene))
+        self.grid = grid = build_grid(scene.section, scene.n, inside=scene.mask,
+                                      linear_solver=self._linear_path(scene),
+                                      kind=scene.geometry)
         self.disc = disc = self._discretisation(grid, body_force, wall_velocity, open_faces)
         x, y = (np.asarray(c) for c in grid.mesh.cellCenters)
         ground = scene.grinding != "none"

@@ -4,6 +4,7 @@ import ast
 import importlib
 import pathlib
 import pkgutil
+import re
 
 import pytest
 
@@ -146,8 +147,17 @@ FOREIGN_PRIVATE = {
     "_faceAreas": "FiPy mesh geometry (fv/operators.py only)",
     "_cellDistances": "FiPy mesh geometry (fv/operators.py only)",
     "_prepareLinearSystem": "FiPy's assembled matrix of a term (fv/operators.py only)",
+    **{name: "FiPy's mesh construction, reweighted as its cylindrical grids do "
+             "(geometry/cylindrical.py only)"
+       for name in ("_scale", "_calcOrientedAreaProjections", "_calcFaceAspectRatios",
+                    "_calcCellAreas", "_calcCellNormals", "_calcCellCenters")},
 }
-FIPY_PRIVATE_HOME = "fv/operators.py"
+
+
+def private_home(reason: str) -> str | None:
+    """The one module a foreign private name is allowed in ("(... only)"), or None."""
+    found = re.search(r"\(([\w/.]+) only\)", reason)
+    return found.group(1) if found else None
 
 
 def own_private_names(tree: ast.AST) -> set[str]:
@@ -164,7 +174,7 @@ def own_private_names(tree: ast.AST) -> set[str]:
 @pytest.mark.parametrize("path", modules(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_private_attribute_of_another_module(path):
     """``x._name`` only for names the module itself defines; FiPy's private mesh
-    API only in fv/operators.py."""
+    API only in the one module each name is allowed in."""
     tree = ast.parse(path.read_text())
     own = own_private_names(tree)
     here = path.relative_to(ROOT).as_posix()
@@ -173,7 +183,7 @@ def test_no_private_attribute_of_another_module(path):
         if (isinstance(node, ast.Attribute) and node.attr.startswith("_")
                 and not node.attr.startswith("__") and node.attr not in own):
             reason = FOREIGN_PRIVATE.get(node.attr, "")
-            if not reason or ("fv/operators.py only" in reason and here != FIPY_PRIVATE_HOME):
+            if not reason or private_home(reason) not in (None, here):
                 hits.append(f"line {node.lineno}: .{node.attr}")
     assert not hits, hits
 

@@ -205,7 +205,9 @@ def _residual_vectors(model, system, state):
 @pytest.mark.parametrize("name, changes, columns", [
     ("paper", {}, ["vx", "vy", "p", "J"]),
     ("paper-thermal", {"beta": 1.0}, ["vx", "vy", "p", "J", "T"]),
-    ("paper-micropolar", {}, ["vx", "vy", "p", "J", "omega"])])
+    ("paper-micropolar", {}, ["vx", "vy", "p", "J", "omega"]),
+    ("cone-crusher", {}, ["vx", "vy", "p", "J"]),
+    ("paper-thermal", {"beta": 1.0, "geometry": "axisymmetric"}, ["vx", "vy", "p", "J", "T"])])
 def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, columns):
     """Mutants ``continuity-jacobian-half``, ``J-flux-jacobian-half``,
     ``J-dchi-dp-sign``, ``viscous-jacobian-half``, ``convection-jacobian-missing``,
@@ -225,7 +227,10 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, c
     With thermal thinning (paper-thermal, beta = 1) the T rows measure 6.2e-3 and
     ``energy-eta-jacobian-sign`` (d/dT through eta(T) with the wrong sign) 0.20, a
     mutant that otherwise only slows Newton down (the study timed it out); with the
-    spin (paper-micropolar) the omega rows measure 4.8e-4, the others as above."""
+    spin (paper-micropolar) the omega rows measure 4.8e-4, the others as above.  On the
+    axisymmetric section (the hoop term c eta V v_r / r^2 and its d/dJ, the hoop strain
+    in Phi) the rows measure vx 3.4e-11, vy 1.3e-11, p 2.8e-3, J 1.1e-3 (T 5.5e-3 with
+    thermal thinning); the hoop term's d/dJ left out makes the vx rows 3.7e-2."""
     from fipymodel.balances.base import StepContext
     from fipymodel.solvers.newton_system import assemble
     model = fm.Model(fm.scene(name, n=10, **changes))

@@ -66,7 +66,7 @@ def test_exact_grid_records_its_widths():
 def test_walls_flatter_than_45_degrees_warn_with_the_width(geometry, n, width):
     with pytest.warns(InexactGridWarning, match=f"{geometry.angle_deg:.1f} degrees are flatter"):
         sc = fm.scene("paper", n=n, L0=geometry.L0, H1=geometry.H1)
-    rep = represent(sc.geometry, n)
+    rep = represent(sc.section, n)
     assert rep.outlet_width == pytest.approx(width, abs=1e-12) and not rep.problems()
     assert f"outlet {width:.4g} instead of" in rep.note()
 
@@ -111,8 +111,8 @@ def test_a_user_mask_is_not_checked_against_the_funnel():
                                        (200, [20, 50, 100]), (57, [30])])
 def test_coarse_levels_are_good_grids_near_halves(n, levels):
     scene = fm.scene("paper", n=n)
-    assert coarse_levels(scene.geometry, scene.n, scene.mask is not None) == levels
-    assert all(is_good_n(scene.geometry, m) for m in levels)
+    assert coarse_levels(scene.section, scene.n, scene.mask is not None) == levels
+    assert all(is_good_n(scene.section, m) for m in levels)
 
 
 def test_grid_sequencing_of_the_paper_scene_still_converges_fast():

@@ -30,7 +30,7 @@ NOT_PARAMETERS = {"name", "description", "user_parameters", "dimensional", "J_fi
 #: (the paper's steady scene at n = 50)
 PAPER_DEFAULTS = dict(
     g=0.907, alpha=1.575, J0=20.0, eta0=0.01, eta_star=0.1, lam=0.125, p0=0.0,
-    H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
+    geometry="plane", H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
     kappa=0.0, gamma=0.0, s=0.0, spin_walls="zero", spin_inlet="zero",
     energy=False, Pe=100.0, Ec=1.0, beta=0.0, thermal_inlet="fixed", thermal_walls="isothermal",

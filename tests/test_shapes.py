@@ -63,8 +63,8 @@ def test_the_funnel_polygon_has_the_funnel_mask_and_faces(n):
         assert funnel.face_count(getattr(funnel, faces)) == polygon.face_count(
             getattr(polygon, faces)), faces
     scene = fm.scene("paper", n=n, shape=FUNNEL_POLYGON)
-    assert isinstance(scene.geometry, Polygon)
-    assert np.array_equal(build_grid(scene.geometry, n).mask, funnel.mask)
+    assert isinstance(scene.section, Polygon)
+    assert np.array_equal(build_grid(scene.section, n).mask, funnel.mask)
 
 
 def test_the_funnel_polygon_also_matches_at_an_n_with_centres_on_the_corner_row():
@@ -90,7 +90,7 @@ def test_wall_angle_45_is_the_default_funnel():
         scene = fm.scene("paper", wall_angle=45)
     assert scene.H1 == 0.7                                  # exactly the table's H1
     assert scene.replace(wall_angle=None) == fm.scene("paper")
-    assert np.array_equal(build_grid(scene.geometry, 50).mask, build_grid(PAPER, 50).mask)
+    assert np.array_equal(build_grid(scene.section, 50).mask, build_grid(PAPER, 50).mask)
 
 
 @pytest.mark.filterwarnings("ignore::fipymodel.geometry.gridcheck.InexactGridWarning")
@@ -102,11 +102,11 @@ def test_wall_angle_30_equals_the_equivalent_H1():
         direct = fm.scene("funnel-newtonian", n=30, H1=angled.H1)
         unrounded = fm.scene("funnel-newtonian", n=30, H1=H1_30)
     assert angled.replace(wall_angle=None) == direct
-    assert angled.geometry == direct.geometry
-    assert angled.geometry.angle_deg == pytest.approx(30.0, rel=1e-12)
+    assert angled.section == direct.section
+    assert angled.section.angle_deg == pytest.approx(30.0, rel=1e-12)
     for n in (20, 30):
-        assert np.array_equal(build_grid(angled.geometry, n).mask,
-                              build_grid(unrounded.geometry, n).mask)
+        assert np.array_equal(build_grid(angled.section, n).mask,
+                              build_grid(unrounded.section, n).mask)
     a, b = fm.solve(angled), fm.solve(unrounded)
     assert a.attrs["H1"] == pytest.approx(H1_30, rel=1e-12) and a.attrs["wall_angle"] == 30.0
     assert max_relative_difference(a, b, ("vx", "vy", "p")) <= 1e-12
@@ -146,8 +146,8 @@ def test_the_grid_check_works_for_any_angle(angle):
         good = [int(m) for m in re.findall(r"n=(\d+)", str(err).split("Nearest good n:")[1])]
         assert good and good == [m for m in nearest_good_n(Funnel.from_angle(angle), 30) if m]
         scene = fm.scene("paper", n=good[-1], wall_angle=angle)
-    assert scene.geometry.angle_deg == pytest.approx(angle, rel=1e-10)
-    assert build_grid(scene.geometry, scene.n).mask.any()
+    assert scene.section.angle_deg == pytest.approx(angle, rel=1e-10)
+    assert build_grid(scene.section, scene.n).mask.any()
 
 
 # -- a polygon that is not the funnel ------------------------------------------------
@@ -285,7 +285,7 @@ def test_shape_and_wall_angle_are_optional_table_entries():
 def test_a_scene_file_sets_a_polygon_and_a_wall_angle():
     text = 'base = "paper"\nn = 30\nshape = ' + json.dumps(ONE_SLANTED) + "\n"
     scene = fm.scene_from_toml(text=text)
-    assert scene.geometry == Polygon(ONE_SLANTED)
+    assert scene.section == Polygon(ONE_SLANTED)
     with pytest.warns(ScalingWarning):
         angled = fm.scene_from_toml(text='base = "paper"\nn = 30\nwall_angle = 60\n')
     assert angled.H1 == pytest.approx(1 - 0.3 * math.tan(math.radians(60)), rel=1e-12)

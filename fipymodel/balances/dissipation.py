@@ -4,8 +4,9 @@
     D   = (grad v + grad v^T) / 2,   D:D = vx_x^2 + vy_y^2 + (vx_y + vy_x)^2 / 2
 
 (without the spin balance kappa = gamma = 0 and Phi = 2 eta D:D), from the
-Gauss cell gradients of the velocity's and omega's face values (the wall
-values included), and its derivatives with respect to the cell values of
+cell gradients of the velocity's and omega's face values (the wall values
+included); on an axisymmetric section D:D gains the hoop strain (v_r / r)^2.
+Its derivatives with respect to the cell values of
 vx, vy and omega (sparse) and to eta (per cell) for the Newton rows of the
 energy balance.
 """
@@ -29,6 +30,9 @@ class Dissipation:
         #: G[k][a]: d v_k / d x_a in the cells (Gauss, the velocity's face values)
         self.G = [[ops.cell_gradient(disc.v_face[k], a) for a in (0, 1)] for k in (0, 1)]
         self.spin = spin
+        #: the cells' radii on an axisymmetric section (None: plane)
+        self.radius = (np.asarray(disc.mesh.cellCenters[0]) if disc.grid.axisymmetric
+                       else None)
         self.kappa = 0.0 if spin is None else spin.kappa
         self.gamma = float(gamma) if spin is not None else 0.0
 
@@ -37,6 +41,8 @@ class Dissipation:
         u, w = state["vx"], state["vy"]
         ux, uy, wx, wy = Gux(u), Guy(u), Gwx(w), Gwy(w)
         strain = ux ** 2 + wy ** 2 + 0.5 * (uy + wx) ** 2            # D:D
+        if self.radius is not None:
+            strain = strain + (u / self.radius) ** 2                  # the hoop strain
         parts = {"ux": ux, "uy": uy, "wx": wx, "wy": wy, "strain": strain}
         if self.spin is not None:
             parts["q"] = 0.5 * (wx - uy) - state["omega"]               # curl(v)/2 - omega
@@ -62,6 +68,8 @@ class Dissipation:
         out = {"vx": sp.diags(2 * c * p["ux"]) @ Gux + sp.diags(c * shear) @ Guy,
                "vy": sp.diags(2 * c * p["wy"]) @ Gwy + sp.diags(c * shear) @ Gwx,
                "eta": 2 * p["strain"]}
+        if self.radius is not None:
+            out["vx"] = out["vx"] + sp.diags(2 * c * state["vx"] / self.radius ** 2)
         if self.spin is not None:
             q, k = p["q"], self.kappa
             out["vx"] = out["vx"] - sp.diags(2 * k * q) @ Guy

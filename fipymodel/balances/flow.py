@@ -82,6 +82,9 @@ class FlowBalance(Balance):
         self.varies = bool(varies)
         self.transpose_term = bool(transpose_term)
         self.compact_jacobian = bool(compact_jacobian)
+        #: the cells' radii r_P of an axisymmetric section (None: plane)
+        self.radius = (np.asarray(disc.mesh.cellCenters[0]) if disc.grid.axisymmetric
+                       else None)
         if not self.varies:
             args = {name: np.array([value]) for name, value in self.given.items()}
             eta = float(np.asarray(viscosity(**args))[0])
@@ -150,7 +153,7 @@ class FlowBalance(Balance):
         """Assemble at ``state`` and set ``state.flux`` to its Rhie-Chow fluxes."""
         disc = self.disc
         eta_face = self.eta_face(state)
-        mom = disc.momentum(state, self.diffusion_face(eta_face), dt=ctx.dt, old=ctx.old)
+        mom = self.momentum(state, eta_face, dt=ctx.dt, old=ctx.old)
         D = disc.face_D(mom.a_p)
         state.flux = disc.face_flux(state, D)
         (rx, ry, rc), residuals = self._residuals(state, mom, eta_face)
@@ -159,6 +162,25 @@ class FlowBalance(Balance):
         def rows(columns):
             return self._newton_rows(frozen, mom, eta_face, D, (rx, ry, rc), columns)
         return FlowLinearization(residuals, rows, D, disc)
+
+    def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
+                 old: State | None = None):
+        """The momentum system at ``state`` (with the hoop diagonal of an axisymmetric
+        section)."""
+        return self.disc.momentum(state, self.diffusion_face(eta_face), dt=dt, old=old,
+                                  hoop=self.hoop(state))
+
+    def hoop_factor(self) -> float:
+        """c of the hoop stress c eta v_r / r^2: 2 with the transpose term, 1 without."""
+        return 2.0 if self.transpose_term else 1.0
+
+    def hoop(self, state: State) -> np.ndarray | None:
+        """``(c eta_P + kappa) V / r_P^2`` per cell on an axisymmetric section, else None."""
+        if self.radius is None:
+            return None
+        kappa = 0.0 if self.spin is None else self.spin.kappa
+        eta = self.eta_cell(state)
+        return (self.hoop_factor() * eta + kappa) * self.disc.ops.volumes / self.radius ** 2
 
     def diffusion_face(self, eta_face: np.ndarray) -> np.ndarray:
         """The momentum ``DiffusionTerm``'s coefficient: eta, plus the vortex
@@ -187,10 +209,10 @@ class FlowBalance(Balance):
         disc, ops = self.disc, self.disc.ops
         h = disc.grid.h
         Gx, Gy = disc.vgrad_p
-        Axu, Axw, Ayu, Ayw = mom.A, None, None, mom.A
+        Axu, Axw, Ayu, Ayw = mom.matrix(0), None, None, mom.matrix(1)
         if self.transpose_term:
             ((Txu, Txw), (Tyu, Tyw)), _ = disc.transpose_operator(eta_face)
-            Axu, Axw, Ayu, Ayw = mom.A - Txu, -Txw, -Tyu, mom.A - Tyw
+            Axu, Axw, Ayu, Ayw = Axu - Txu, -Txw, -Tyu, Ayw - Tyw
         blocks = {("vx", "vx"): Axu, ("vx", "vy"): Axw, ("vx", "p"): Gx.M,
                   ("vy", "vx"): Ayu, ("vy", "vy"): Ayw, ("vy", "p"): Gy.M,
                   ("p", FLUX): ops.S / h}
@@ -242,7 +264,10 @@ class FlowBalance(Balance):
             fg = disc.face_gradients()
             for i in (0, 1):
                 stress[i] = stress[i] + ops.normals[0] * fg[0][i](u) + ops.normals[1] * fg[1][i](w)
-        return tuple(-(ops.S @ sp.diags(ops.areas * s) @ interp @ deta) for s in stress)
+        dx, dy = (-(ops.S @ sp.diags(ops.areas * s) @ interp @ deta) for s in stress)
+        if self.radius is not None:             # the hoop term c eta V u / r^2
+            dx = dx + sp.diags(self.hoop_factor() * ops.volumes * u / self.radius ** 2) @ deta
+        return dx.tocsr(), dy
 
     # -- words -------------------------------------------------------------------
     def terms(self, transient: bool) -> dict[str, list[str]]:
@@ -261,7 +286,14 @@ class FlowBalance(Balance):
         if self.transpose_term:
             momentum.append("transpose viscous term: div(eta (grad v)^T) = grad eta . grad v^T "
                             "(variable eta; paper eqs. 2.12-2.13)")
-        momentum.append("pressure gradient: -grad p (Gauss)")
+        if self.radius is not None:
+            c = "2 eta" if self.transpose_term else "eta"
+            kappa = " + kappa" if self.spin is not None else ""
+            momentum.append(f"hoop stress: -({c}{kappa}) v_r / r^2 in the radial equation "
+                            "(implicit; axisymmetric)")
+        momentum.append("pressure gradient: -grad p (the Gauss sum less p / r radially "
+                        "on an axisymmetric section)" if self.radius is not None else
+                        "pressure gradient: -grad p (Gauss)")
         if disc.g:
             momentum.append(f"gravity: -g e_y, g = {disc.g}")
         return {"momentum (x, y)": momentum,
@@ -310,4 +342,8 @@ class FlowBalance(Balance):
             p0 = float(np.max(disc.p_open))
             out = [f"inlet: p = p0 = {p0:g}, zero-gradient velocity",
                    "outlet: p = 0, zero-gradient velocity"]
-        return out + ["walls: no slip"]
+        out = out + ["walls: no slip"]
+        if self.radius is not None:
+            out.append("axis r = 0: symmetry (its faces have zero area: no flux of anything; "
+                       "v_r -> 0 through the hoop term)")
+        return out

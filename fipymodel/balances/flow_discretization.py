@@ -12,7 +12,17 @@ assembled through the maps of ``fv/term_maps.py`` (read from FiPy once per
 velocity component, then a sparse product of eta_f and F per assembly; the
 transient part is ``V / dt`` on the diagonal);
 ``T = div(eta (grad v)^T)`` is present only when eta varies (for constant eta
-it is ``eta grad(div v) = 0``); dp/dx is the Gauss cell gradient.
+it is ``eta grad(div v) = 0``); dp/dx is the cell gradient (``FaceOperators.cell_gradient``).
+
+On the r-weighted mesh of an axisymmetric section (x the radius r) the same
+terms are the cylindrical ones, and the radial equation gains the hoop stress
+as an implicit sink on its diagonal,
+
+    R_x += H u,   H = (c eta_P + kappa) V / r_P^2,
+
+c = 2 with the transpose term (the full stress eta (grad v + grad v^T)), c = 1
+without it (eta lap v, the vector Laplacian), kappa the vortex viscosity of a
+micropolar medium (``hoop`` of :meth:`FlowDiscretization.momentum`).
 
 Rhie-Chow face flux (relaxation independent: D_f from the *unrelaxed*
 momentum diagonal a_P of the steady terms, averaged to faces):
@@ -48,6 +58,16 @@ class MomentumSystem:
     by: np.ndarray
     a_p: np.ndarray          # diagonal of the steady part (for Rhie-Chow)
     terms: list = field(default_factory=list)
+    hoop: np.ndarray | None = None     # the radial equation's hoop diagonal (axisymmetric)
+
+    def matrix(self, component: int) -> sp.csr_matrix:
+        """The operator of velocity ``component`` (0: x or r, 1: y or z): ``A``, plus the
+        hoop diagonal in the radial equation."""
+        if component or self.hoop is None:
+            return self.A
+        if not hasattr(self, "_radial"):
+            self._radial = (self.A + sp.diags(self.hoop)).tocsr()
+        return self._radial
 
 
 class FlowDiscretization:
@@ -166,8 +186,9 @@ class FlowDiscretization:
         return self._term_maps
 
     def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
-                 old: State | None = None) -> MomentumSystem:
-        """Assemble ``A`` and ``b`` of FiPy's terms at the current fluxes (term maps)."""
+                 old: State | None = None, hoop: np.ndarray | None = None) -> MomentumSystem:
+        """Assemble ``A`` and ``b`` of FiPy's terms at the current fluxes (term maps);
+        ``hoop``: the radial equation's diagonal H of an axisymmetric section."""
         ops = self.ops
         maps = self.momentum_maps()
 
@@ -189,7 +210,8 @@ class FlowDiscretization:
             by = by + vdt * old["vy"]
         bx = bx + ops.volumes * self.body_force[0]
         by = by + ops.volumes * (self.body_force[1] - self.g)
-        return MomentumSystem(A=A, bx=bx, by=by, a_p=a_p, terms=self.momentum_term_names(dt))
+        return MomentumSystem(A=A, bx=bx, by=by, a_p=a_p, terms=self.momentum_term_names(dt),
+                              hoop=hoop)
 
     # -- the transpose viscous term -----------------------------------------
     def face_gradients(self):
@@ -292,11 +314,11 @@ class FlowDiscretization:
         and 0 at the exact discrete solution, whatever the units.
         """
         Gx, Gy = self.vgrad_p
-        absA = abs(mom.A)
-        rx = mom.A @ state["vx"] - mom.bx + Gx(state["p"])
-        ry = mom.A @ state["vy"] - mom.by + Gy(state["p"])
-        sx = absA @ abs(state["vx"]) + abs(mom.bx) + abs(Gx.M) @ abs(state["p"]) + abs(Gx.c)
-        sy = absA @ abs(state["vy"]) + abs(mom.by) + abs(Gy.M) @ abs(state["p"]) + abs(Gy.c)
+        Ax, Ay = mom.matrix(0), mom.matrix(1)
+        rx = Ax @ state["vx"] - mom.bx + Gx(state["p"])
+        ry = Ay @ state["vy"] - mom.by + Gy(state["p"])
+        sx = abs(Ax) @ abs(state["vx"]) + abs(mom.bx) + abs(Gx.M) @ abs(state["p"]) + abs(Gx.c)
+        sy = abs(Ay) @ abs(state["vy"]) + abs(mom.by) + abs(Gy.M) @ abs(state["p"]) + abs(Gy.c)
         if transpose:
             ((Txu, Txw), (Tyu, Tyw)), (cx, cy) = self.transpose_operator(eta_face)
             tx = Txu @ state["vx"] + Txw @ state["vy"] + cx

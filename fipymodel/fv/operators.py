@@ -105,6 +105,9 @@ class FaceOperators:
                                    shape=(self.nf, self.nc))
         self.difference = self._face_matrix(-1.0 / self.dist * self.interior,
                                             1.0 / self.dist * self.interior)
+        #: (1/V) sum_f n_k A_f per cell: 1/r along the radius of a cylindrical mesh, 0 plane
+        self.area_moment = [self.S @ (self.areas * self.normals[k]) / self.volumes
+                            for k in (0, 1)]
 
     def _face_matrix(self, w0, w1):
         fi = self.interior_faces
@@ -171,10 +174,21 @@ class FaceOperators:
         return self._dirichlet_normal_gradient(self.open, open_value)
 
     # -- cell gradients --------------------------------------------------
-    def cell_gradient(self, face_value: Affine, axis: int) -> Affine:
-        """Gauss gradient component: (1/V) sum_f phi_f n_axis A_f."""
+    def gauss_gradient(self, face_value: Affine, axis: int) -> Affine:
+        """The Gauss sum (1/V) sum_f phi_f n_axis A_f: on a cylindrical mesh its radial
+        component is (1/r) d(r phi)/dr (the divergence form), not d phi/dr."""
         W = sp.diags(1.0 / self.volumes) @ self.S @ sp.diags(self.areas * self.normals[axis])
         return Affine((W @ face_value.M).tocsr(), W @ face_value.c)
+
+    def cell_gradient(self, face_value: Affine, axis: int) -> Affine:
+        """Gradient component: the Gauss sum less phi_P (1/V) sum_f n_axis A_f, which is
+        phi_P / r along the radius of a cylindrical mesh and exactly 0 on a plane one
+        (there the Gauss sum is returned as it is)."""
+        g = self.gauss_gradient(face_value, axis)
+        moment = self.area_moment[axis]
+        if not moment.any():
+            return g
+        return Affine((g.M - sp.diags(moment)).tocsr(), g.c)
 
     def face_gradient(self, face_value: Affine, normal_gradient: Affine,
                       axis: int) -> Affine:
@@ -228,7 +242,8 @@ def tvd_correction(ops: FaceOperators, centres: np.ndarray, phi: np.ndarray, flu
     down = np.where(F >= 0, i1, i0)
     face = ops.interpolate_cell_field(phi)
     face = np.where(np.isnan(boundary_value), face, boundary_value)
-    grad = np.array([(ops.S @ (face * ops.areas * ops.normals[k])) / ops.volumes for k in (0, 1)])
+    grad = np.array([(ops.S @ (face * ops.areas * ops.normals[k])) / ops.volumes
+                     - phi * ops.area_moment[k] for k in (0, 1)])
     d = centres[:, down] - centres[:, up]
     jump = phi[down] - phi[up]
     with np.errstate(divide="ignore", invalid="ignore"):

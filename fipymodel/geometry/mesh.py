@@ -1,12 +1,14 @@
 """The masked rectangular grid: a FiPy mesh holding only the medium's cells.
 
 A uniform grid of spacing ``h = 1 / n`` covers the rectangle
-``[-L, L] x [0, H]``; a cell is kept when its centre lies strictly inside the
-medium (the shape's ``contains``: a ``Funnel`` or a ``Polygon``, or a user
-predicate).  Only the kept cells become a FiPy ``Mesh2D`` (no
-penalised full grid).  Its exterior faces are split into named sets:
-``inlet`` (y = H), ``outlet`` (y = 0) and ``walls`` (everything else,
-stair-step faces included).
+``[-L, L] x [0, H]`` of a plane section, or ``[0, L] x [0, H]``, the half
+section of an axisymmetric one (x the radius); a cell is kept when its centre
+lies strictly inside the medium (the shape's ``contains``: a ``Funnel`` or a
+``Polygon``, or a user predicate).  Only the kept cells become a FiPy
+``Mesh2D`` (no penalised full grid; a ``CylindricalMesh2D``, its areas and
+volumes weighted by the radius, for the half section).  Its exterior faces are
+split into named sets: ``inlet`` (y = H), ``outlet`` (y = 0), ``axis`` (x = 0
+of a half section) and ``walls`` (everything else, stair-step faces included).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import fipy
 from scipy import ndimage
 from fipy.meshes.mesh2D import Mesh2D
 
+from fipymodel.geometry.cylindrical import CylindricalMesh2D
 from fipymodel.geometry.polygon import Polygon
 from fipymodel.geometry.shapes import Funnel, GeometryError
 from fipymodel.geometry.gridcheck import (MIN_OUTLET_CELLS, GridRepresentation,
@@ -42,6 +45,8 @@ class MaskedGrid:
     mask : (ny, nx) bool, True for the medium's cells.
     cell_index : (ncells,) flat full-grid index ``j * nx + i`` of each kept cell.
     inlet, outlet, walls : FiPy face masks (exterior faces).
+    axis : FiPy face mask of the axis (x = 0) of a half section; no face when plane.
+    geometry : "plane" or "axisymmetric".
     representation : the represented widths and heights of the funnel
         (``gridcheck.GridRepresentation``) or the polygon's outlet
         (``gridcheck.PolygonRepresentation``); None for a user mask.
@@ -60,6 +65,12 @@ class MaskedGrid:
     outlet: object
     walls: object
     representation: GridRepresentation | PolygonRepresentation | None = None
+    axis: object = None
+    geometry: str = "plane"
+
+    @property
+    def axisymmetric(self) -> bool:
+        return self.geometry == "axisymmetric"
 
     @property
     def number_of_cells(self) -> int:
@@ -86,16 +97,17 @@ class MaskedGrid:
 
 def build_grid(geometry: Funnel | Polygon, n: int,
                inside: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
-               linear_solver: str = "auto") -> MaskedGrid:
+               linear_solver: str = "auto", kind: str = "plane") -> MaskedGrid:
     """Build the masked grid of ``geometry`` at ``n`` cells per unit length.
 
     Parameters
     ----------
     geometry : the crusher shape (``Funnel`` or ``Polygon``); its rectangle
-        ``[-L, L] x [0, H]`` is gridded.
+        ``[-L, L] x [0, H]`` is gridded (``[0, L] x [0, H]`` when axisymmetric).
     n : cells per unit length (paper: n = 200, h = 0.005).
     inside : optional predicate ``inside(x, y) -> bool array`` replacing
         ``geometry.contains`` (any other mask of the rectangle).
+    kind : "plane" or "axisymmetric" (the half section, x the radius).
 
     Any n that fits the rectangle is built; a ``Scene`` refuses the n that
     misrepresent the funnel (``gridcheck.check_grid``).  Raises
@@ -108,14 +120,16 @@ def build_grid(geometry: Funnel | Polygon, n: int,
     if n < 4:
         raise GeometryError(f"grid parameter n={n} must be at least 4")
     h = 1.0 / n
-    nx = full_grid_size(2 * geometry.L, n, "2L")
+    half = kind == "axisymmetric"
+    nx = full_grid_size(geometry.L, n, "L") if half else full_grid_size(2 * geometry.L, n, "2L")
     ny = full_grid_size(geometry.H, n, "H")
     representation = None
     if inside is None:
         representation = check_outlet_cells(geometry, n)
         inside = geometry.contains
     check_memory(0, n, rectangle_cells=nx * ny)           # before the mask and FiPy's grid
-    xc = -geometry.L + (np.arange(nx) + 0.5) * h
+    left = 0.0 if half else -geometry.L
+    xc = left + (np.arange(nx) + 0.5) * h
     yc = (np.arange(ny) + 0.5) * h
     X, Y = np.meshgrid(xc, yc)
     mask = np.asarray(inside(X, Y), dtype=bool)
@@ -136,22 +150,24 @@ def build_grid(geometry: Funnel | Polygon, n: int,
     used_vertices, new_face_vertices = np.unique(face_vertices, return_inverse=True)
     new_face_vertices = new_face_vertices.reshape(face_vertices.shape)
     vertex_coords = np.asarray(full.vertexCoords)[:, used_vertices].copy()
-    vertex_coords[0] -= geometry.L
+    vertex_coords[0] += left
 
-    mesh = Mesh2D(vertex_coords, new_face_vertices, new_cell_faces)
+    mesh = (CylindricalMesh2D if half else Mesh2D)(vertex_coords, new_face_vertices,
+                                                    new_cell_faces)
 
-    fy = np.asarray(mesh.faceCenters[1])
+    fx, fy = np.asarray(mesh.faceCenters)
     exterior = np.asarray(mesh.exteriorFaces)
     tol = 1e-9 * h
     inlet_mask = exterior & (np.abs(fy - geometry.H) < tol)
     outlet_mask = exterior & (np.abs(fy) < tol)
-    walls_mask = exterior & ~inlet_mask & ~outlet_mask
+    axis_mask = exterior & (np.abs(fx) < tol) & ~inlet_mask & ~outlet_mask & half
+    walls_mask = exterior & ~inlet_mask & ~outlet_mask & ~axis_mask
     as_faces = lambda m: fipy.FaceVariable(mesh=mesh, value=m, rank=0) > 0.5
 
     return MaskedGrid(mesh=mesh, n=int(n), h=h, nx=nx, ny=ny, x=xc, y=yc, mask=mask,
                       cell_index=keep, inlet=as_faces(inlet_mask),
                       outlet=as_faces(outlet_mask), walls=as_faces(walls_mask),
-                      representation=representation)
+                      representation=representation, axis=as_faces(axis_mask), geometry=kind)
 
 
 def check_connected(mask: np.ndarray, h: float) -> None:

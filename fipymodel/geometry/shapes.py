@@ -21,14 +21,20 @@ import math
 import warnings
 from dataclasses import dataclass
 
-from fipymodel.parameter import VERTICES, Parameter, ParameterError, number, used_by
+from fipymodel.parameter import VERTICES, Parameter, ParameterError, choice, number, used_by
 
-__all__ = ["Funnel", "GeometryError", "GEOMETRY_PARAMETERS", "ScalingWarning",
+__all__ = ["Funnel", "GeometryError", "GEOMETRIES", "GEOMETRY_PARAMETERS", "ScalingWarning",
            "SCALING_TOLERANCE", "channel_height", "check_scaling"]
 
 #: the shape's parameters (docs/model.md section 3; the defaults have 45 degree walls)
+#: the two kinds of section: a plane crusher (a slot, per unit depth) or a round one
+GEOMETRIES = ("plane", "axisymmetric")
+
 GEOMETRY_PARAMETERS = used_by(
     "geometry",
+    choice("geometry", GEOMETRIES, "plane",
+           "plane section (flows and forces per length of depth) or axisymmetric: x is the "
+           "radius r >= 0, the grid covers the half section 0 <= r <= L about the axis r = 0"),
     number("H", float, 1.0, 0.0, 1e3, "total height", low_open=True),
     number("L", float, 0.5, 0.0, 1e3, "half-width of the channel", low_open=True),
     number("L0", float, 0.2, 0.0, 1e3, "outlet half-width (L0 = L: straight channel)",

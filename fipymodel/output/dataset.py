@@ -138,8 +138,12 @@ def _dataset(model, state, solver_attrs: dict, history: str | None = None) -> xr
                     {"long_name": "where the medium is", "units": "1",
                      "flag_values": np.array([0, 1], dtype=np.int8),
                      "flag_meanings": "outside_medium inside_medium"})
-    coords = {"x": ("x", grid.x, {"long_name": "horizontal position", "units": "1",
-                                  "description": "x / H of the cell centre (0 on the axis)"}),
+    x_meta = ({"long_name": "radius", "units": "1",
+               "description": "r / H of the cell centre (the half section, 0 on the axis)"}
+              if grid.axisymmetric else
+              {"long_name": "horizontal position", "units": "1",
+               "description": "x / H of the cell centre (0 on the axis)"})
+    coords = {"x": ("x", grid.x, x_meta),
               "y": ("y", grid.y, {"long_name": "height", "units": "1",
                                   "description": "y / H of the cell centre (0 at the outlet)"})}
     faces, face_coords = boundary_variables(model, state)

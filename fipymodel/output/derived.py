@@ -9,7 +9,8 @@
 Every result stores what these need on face dimensions (written by
 :func:`boundary_variables`): the Rhie-Chow volume fluxes through the inlet
 and outlet faces (``inlet_flux`` into the medium, ``outlet_flux`` out of it,
-per unit depth), and on the wall faces the pressure as the solver
+per unit depth; through the full turn 2 pi r_f h of each ring face of an
+axisymmetric crusher), and on the wall faces the pressure as the solver
 extrapolates it (``1.5 p_P - 0.5 p_Q``), the traction of
 ``fipymodel.balances.traction`` and the outward normals.  The functions work
 on single results, transients (a ``time`` dimension) and studies (sweep
@@ -37,8 +38,10 @@ HEADLINE = {
     "mass_balance_error": ("|inflow - outflow| / max(inflow, outflow)", "1"),
     "outlet_mean_J": ("flux-weighted mean microinertia at the outlet", "1"),
     "outlet_mean_T": ("flux-weighted mean temperature rise at the outlet", "1"),
-    "wall_force_x": ("x-force of the medium on the walls (per unit depth)", "1"),
-    "wall_force_y": ("y-force of the medium on the walls (per unit depth)", "1"),
+    "wall_force_x": ("x-force of the medium on the walls (per unit depth; 0 by symmetry "
+                     "for an axisymmetric crusher)", "1"),
+    "wall_force_y": ("y-force of the medium on the walls (per unit depth, or the full "
+                     "turn of an axisymmetric crusher)", "1"),
     "dissipated_power": ("dissipated power, integral of Phi over the medium", "1"),
     "max_p": ("largest pressure in the medium", "1"),
     "min_J": ("smallest microinertia in the medium", "1"),
@@ -54,23 +57,32 @@ def _meta(long_name: str, units: str = "1") -> dict:
     return {"long_name": long_name, "units": units}
 
 
+def full_turn(ds_or_grid) -> float:
+    """2 pi for an axisymmetric result or grid (FiPy's areas and volumes are per radian),
+    1 for a plane one."""
+    kind = (ds_or_grid.attrs.get("geometry", "plane") if hasattr(ds_or_grid, "attrs")
+            else ds_or_grid.geometry)
+    return 2 * np.pi if kind == "axisymmetric" else 1.0
+
+
 def boundary_variables(model, state) -> dict:
     """Face variables and coordinates of one state (see the module docstring):
     ``(data_vars, coords)`` for ``xr.Dataset``."""
     disc, ops = model.disc, model.disc.ops
+    turn = full_turn(model.grid)
     centres = np.asarray(disc.mesh.faceCenters)
     inlet = np.flatnonzero(np.asarray(model.grid.inlet, dtype=bool) & ops.open)
     out = np.flatnonzero(np.asarray(model.grid.outlet, dtype=bool) & ops.open)
     inlet, out = inlet[np.argsort(centres[0, inlet])], out[np.argsort(centres[0, out])]
-    walls = np.flatnonzero(ops.wall)
+    walls = np.flatnonzero(ops.wall & ~np.asarray(model.grid.axis, dtype=bool))
     t = traction(model.flow, state)
     on_wall = -t.total[:, walls]                 # force per area of the medium on the wall
     n = ops.normals[:, walls]
     tangent = _downstream_tangent(n, centres[0, walls])
     data = {
-        "inlet_flux": ("inlet_face", -state.flux[inlet],
+        "inlet_flux": ("inlet_face", -turn * state.flux[inlet],
                        _meta("volume flux into the medium through the inlet face")),
-        "outlet_flux": ("outlet_face", state.flux[out],
+        "outlet_flux": ("outlet_face", turn * state.flux[out],
                         _meta("volume flux out of the medium through the outlet face")),
         "wall_p": ("wall_face", t.pressure[walls],
                    _meta("pressure on the wall face (the solver's extrapolation)")),
@@ -82,7 +94,9 @@ def boundary_variables(model, state) -> dict:
                               _meta("tangential force per area of the medium on the wall, "
                                         "positive down (vertical faces) or towards x = 0 "
                                         "(horizontal faces)")),
-        "wall_length": ("wall_face", ops.areas[walls], _meta("length of the wall face")),
+        "wall_length": ("wall_face", turn * ops.areas[walls],
+                        _meta("area of the wall face: its length per unit depth (plane), "
+                              "2 pi r h (axisymmetric)")),
         "wall_normal_x": ("wall_face", n[0], _meta("outward normal of the medium, x")),
         "wall_normal_y": ("wall_face", n[1], _meta("outward normal of the medium, y")),
     }
@@ -125,9 +139,12 @@ def outlet(ds: xr.Dataset) -> xr.Dataset:
     F, x = ds["outlet_flux"], ds["outlet_x"]
     h = float(np.diff(ds["x"].values[:2])[0])
     rate = F.sum("outlet_face")
+    round_ = full_turn(ds) != 1.0
+    width = 2 * h * x.size if round_ else h * x.size
     out = {"outflow_rate": (rate, HEADLINE["outflow_rate"]),
-           "width": (xr.DataArray(h * x.size), ("width of the outlet on the grid", "1")),
-           "centre": (x.mean("outlet_face"), ("x of the outlet's centre", "1"))}
+           "width": (xr.DataArray(width), ("width (diameter) of the outlet on the grid", "1")),
+           "centre": (xr.zeros_like(x.mean("outlet_face")) if round_ else x.mean("outlet_face"),
+                      ("x of the outlet's centre", "1"))}
     bottom = ds.isel(y=0)
     for name in transported_fields(ds):
         c = bottom[name].sel(x=x, method="nearest")
@@ -139,13 +156,16 @@ def outlet(ds: xr.Dataset) -> xr.Dataset:
 
 def wall(ds: xr.Dataset) -> xr.Dataset:
     """Wall pressure, shear stress and traction per wall face, and the total
-    force of the medium on the walls ``force = -sum_f t_f A_f`` (per unit depth)."""
+    force of the medium on the walls ``force = -sum_f t_f A_f`` (per unit depth; for an
+    axisymmetric crusher the axial force over the full turn, the radial parts cancelling)."""
     _require(ds, ("wall_p", "wall_traction_x", "wall_length"), "fm.wall")
     A = ds["wall_length"]
+    radial = 0.0 if full_turn(ds) != 1.0 else 1.0
     out = {"p": (ds["wall_p"], None), "shear_stress": (ds["wall_shear_stress"], None),
            "traction_x": (ds["wall_traction_x"], None),
            "traction_y": (ds["wall_traction_y"], None),
-           "force_x": ((ds["wall_traction_x"] * A).sum("wall_face"), HEADLINE["wall_force_x"]),
+           "force_x": (radial * (ds["wall_traction_x"] * A).sum("wall_face"),
+                       HEADLINE["wall_force_x"]),
            "force_y": ((ds["wall_traction_y"] * A).sum("wall_face"), HEADLINE["wall_force_y"])}
     return _collect(out, "the walls")
 
@@ -160,7 +180,8 @@ def balance(ds: xr.Dataset) -> xr.Dataset:
            "mass_balance_error": (abs(inflow - outflow) / scale, HEADLINE["mass_balance_error"])}
     if "Phi" in ds:
         h = float(np.diff(ds["x"].values[:2])[0])
-        out["dissipated_power"] = (ds["Phi"].sum(("y", "x")) * h * h,
+        volume = h * h * (full_turn(ds) * ds["x"] if full_turn(ds) != 1.0 else 1.0)
+        out["dissipated_power"] = ((ds["Phi"] * volume).sum(("y", "x")),
                                    HEADLINE["dissipated_power"])
     return _collect(out, "the medium's balances")
 

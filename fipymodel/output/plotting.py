@@ -111,17 +111,22 @@ def _outline(attrs) -> np.ndarray | None:
         vertices = Polygon.vertices_from_text(str(attrs.get("shape", "none")))
     except (TypeError, ValueError):
         return None
+    half = str(attrs.get("geometry", "plane")) == "axisymmetric"
     if vertices is not None:
-        return np.array(vertices + vertices[:1], dtype=float)
+        outline = np.array(vertices + vertices[:1], dtype=float)
+        return np.column_stack([np.maximum(outline[:, 0], 0.0), outline[:, 1]]) if half else outline
     try:
         g = Funnel(H=float(attrs["H"]), L=float(attrs["L"]), L0=float(attrs["L0"]),
                    H1=float(attrs["H1"]))
     except (KeyError, TypeError, ValueError, GeometryError):
         return None
+    left = 0.0 if half else None            # the half section ends on the axis r = 0
     if g.is_channel:
         points = [(-g.L, 0), (g.L, 0), (g.L, g.H), (-g.L, g.H)]
     else:
         points = [(-g.L0, 0), (g.L0, 0), (g.L, g.H2), (g.L, g.H), (-g.L, g.H), (-g.L, g.H2)]
+    if left is not None:
+        points = [(0.0, 0)] + [(x, y) for x, y in points if x > 0] + [(0.0, g.H)]
     return np.array(points + points[:1], dtype=float)
 
 

@@ -124,6 +124,14 @@ class Scene(_SceneFields):
                 f"eta_star={self.eta_star} is below eta0={self.eta0}: eta0 is the minimum "
                 "viscosity (coarse grains) and eta_star the maximum (ground) in paper eq. 2.8; "
                 "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
+        if self.geometry == "axisymmetric" and self.kappa > 0:
+            raise ParameterError(
+                f"geometry='axisymmetric' with the spin balance (kappa={self.kappa} > 0) is not "
+                "implemented: the azimuthal spin's -gamma omega / r^2 term and its coupling "
+                "are missing; use geometry='plane', or kappa=0")
+        if self.geometry == "axisymmetric" and self.domain == "cavity":
+            raise ParameterError("domain='cavity' is a plane lid-driven box; it has no "
+                                 "axisymmetric form: use geometry='plane'")
         if self.kappa > 0 and self.gamma <= 0:
             raise ParameterError(f"gamma={self.gamma} must be > 0 when kappa={self.kappa} > 0: "
                                  "the spin balance needs a spin-gradient viscosity")
@@ -145,14 +153,14 @@ class Scene(_SceneFields):
                                      "(fm.Scene(..., J_field=lambda x, y: ...)); it cannot be "
                                      "given as a number or in a scene file")
         self._check_shape()
-        geometry = self.geometry  # validates the shape
+        section = self.section  # validates the shape
         unused = self.unused_parameters()
         if unused:
             warnings.warn(UnusedParameterWarning(
                 "; ".join(f"{name}={getattr(self, name)!r} has no effect: {why}"
                           for name, why in unused.items())), stacklevel=3)
         if self.mask is None:
-            check_grid(geometry, self.n, allow_inexact=self.allow_inexact_grid)
+            check_grid(section, self.n, allow_inexact=self.allow_inexact_grid)
 
     def _check_shape(self):
         """wall_angle derives H1; a polygon replaces L0 and H1 (a non-default value given
@@ -204,8 +212,9 @@ class Scene(_SceneFields):
         return out
 
     @property
-    def geometry(self) -> Funnel | Polygon:
-        """The shape: the polygon ``shape`` when given, else the funnel of H, L, L0, H1."""
+    def section(self) -> Funnel | Polygon:
+        """The shape of the section (plane; the half section x >= 0 of an axisymmetric
+        crusher): the polygon ``shape`` when given, else the funnel of H, L, L0, H1."""
         if self.shape is not None:
             return Polygon(self.shape, H=self.H, L=self.L)
         return Funnel(H=self.H, L=self.L, L0=self.L0, H1=self.H1)
@@ -349,6 +358,23 @@ SCENES: dict[str, Scene] = {
                           "J/(kg K), dT = 10 K), beta = 1 (eta falls by e per 10 K)"),
         Scene(name="funnel-newtonian", viscosity="constant", grinding="none", inertia=False,
               eta0=1.0, description="funnel, constant viscosity eta0 = 1, Stokes, no grinding"),
+        Scene(name="pipe", geometry="axisymmetric", L0=0.5, H1=1.0, viscosity="constant",
+              grinding="none", inertia=False, eta0=1.0,
+              description="straight pipe of radius L, constant viscosity, Stokes: "
+                          "Hagen-Poiseuille flow vy = -S (L^2 - r^2) / (4 eta)"),
+        Scene(name="pipe-thermal", geometry="axisymmetric", L0=0.5, H1=1.0,
+              viscosity="constant", grinding="none", inertia=False, eta0=1.0, energy=True,
+              thermal_inlet="zero-gradient",
+              description="straight pipe of radius L heated by its dissipation (Pe = 100, "
+                          "Ec = 1, beta = 0): T = Pe Ec S^2 (L^4 - r^4) / (64 eta) exactly"),
+        Scene(name="cone-crusher", geometry="axisymmetric",
+              description="the paper's funnel section revolved about its axis: a conical "
+                          "crusher of radius L, outlet radius L0, the paper's laws and "
+                          "calibrated eta0 = 0.01, eta_star = 0.1"),
+        Scene(name="cone-crusher-startup", geometry="axisymmetric", transient=True,
+              t_end=120.0, snapshots=(0.00105, 0.0525, 0.105, 105.0, 120.0),
+              description="transient start-up of the conical crusher from empty, at the "
+                          "paper scene's snapshot times"),
         Scene(name="cavity", domain="cavity", L0=0.5, H1=1.0, g=0.0, viscosity="constant",
               grinding="none", eta0=0.01, n=64,
               description="lid-driven unit square, lid speed 1 in +x, Re = 1/eta0 = 100"),

@@ -87,6 +87,7 @@ class _Sweep:
         self.variant, self.alpha_u, self.alpha_p = variant, alpha_u, alpha_p
         self.report = report
         self.momentum_solver = DirectSolver()
+        self.radial_solver = DirectSolver()       # vx of an axisymmetric section (hoop term)
         self.correction = _PressureCorrection(self.disc)
         self.transport = transport_solver()
         #: momentum coefficients frozen: constant viscosity, no inertia (the
@@ -99,7 +100,7 @@ class _Sweep:
         t0 = time.perf_counter()
         self.eta_face = self.flow.eta_face(state)
         if not (self.frozen and self.mom is not None):
-            self.mom = self.disc.momentum(state, self.flow.diffusion_face(self.eta_face))
+            self.mom = self.flow.momentum(state, self.eta_face)
         self.D = self.disc.face_D(self.mom.a_p)
         state.flux = self.disc.face_flux(state, self.D)
         lin = self.flow.residuals_of(state, self.mom, self.eta_face)
@@ -131,7 +132,10 @@ class _Sweep:
         self.report.timings.add("assembly", time.perf_counter() - t0)
         if not (self.frozen and self.momentum_solver.factorizations):
             self.momentum_solver.factorize(mom.A + sp.diags(extra))
-        star = State({"vx": self.momentum_solver.solve(bx), "vy": self.momentum_solver.solve(by),
+            if mom.hoop is not None:      # the radial equation has a diagonal of its own
+                self.radial_solver.factorize(mom.matrix(0) + sp.diags(extra))
+        radial = self.momentum_solver if mom.hoop is None else self.radial_solver
+        star = State({"vx": radial.solve(bx), "vy": self.momentum_solver.solve(by),
                       "p": state["p"]}, state.flux)
         return star, dc_cell, dc_face
 

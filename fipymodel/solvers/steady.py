@@ -158,7 +158,7 @@ def _coarse_start(model, strategy: SteadyStrategy):
     """Solve on the coarse levels, coarsest first: the interpolated first guess
     and the levels as ``(CoarseLevel, report or None)``."""
     scene = model.scene
-    ns = coarse_levels(scene.geometry, scene.n, scene.mask is not None)
+    ns = coarse_levels(scene.section, scene.n, scene.mask is not None)
     tol = strategy.tolerances.at_least(COARSE_TOLERANCE)
     # a named iterative solver is for the requested grid; a coarse level takes auto's
     # choice for its size (direct where it fits, and faster on small grids: paper

@@ -25,6 +25,7 @@ from fipymodel.balances.transport import TransportBalance
 from fipymodel.geometry.memory import iterative_path
 from fipymodel.geometry.gridcheck import ResolutionWarning
 from fipymodel.geometry.mesh import build_grid
+from fipymodel.balances.feed import prescribed_cuts
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.laws.production import production_law
 from fipymodel.laws.viscosity import (THERMAL_FIELDS, VISCOSITY_FIELDS, viscosity_law,
@@ -159,9 +160,19 @@ class Model:
             wall_velocity = np.array([lid.astype(float), np.zeros(mesh.numberOfFaces)])
         wall_velocity, body_force, open_faces = (
             f(grid) if callable(f) else f for f in (wall_velocity, body_force, open_faces))
+        cuts = prescribed_cuts(scene, grid, np.asarray(mesh.faceNormals),
+                               np.asarray(mesh.scaledFaceAreas))
+        if cuts is not None:
+            if wall_velocity is not None or open_faces is not None:
+                raise ValueError("a scene that prescribes a cut's velocity takes no "
+                                 "wall_velocity or open_faces hooks")
+            open_faces = (np.asarray(grid.inlet) | np.asarray(grid.outlet)) & ~cuts.faces
+            wall_velocity = cuts.velocity
+        self.cuts = cuts
         return FlowDiscretization(grid, g=scene.g, p_open=p_open, inertia=scene.inertia,
                                   wall_velocity=wall_velocity, open_faces=open_faces,
-                                  body_force=body_force)
+                                  body_force=body_force,
+                                  cut_faces=None if cuts is None else cuts.faces)
 
     @staticmethod
     def _compact(scene: Scene, grid) -> bool:

@@ -35,13 +35,15 @@ from typing import Any, Iterable
 
 import numpy as np
 
-__all__ = ["Parameter", "ParameterError", "FLOATS", "VERTICES", "choice", "is_finite_number",
+__all__ = ["Parameter", "ParameterError", "FLOATS", "TEXTS", "VERTICES", "choice", "is_finite_number",
            "named_numbers", "number", "parameter_docs", "parameter_table", "switch", "used_by"]
 
 #: ``kind`` of a parameter holding a tuple of numbers (each within low, high)
 FLOATS = tuple[float, ...]
 #: ``kind`` of a parameter holding points ``((x, y), ...)`` (a polygon's vertices)
 VERTICES = tuple[tuple[float, float], ...]
+#: ``kind`` of a parameter holding expression texts (a prescribed velocity ``[vx, vy]``)
+TEXTS = tuple[str, ...]
 
 
 class ParameterError(ValueError):
@@ -63,7 +65,8 @@ class Parameter:
     kind : type or tuple
         ``float``, ``int``, ``bool``, a tuple of allowed strings,
         :data:`FLOATS` (a tuple of numbers, each within ``low``, ``high``) or
-        :data:`VERTICES` (a tuple of ``(x, y)`` pairs of finite numbers).
+        :data:`VERTICES` (a tuple of ``(x, y)`` pairs of finite numbers) or
+        :data:`TEXTS` (a tuple of non-empty texts, e.g. expressions).
     default
         The value when none is given (checked like any other value).
     optional : bool
@@ -104,9 +107,9 @@ class Parameter:
         if not self.name.isidentifier():
             raise ParameterError(f"parameter name {self.name!r} must be a Python identifier")
         numeric = self.kind in (float, int) or self.is_floats or self.is_vertices
-        if not (numeric or self.kind is bool or self.is_choice):
+        if not (numeric or self.kind is bool or self.is_choice or self.is_texts):
             raise ParameterError(f"parameter {self.name}: kind={self.kind!r} must be float, int, "
-                                 "bool, FLOATS, VERTICES or a tuple of allowed strings")
+                                 "bool, FLOATS, VERTICES, TEXTS or a tuple of allowed strings")
         if numeric != bool(self.unit):
             raise ParameterError(f"parameter {self.name}: unit={self.unit!r}; a number declares "
                                  "its unit ('1' if dimensionless), a switch or a choice none")
@@ -130,6 +133,11 @@ class Parameter:
         return self.kind == VERTICES
 
     @property
+    def is_texts(self) -> bool:
+        """True for a parameter that takes a tuple of texts (:data:`TEXTS`)."""
+        return self.kind == TEXTS
+
+    @property
     def is_choice(self) -> bool:
         """True for a parameter that takes one of a tuple of strings."""
         kind = self.kind
@@ -138,7 +146,7 @@ class Parameter:
     @property
     def annotation(self):
         """The Python type of the value (the Scene field's annotation)."""
-        if self.is_floats or self.is_vertices:
+        if self.is_floats or self.is_vertices or self.is_texts:
             kind = self.kind
         elif self.is_choice:
             kind = str | collections.abc.Callable if self.callable_ok else str
@@ -153,6 +161,8 @@ class Parameter:
             text = "tuple of float"
         elif self.is_vertices:
             text = "tuple of (x, y)"
+        elif self.is_texts:
+            text = "tuple of str"
         elif self.is_choice:
             text = "{" + ", ".join(repr(k) for k in self.kind) + "}"
             text += (" or expression" * self.expression_ok) + (" or callable" * self.callable_ok)
@@ -169,6 +179,8 @@ class Parameter:
             text = "true or false"
         elif self.is_vertices:
             text = "a list of [x, y] pairs of finite numbers"
+        elif self.is_texts:
+            text = "a list of expression texts"
         else:
             return "each in " + self._interval() if self.is_floats else self._range()
         return text + self._none_text()
@@ -191,6 +203,12 @@ class Parameter:
             return None
         if self.is_vertices:
             return self._check_vertices(value)
+        if self.is_texts:
+            if (isinstance(value, (str, bytes)) or not isinstance(value, collections.abc.Sequence)
+                    or not all(isinstance(v, str) and v.strip() for v in value) or not value):
+                raise ParameterError(f"parameter {self.name}={value!r} must be "
+                                     f"{self.describe_range()}, e.g. [\"0\", \"-1\"]")
+            return tuple(v.strip() for v in value)
         if self.is_choice:
             if callable(value) and self.callable_ok:
                 return value
@@ -264,6 +282,13 @@ class Parameter:
         text = text.strip()
         if self.optional and text.lower() == "none":
             return None
+        if self.is_texts:
+            try:
+                return self.check(json.loads(text))
+            except json.JSONDecodeError as exc:
+                raise ParameterError(f"parameter {self.name}={text!r} must be "
+                                     f"{self.describe_range()}, written [\"vx\", \"vy\"] "
+                                     f"({exc.msg} at character {exc.pos})") from None
         if self.is_vertices:
             try:
                 points = json.loads(text)

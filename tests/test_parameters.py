@@ -30,6 +30,7 @@ NOT_PARAMETERS = {"name", "description", "user_parameters", "dimensional", "J_fi
 #: (the paper's steady scene at n = 50)
 PAPER_DEFAULTS = dict(
     g=0.907, alpha=1.575, J0=20.0, eta0=0.01, eta_star=0.1, lam=0.125, p0=0.0,
+    inlet_velocity=None, outlet_velocity=None, feed_rate=None, feed_profile="uniform",
     geometry="plane", H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
     kappa=0.0, gamma=0.0, s=0.0, spin_walls="zero", spin_inlet="zero",
@@ -220,7 +221,8 @@ def test_a_balance_declares_its_parameters_and_the_table_holds_them(balance):
     assert balance.parameters
     for p in balance.parameters:
         assert PARAMETERS[p.name] is p and p.used_by == balance.name, p.name
-    expected = {"flow": ["g", "p0", "inertia", "domain", "viscosity", "eta0", "eta_star", "lam"],
+    expected = {"flow": ["g", "p0", "inertia", "domain", "viscosity", "eta0", "eta_star", "lam",
+                         "inlet_velocity", "outlet_velocity", "feed_rate", "feed_profile"],
                 "microinertia": ["grinding", "alpha", "J0", "scheme"],
                 "spin": ["kappa", "gamma", "s", "spin_walls", "spin_inlet"],
                 "energy": ["energy", "Pe", "Ec", "beta", "thermal_inlet", "thermal_walls",

@@ -62,15 +62,14 @@ class EnergyBalance(ScalarTransportBalance):
         self.inlet, self.walls, self.scheme = inlet, walls, scheme
         self.dissipation = Dissipation(disc, spin, gamma)
         mesh, ops = disc.mesh, disc.ops
-        inlet_faces = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
-        outlet_faces = np.asarray(disc.grid.outlet, dtype=bool) & ops.open
+        inlet_faces, outlet_faces = disc.inlet_faces, disc.outlet_faces
         fixed = inlet_faces & (inlet == "fixed")
         if walls == "isothermal":
-            fixed = fixed | ops.wall
+            fixed = fixed | disc.wall_faces
         zero_gradient = outlet_faces | (inlet_faces & (inlet == "zero-gradient"))
         var = fipy.CellVariable(mesh=mesh, name="T")
         values = np.zeros(ops.nf) if wall_value is None else np.where(
-            ops.wall, np.asarray(wall_value, dtype=float), 0.0)
+            disc.wall_faces, np.asarray(wall_value, dtype=float), 0.0)
         constrain_faces(var, values, fixed, zero_gradient)
         #: T on the faces where it is prescribed (inflow and TVD gradients)
         self.boundary_value = np.where(fixed, values, np.nan)
@@ -115,7 +114,7 @@ class EnergyBalance(ScalarTransportBalance):
     def diagnostics(self, state: State) -> dict[str, float]:
         """Outlet mean temperature (flux-weighted), max T and the dissipated power int Phi dV."""
         ops = self.disc.ops
-        outlet = np.asarray(self.disc.grid.outlet, dtype=bool) & ops.open
+        outlet = self.disc.outlet_faces
         F = state.flux[outlet]
         T_out = state["T"][ops.id0[outlet]]
         phi = self.dissipation.value(state, self.flow.eta_cell(state))

@@ -334,14 +334,22 @@ class FlowBalance(Balance):
 
     def boundary_conditions(self) -> list[str]:
         disc = self.disc
+        cut = {name: bool(np.any(disc.cut_faces & np.asarray(getattr(disc.grid, name), bool)))
+               for name in ("inlet", "outlet")}
+        prescribed = "velocity prescribed (the scene's {}), zero normal pressure gradient"
+        out = []
         if disc.closed:
-            out = ["closed domain: pressure fixed by its zero mean (Lagrange multiplier)"]
-            if np.any(disc.wall_velocity):
+            out.append("closed domain: pressure fixed by its zero mean (Lagrange multiplier)")
+            if np.any(disc.wall_velocity) and not any(cut.values()):
                 out.append("lid y = H: vx = 1, vy = 0")
-        else:
-            p0 = float(np.max(disc.p_open))
-            out = [f"inlet: p = p0 = {p0:g}, zero-gradient velocity",
-                   "outlet: p = 0, zero-gradient velocity"]
+        if cut["inlet"]:
+            out.append("inlet: " + prescribed.format("inlet_velocity or feed_rate"))
+        elif not disc.closed:
+            out.append(f"inlet: p = p0 = {float(np.max(disc.p_open)):g}, zero-gradient velocity")
+        if cut["outlet"]:
+            out.append("outlet: " + prescribed.format("outlet_velocity"))
+        elif not disc.closed:
+            out.append("outlet: p = 0, zero-gradient velocity")
         out = out + ["walls: no slip"]
         if self.radius is not None:
             out.append("axis r = 0: symmetry (its faces have zero area: no flux of anything; "

@@ -83,11 +83,16 @@ class FlowDiscretization:
     A closed domain (no open face) fixes the pressure by its zero mean.
     body_force : optional (2, ncells) extra force per unit volume (manufactured
         solutions).
+    cut_faces : inlet and outlet faces whose velocity is prescribed (a feed): walls
+        for the velocity and the pressure (``wall_velocity`` holds their values), but
+        inlet and outlet faces for the transported fields (:attr:`inlet_faces`,
+        :attr:`outlet_faces`, :attr:`wall_faces`).
     """
 
     def __init__(self, grid: MaskedGrid, *, g: float, p_open: np.ndarray,
                  wall_velocity: np.ndarray | None = None, inertia: bool = True,
-                 open_faces=None, body_force: np.ndarray | None = None):
+                 open_faces=None, body_force: np.ndarray | None = None,
+                 cut_faces: np.ndarray | None = None):
         self.grid = grid
         mesh = grid.mesh
         self.mesh = mesh
@@ -96,6 +101,13 @@ class FlowDiscretization:
         open_faces = np.asarray(open_faces, dtype=bool)
         walls = np.asarray(mesh.exteriorFaces, dtype=bool) & ~open_faces
         self.ops = ops = FaceOperators(mesh, walls, open_faces)
+        self.cut_faces = (np.zeros(ops.nf, dtype=bool) if cut_faces is None
+                          else np.asarray(cut_faces, dtype=bool) & ops.wall)
+        #: where the transported fields enter and leave (open or prescribed-velocity
+        #: faces), and their walls
+        self.inlet_faces = np.asarray(grid.inlet, dtype=bool) & (ops.open | self.cut_faces)
+        self.outlet_faces = np.asarray(grid.outlet, dtype=bool) & (ops.open | self.cut_faces)
+        self.wall_faces = ops.wall & ~self.cut_faces
         self.g = float(g)
         self.inertia = bool(inertia)
         self.nc = ops.nc
@@ -332,6 +344,4 @@ class FlowDiscretization:
     # -- diagnostics --------------------------------------------------------
     def boundary_flow_rates(self, flux: np.ndarray):
         """(inflow, outflow) volume rates through the open faces (>= 0)."""
-        inlet = np.asarray(self.grid.inlet, dtype=bool)
-        outlet = np.asarray(self.grid.outlet, dtype=bool)
-        return float(-flux[inlet].sum()), float(flux[outlet].sum())
+        return float(-flux[self.inlet_faces].sum()), float(flux[self.outlet_faces].sum())

@@ -71,9 +71,9 @@ class SpinCoupling:
         self.walls = walls
         ops = disc.ops
         # only open faces are inlet or outlet: in a closed box they are walls
-        inlet_faces = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
+        inlet_faces = disc.inlet_faces
         #: faces where omega has zero normal gradient (the rest: a prescribed value)
-        self.zero_gradient = (np.asarray(disc.grid.outlet, dtype=bool) & ops.open) | (
+        self.zero_gradient = disc.outlet_faces | (
             inlet_faces if inlet == "zero-gradient" else np.zeros_like(inlet_faces))
         #: faces where omega = 0 is prescribed as inflow value (the zero inlet)
         self.inflow = np.where(inlet_faces & ~self.zero_gradient, 0.0, np.nan)

@@ -85,8 +85,7 @@ class TransportBalance(ScalarTransportBalance):
                                          f"negative (down to {self.gamma.min():.4g}); it must "
                                          "be >= 0")
         var = fipy.CellVariable(mesh=mesh, name=d.name)
-        inlet = np.asarray(disc.grid.inlet, dtype=bool) & ops.open
-        outlet = np.asarray(disc.grid.outlet, dtype=bool) & ops.open
+        inlet, outlet = disc.inlet_faces, disc.outlet_faces
         inflow = np.full(ops.nf, np.nan)
         fixed = np.zeros(ops.nf, dtype=bool)
         values = np.zeros(ops.nf)
@@ -98,8 +97,8 @@ class TransportBalance(ScalarTransportBalance):
             fixed |= inlet
             inflow = np.where(inlet, values, np.nan)
         if d.walls != ZERO_FLUX:
-            values = np.where(ops.wall, place(d.walls, "walls", faces), values)
-            fixed |= ops.wall
+            values = np.where(disc.wall_faces, place(d.walls, "walls", faces), values)
+            fixed |= disc.wall_faces
         constrain_faces(var, values, fixed, zero_gradient)
         self.fixed_faces, self.fixed_values = fixed, values
         # a closed domain gives the field its values through fixed walls only
@@ -174,7 +173,7 @@ class TransportBalance(ScalarTransportBalance):
     def diagnostics(self, state: State) -> dict[str, float]:
         """Min, max, the outlet's flux-weighted mean and, with bounds, the share outside."""
         ops, c = self.disc.ops, state[self.name]
-        outlet = np.asarray(self.disc.grid.outlet, dtype=bool) & ops.open
+        outlet = self.disc.outlet_faces
         F = state.flux[outlet]
         mean = float(np.sum(F * c[ops.id0[outlet]]) / np.sum(F)) if np.sum(F) > 0 else math.nan
         out = {f"min_{self.name}": float(c.min()), f"max_{self.name}": float(c.max()),

@@ -15,6 +15,8 @@ the one place that turns (model, state, report) into a Dataset.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import xarray as xr
 
@@ -47,6 +49,8 @@ def _attr(value):
         return int(value)
     if value is None:
         return "none"
+    if isinstance(value, (tuple, list)) and value and all(isinstance(v, str) for v in value):
+        return json.dumps(list(value))                     # expression texts
     if isinstance(value, (tuple, list)):
         return np.asarray(value, dtype=float) if value else "none"
     if isinstance(value, (int, float, str, np.integer, np.floating, np.ndarray)):
@@ -154,6 +158,8 @@ def _dataset(model, state, solver_attrs: dict, history: str | None = None) -> xr
                          history or call_history(sc))
     attrs.update({RENAMED_ATTRS.get(k, k): _attr(v) for k, v in sc.parameters().items()})
     attrs["scene"] = scene_attribute(sc)          # the scene file that re-runs this
+    attrs["pressure_reference"] = ("its zero mean over the medium (a closed domain)"
+                                   if model.disc.closed else "the open cuts' pressures")
     attrs.update(scale_attrs(sc))
     attrs.update({k: _attr(v) for k, v in solver_attrs.items()})
     attrs.update({k: _attr(v) for k, v in diagnostics(model, state).items()})

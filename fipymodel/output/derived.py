@@ -71,10 +71,9 @@ def boundary_variables(model, state) -> dict:
     disc, ops = model.disc, model.disc.ops
     turn = full_turn(model.grid)
     centres = np.asarray(disc.mesh.faceCenters)
-    inlet = np.flatnonzero(np.asarray(model.grid.inlet, dtype=bool) & ops.open)
-    out = np.flatnonzero(np.asarray(model.grid.outlet, dtype=bool) & ops.open)
+    inlet, out = np.flatnonzero(disc.inlet_faces), np.flatnonzero(disc.outlet_faces)
     inlet, out = inlet[np.argsort(centres[0, inlet])], out[np.argsort(centres[0, out])]
-    walls = np.flatnonzero(ops.wall & ~np.asarray(model.grid.axis, dtype=bool))
+    walls = np.flatnonzero(disc.wall_faces & ~np.asarray(model.grid.axis, dtype=bool))
     t = traction(model.flow, state)
     on_wall = -t.total[:, walls]                 # force per area of the medium on the wall
     n = ops.normals[:, walls]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from fipymodel.laws.production import PRODUCTION_LAWS
 from fipymodel.laws.viscosity import VISCOSITY_LAWS
-from fipymodel.parameter import choice, number, switch, used_by
+from fipymodel.parameter import TEXTS, Parameter, choice, number, switch, used_by
 
 __all__ = ["ENERGY_PARAMETERS", "FLOW_PARAMETERS", "MICROINERTIA_PARAMETERS", "PE_MIN", "SCHEME",
            "SCHEMES", "SPIN_PARAMETERS", "SPIN_WALLS"]
@@ -31,7 +31,19 @@ FLOW_PARAMETERS = used_by(
            "study studies/calibrate_viscosity.py", low_open=True),
     number("lam", float, 0.125, 0.0, 1e2,
            "lambda of the viscosity law: decay rate (exponential) or J-width "
-           "(exponential-width)"))
+           "(exponential-width)"),
+    Parameter("inlet_velocity", TEXTS, None, optional=True,
+              doc="[vx, vy] prescribed on the inlet (expressions in x, y and the parameters) "
+                  "instead of its pressure p0: a feeder"),
+    Parameter("outlet_velocity", TEXTS, None, optional=True,
+              doc="[vx, vy] prescribed on the outlet instead of its pressure p = 0 (both cuts "
+                  "prescribed: the pressure is fixed by its zero mean)"),
+    number("feed_rate", float, None, 0.0, 1e6,
+           "volume flow into the inlet (per length of depth, or the full turn of an "
+           "axisymmetric section), instead of inlet_velocity", low_open=True, optional=True),
+    choice("feed_profile", ("uniform", "parabolic"), "uniform",
+           "the inlet's velocity profile for feed_rate: uniform, or parabolic in x (zero at "
+           "the inlet's edge, the largest on the axis)"))
 
 #: convection schemes of the J equation (``scheme``)
 SCHEMES = ("upwind", "tvd")

@@ -92,7 +92,7 @@ def _toml_value(key, value) -> str:
     if isinstance(value, str):
         return _toml_string(value)
     if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(_toml_value(key, v) if isinstance(v, (tuple, list))
+        return "[" + ", ".join(_toml_value(key, v) if isinstance(v, (tuple, list, str))
                                else repr(float(v)) for v in value) + "]"
     if isinstance(value, float) and not math.isfinite(value):
         raise ParameterError(f"{key}={value} is not finite")

@@ -129,7 +129,6 @@ def test_simplec_reaches_the_coupled_answer_on_the_pipe():
 
 
 @pytest.mark.parametrize("changes, words", [
-    ({"kappa": 0.01, "gamma": 1e-4}, "spin balance .* is not implemented"),
     ({"domain": "cavity", "grinding": "none"}, "no axisymmetric form"),
     ({"geometry": "round"}, "geometry='round'"),
 ])

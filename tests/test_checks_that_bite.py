@@ -207,7 +207,9 @@ def _residual_vectors(model, system, state):
     ("paper-thermal", {"beta": 1.0}, ["vx", "vy", "p", "J", "T"]),
     ("paper-micropolar", {}, ["vx", "vy", "p", "J", "omega"]),
     ("cone-crusher", {}, ["vx", "vy", "p", "J"]),
-    ("paper-thermal", {"beta": 1.0, "geometry": "axisymmetric"}, ["vx", "vy", "p", "J", "T"])])
+    ("paper-thermal", {"beta": 1.0, "geometry": "axisymmetric"}, ["vx", "vy", "p", "J", "T"]),
+    ("paper-micropolar", {"geometry": "axisymmetric", "energy": True},
+     ["vx", "vy", "p", "J", "omega", "T"])])
 def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, columns):
     """Mutants ``continuity-jacobian-half``, ``J-flux-jacobian-half``,
     ``J-dchi-dp-sign``, ``viscous-jacobian-half``, ``convection-jacobian-missing``,
@@ -230,7 +232,9 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, c
     spin (paper-micropolar) the omega rows measure 4.8e-4, the others as above.  On the
     axisymmetric section (the hoop term c eta V v_r / r^2 and its d/dJ, the hoop strain
     in Phi) the rows measure vx 3.4e-11, vy 1.3e-11, p 2.8e-3, J 1.1e-3 (T 5.5e-3 with
-    thermal thinning); the hoop term's d/dJ left out makes the vx rows 3.7e-2."""
+    thermal thinning); the hoop term's d/dJ left out makes the vx rows 3.7e-2.  The
+    micropolar cone with energy (the azimuthal omega's gamma omega / r^2, the hoop parts
+    of Phi): vx 3.8e-11, p 2.7e-3, J 7.2e-4, omega 9.0e-7, T 1.7e-3."""
     from fipymodel.balances.base import StepContext
     from fipymodel.solvers.newton_system import assemble
     model = fm.Model(fm.scene(name, n=10, **changes))

@@ -5,7 +5,8 @@
 
 (without the spin balance kappa = gamma = 0 and Phi = 2 eta D:D), from the
 cell gradients of the velocity's and omega's face values (the wall values
-included); on an axisymmetric section D:D gains the hoop strain (v_r / r)^2.
+included); on an axisymmetric section D:D gains the hoop strain (v_r / r)^2
+and the spin part gamma (omega / r)^2 (the azimuthal omega's gradient).
 Its derivatives with respect to the cell values of
 vx, vy and omega (sparse) and to eta (per cell) for the Newton rows of the
 energy balance.
@@ -56,6 +57,8 @@ class Dissipation:
         if self.spin is not None:
             gx, gy = parts["grad_omega"]
             phi = phi + 2 * self.kappa * parts["q"] ** 2 + self.gamma * (gx ** 2 + gy ** 2)
+            if self.radius is not None:                              # the azimuthal omega
+                phi = phi + self.gamma * (state["omega"] / self.radius) ** 2
         return phi
 
     def derivatives(self, state: State, eta: np.ndarray) -> dict:
@@ -78,4 +81,7 @@ class Dissipation:
             Mx, My = self.spin.omega_gradient_matrices()
             out["omega"] = (sp.diags(-4 * k * q)
                             + 2 * self.gamma * (sp.diags(gx) @ Mx + sp.diags(gy) @ My))
+            if self.radius is not None:
+                out["omega"] = out["omega"] + sp.diags(2 * self.gamma * state["omega"]
+                                                       / self.radius ** 2)
         return {k: (v.tocsr() if sp.issparse(v) else v) for k, v in out.items()}

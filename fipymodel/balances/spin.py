@@ -80,9 +80,13 @@ class SpinCoupling:
         zero_grad_pick = sp.diags(self.zero_gradient.astype(float)) @ ops.first
         face = Affine((ops.average + zero_grad_pick).tocsr(), np.zeros(ops.nf))
         V = sp.diags(ops.volumes)
-        #: V d omega / dx and V d omega / dy (Gauss, omega's face values)
-        self.v_grad = [Affine((V @ ops.cell_gradient(face, k).M).tocsr(), np.zeros(ops.nc))
+        #: V d omega / dx and V d omega / dy: the Gauss sums of omega's face values (on an
+        #: axisymmetric section the radial one is (1/r) d(r omega)/dr, the axial component of
+        #: the curl of the azimuthal omega: rot omega keeps its plane form)
+        self.v_grad = [Affine((V @ ops.gauss_gradient(face, k).M).tocsr(), np.zeros(ops.nc))
                        for k in (0, 1)]
+        #: omega / r per cell of an axisymmetric section (the Gauss sum less it is d omega/dr)
+        self.over_r = ops.area_moment[0] if ops.area_moment[0].any() else None
         #: omega prescribed on the wall faces, and the half-vorticity walls'
         #: dependence on the velocity (or None)
         self.wall_value = (np.zeros(ops.nf) if wall_value is None
@@ -111,15 +115,21 @@ class SpinCoupling:
         return gx, gy
 
     def omega_gradient(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """grad omega per cell (Gauss, with omega's boundary values)."""
+        """grad omega per cell (Gauss, with omega's boundary values; less omega / r
+        radially on an axisymmetric section)."""
         V = self.disc.ops.volumes
         gx, gy = self._volume_gradient(state)
+        if self.over_r is not None:
+            return gx / V - self.over_r * state["omega"], gy / V
         return gx / V, gy / V
 
     def omega_gradient_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """d(grad omega)/d omega per cell (the wall values' velocity part left out)."""
         inv = sp.diags(1.0 / self.disc.ops.volumes)
-        return (inv @ self.v_grad[0].M).tocsr(), (inv @ self.v_grad[1].M).tocsr()
+        Mx = inv @ self.v_grad[0].M
+        if self.over_r is not None:
+            Mx = Mx - sp.diags(self.over_r)
+        return Mx.tocsr(), (inv @ self.v_grad[1].M).tocsr()
 
     def rot(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """V kappa rot omega = V kappa (d omega/dy, -d omega/dx)."""
@@ -170,6 +180,9 @@ class SpinBalance(ScalarTransportBalance):
         ops = disc.ops
         A, _ = term_matrix(-fipy.DiffusionTerm(coeff=self.gamma)
                            + fipy.ImplicitSourceTerm(coeff=2 * self.kappa), var)
+        if disc.grid.axisymmetric:          # the azimuthal omega's -gamma omega / r^2
+            r = np.asarray(mesh.cellCenters[0])
+            A = (A + sp.diags(self.gamma * ops.volumes / r ** 2)).tocsr()
         #: the steady, field-independent part of the omega rows
         self.operator = A
         self.transported = self.stores = bool(self.s)       # the inertia s J, when s > 0
@@ -228,7 +241,11 @@ class SpinBalance(ScalarTransportBalance):
             if transient:
                 lines.append(f"TransientTerm: s J d omega/dt, s = {self.s:g}")
             lines.append("UpwindConvectionTerm: s J v . grad omega (Rhie-Chow fluxes)")
-        lines += [f"DiffusionTerm: gamma lap omega, gamma = {self.gamma:g}",
+        lines += [f"DiffusionTerm: gamma lap omega, gamma = {self.gamma:g}"]
+        if self.disc.grid.axisymmetric:
+            lines.append("ImplicitSourceTerm: gamma omega / r^2 (the azimuthal omega; "
+                         "axisymmetric)")
+        lines += [
                   f"ImplicitSourceTerm: 2 kappa omega, kappa = {self.kappa:g}",
                   "source: kappa curl v (Gauss gradients of the velocity)"]
         return {"spin": lines}

@@ -124,11 +124,6 @@ class Scene(_SceneFields):
                 f"eta_star={self.eta_star} is below eta0={self.eta0}: eta0 is the minimum "
                 "viscosity (coarse grains) and eta_star the maximum (ground) in paper eq. 2.8; "
                 "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
-        if self.geometry == "axisymmetric" and self.kappa > 0:
-            raise ParameterError(
-                f"geometry='axisymmetric' with the spin balance (kappa={self.kappa} > 0) is not "
-                "implemented: the azimuthal spin's -gamma omega / r^2 term and its coupling "
-                "are missing; use geometry='plane', or kappa=0")
         if self.geometry == "axisymmetric" and self.domain == "cavity":
             raise ParameterError("domain='cavity' is a plane lid-driven box; it has no "
                                  "axisymmetric form: use geometry='plane'")

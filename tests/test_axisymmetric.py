@@ -135,3 +135,13 @@ def test_simplec_reaches_the_coupled_answer_on_the_pipe():
 def test_what_the_axisymmetric_section_cannot_do_is_refused_by_name(changes, words):
     with pytest.raises((fm.ParameterError, ValueError), match=words):
         fm.scene("cone-crusher", **changes)
+
+
+def test_a_polygon_of_the_half_section_is_the_funnel(cone):
+    """Shapes describe the half section x >= 0: the funnel's right half as a polygon (its
+    edge on the axis included) gives the cone crusher's mask and answer."""
+    _, _, ds = cone
+    half = [[0, 0], [0.2, 0], [0.5, 0.3], [0.5, 1.0], [0, 1.0]]
+    mine = fm.solve(fm.scene("cone-crusher", n=20, shape=half), progress=False)
+    np.testing.assert_array_equal(mine["mask"].values, ds["mask"].values)
+    np.testing.assert_allclose(mine["vy"].values, ds["vy"].values, rtol=0, atol=1e-12)

@@ -285,3 +285,24 @@ def test_transient_time_error_quick(tmp_path):
     assert np.all(err[0] > err[1]) and np.isnan(err[2]).all()
     assert np.all(err[0][ds.time.values >= 105] < 1e-5)
     assert np.all(ds.steps.values[:-1] < ds.steps.values[1:])
+
+
+def test_cone_vs_plane_quick(tmp_path):
+    """paper against cone-crusher at n = 20 (measured: outflow 0.2606 per depth against
+    0.0348 for the full turn; mean outlet speed 0.651 against 0.277; residence time 3.43
+    against 18.9; outlet J 6.82 against 1.25; dead-zone share 6.1 % against 3.3 %, which
+    n = 100 turns round, 6.8 % against 8.5 %: the slow band along the walls is two cells
+    wide at n = 20, so only its bounds are asserted): the cone, converging in two
+    directions, holds the medium longer and grinds it further."""
+    text = run("cone_vs_plane.py", "--quick", "--out-dir", str(tmp_path))
+    rows = {r["geometry"]: {k: float(v) for k, v in r.items() if k != "geometry"} for r in
+            (dict(item.split("=") for item in line.split()[1:])
+             for line in text.splitlines() if line.startswith("RESULT "))}
+    plane, cone = rows["plane"], rows["axisymmetric"]
+    assert cone["outlet_speed"] < 0.6 * plane["outlet_speed"]
+    assert cone["residence_time"] > 3 * plane["residence_time"]
+    assert 1.0 <= cone["outlet_J"] < 0.5 * plane["outlet_J"]
+    assert 0 < cone["dead_fraction"] < 0.2 and 0 < plane["dead_fraction"] < 0.2
+    assert "| quantity | plane (paper) | cone (cone-crusher) | cone / plane |" in text
+    assert (tmp_path / "cone_vs_plane_n20.png").is_file()
+    assert_cf_clean(tmp_path / "cone_vs_plane_n20.nc")

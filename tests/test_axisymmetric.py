@@ -145,3 +145,19 @@ def test_a_polygon_of_the_half_section_is_the_funnel(cone):
     mine = fm.solve(fm.scene("cone-crusher", n=20, shape=half), progress=False)
     np.testing.assert_array_equal(mine["mask"].values, ds["mask"].values)
     np.testing.assert_allclose(mine["vy"].values, ds["vy"].values, rtol=0, atol=1e-12)
+
+
+def test_the_cone_start_up_runs_and_exports_its_half_section(tmp_path):
+    """cone-crusher-startup from empty to t = 0.1: converged snapshots, the outflow rising;
+    its VTK series holds the half section (x >= 0) and says it is axisymmetric."""
+    import meshio
+    ds = fm.solve(fm.scene("cone-crusher-startup", n=20, t_end=0.1, snapshots=(0.05, 0.1)),
+                  progress=False)
+    assert ds.attrs["converged"] == 1 and ds.sizes["time"] == 2
+    rates = [float(fm.outlet(ds.isel(time=k))["outflow_rate"]) for k in (0, 1)]
+    assert 0 < rates[0] < rates[1]
+    fm.to_vtk(ds, tmp_path / "cone.vtu")
+    mesh = meshio.read(sorted(tmp_path.glob("cone*.vtu"))[-1])
+    assert abs(mesh.points[:, 0].min()) < 1e-12 and mesh.points[:, 0].max() == pytest.approx(0.5)
+    assert "axisymmetric" in (tmp_path / sorted(p.name for p in tmp_path.glob("cone*.vtu"))[-1]
+                              ).read_text()

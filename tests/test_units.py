@@ -106,3 +106,16 @@ def test_describe_prints_the_scales_and_parameters_the_dimensional_inputs(tmp_pa
     for name, (unit, _) in fm.scenes.dimensional.DIMENSIONAL_INPUTS.items():
         assert any(line.split()[:2] == [name, unit.split()[0]] for line in out.splitlines()
                    if line.startswith("  ")), name
+
+
+def test_a_round_crushers_flows_are_cubic_metres_per_second():
+    """The cone's face flows and wall areas are the full turn's: m3 s-1 and m2, and the
+    outflow in SI is the non-dimensional one times U L^2."""
+    ds = fm.solve(fm.dimensional_scene("cone-crusher", inputs=INPUTS, n=10))
+    si = fm.to_si(ds)
+    assert si["outlet_flux"].attrs["units"] == "m3 s-1" and si["wall_length"].attrs["units"] == "m2"
+    U, L = ds.attrs["scale_velocity_m_s"], ds.attrs["scale_length_m"]
+    assert float(si["outlet_flux"].sum()) == pytest.approx(
+        float(fm.outlet(ds)["outflow_rate"]) * U * L * L, rel=1e-12)
+    cf_units = pytest.importorskip("cf_units")
+    assert cf_units.Unit(si["outlet_flux"].attrs["units"]).is_convertible("m^3/s")

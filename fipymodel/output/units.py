@@ -40,6 +40,12 @@ SI_UNITS = {
     # dissipation per volume: pressure scale over time scale
     "Phi": ("W m-3", ("pressure", "rate")),
 }
+#: what an axisymmetric result's face variables are instead: the full turn's areas and flows
+ROUND_SI_UNITS = {
+    "wall_length": ("m2", ("length", "length")),
+    "inlet_flux": ("m3 s-1", ("velocity", "length", "length")),
+    "outlet_flux": ("m3 s-1", ("velocity", "length", "length")),
+}
 #: attribute of each scale (``rate`` is 1 / time)
 SCALES = {"length": "scale_length_m", "velocity": "scale_velocity_m_s",
           "pressure": "scale_pressure_Pa", "time": "scale_time_s",
@@ -64,9 +70,11 @@ def to_si(ds: xr.Dataset) -> xr.Dataset:
     factor["rate"] = 1.0 / factor["time"]
     out = ds.copy()
     converted, left = [], []
+    table = ({**SI_UNITS, **ROUND_SI_UNITS} if ds.attrs.get("geometry") == "axisymmetric"
+             else SI_UNITS)
     for name in list(out.variables):
-        if name in SI_UNITS:
-            units, scales = SI_UNITS[name]
+        if name in table:
+            units, scales = table[name]
             scale = 1.0
             for s in scales:
                 scale *= factor[s]

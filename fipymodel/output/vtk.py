@@ -15,7 +15,9 @@ it).  The field data (``<FieldData>`` of the ``.vtu``, one value each) are
 the snapshot's ``time`` (transients) and the scene's parameters that are
 numbers (``n``, ``lam``, ``eta0``, ...; a study's case by its swept values;
 the user parameters too; switches and laws, which are not numbers, are left
-out).  The files are VTK XML (``.vtu``,
+out; an axisymmetric result adds ``axisymmetric = 1``: its cells are the half section
+0 <= r <= L, x the radius, which ParaView's Rotational Extrusion revolves about the
+axis).  The files are VTK XML (``.vtu``,
 written by meshio, zlib-compressed binary).  A transient becomes one
 ``.vtu`` per snapshot and a ``.pvd`` collection naming each with its time,
 the file ParaView opens as a time series; the ``.pvd`` is written here
@@ -89,6 +91,8 @@ def field_data(ds: xr.Dataset) -> dict[str, float]:
     if isinstance(user, dict):
         out.update({k: v for k, v in ((k, _number(v)) for k, v in user.items())
                     if v is not None})
+    if ds.attrs.get("geometry") == "axisymmetric":
+        out["axisymmetric"] = 1.0
     for name, coord in ds.coords.items():           # a study's case, a transient's snapshot
         if coord.ndim == 0 and name not in GRID_DIMS:
             value = _number(coord.item())

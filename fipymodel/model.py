@@ -25,6 +25,7 @@ from fipymodel.balances.transport import TransportBalance
 from fipymodel.geometry.memory import iterative_path
 from fipymodel.geometry.gridcheck import ResolutionWarning
 from fipymodel.geometry.mesh import build_grid
+from fipymodel.balances.density import CompressibleMedium
 from fipymodel.balances.feed import prescribed_cuts
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.laws.production import production_law
@@ -94,9 +95,21 @@ class Model:
                 f"the micropolar length sqrt(gamma/kappa) = {length:.3g} is below half a cell "
                 f"(h = {grid.h:.3g}): the spin layers at the walls are not resolved; use "
                 f"n >= {math.ceil(0.5 / length)} or a larger gamma"), stacklevel=2)
+        medium = None
+        if scene.compressible:
+            fy = np.asarray(grid.mesh.faceCenters[1])
+            medium = CompressibleMedium(
+                disc, scene.density, parameters=values,
+                fields=("p", "J") + (("T",) if scene.energy else ()) + declared,
+                given={"J": scene.J0, **self.given},
+                boundary={"p": disc.p_open, "J": np.where(fy > 0.5 * scene.H, scene.J0, 1.0)})
+        disc.medium = medium
+        if transpose_term is None:        # eta grad(div v) and eta's gradient need it
+            transpose_term = varies or medium is not None
         self.flow = FlowBalance(disc, law, given={"J": scene.J0}, varies=J_varies,
-                                transpose_term=varies if transpose_term is None else transpose_term,
-                                compact_jacobian=self._compact(scene, grid), spin=coupling)
+                                transpose_term=transpose_term,
+                                compact_jacobian=self._compact(scene, grid), spin=coupling,
+                                medium=medium, bulk_viscosity=scene.zeta)
         self.balances: list[Balance] = [self.flow]
         #: what assembly by need left out, and why
         self.absent = []

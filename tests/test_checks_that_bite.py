@@ -202,15 +202,18 @@ def _residual_vectors(model, system, state):
     return {name: -value for name, value in rhs.items()}
 
 
-@pytest.mark.parametrize("name, changes, columns", [
-    ("paper", {}, ["vx", "vy", "p", "J"]),
-    ("paper-thermal", {"beta": 1.0}, ["vx", "vy", "p", "J", "T"]),
-    ("paper-micropolar", {}, ["vx", "vy", "p", "J", "omega"]),
-    ("cone-crusher", {}, ["vx", "vy", "p", "J"]),
-    ("paper-thermal", {"beta": 1.0, "geometry": "axisymmetric"}, ["vx", "vy", "p", "J", "T"]),
+@pytest.mark.parametrize("name, changes, columns, limits", [
+    ("paper", {}, ["vx", "vy", "p", "J"], None),
+    ("paper-thermal", {"beta": 1.0}, ["vx", "vy", "p", "J", "T"], None),
+    ("paper-micropolar", {}, ["vx", "vy", "p", "J", "omega"], None),
+    ("cone-crusher", {}, ["vx", "vy", "p", "J"], None),
+    ("paper-thermal", {"beta": 1.0, "geometry": "axisymmetric"}, ["vx", "vy", "p", "J", "T"], None),
     ("paper-micropolar", {"geometry": "axisymmetric", "energy": True},
-     ["vx", "vy", "p", "J", "omega", "T"])])
-def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, columns):
+     ["vx", "vy", "p", "J", "omega", "T"], None),
+    ("paper", {"compressible": True, "K": 2.0, "delta": 0.5, "zeta": 0.01},
+     ["vx", "vy", "p", "J"], {"vx": 2.5e-2, "vy": 5e-3}),
+    ("cone-crusher", {"compressible": True, "K": 2.0, "delta": 0.5}, ["vx", "vy", "p", "J"], None)])
+def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, columns, limits):
     """Mutants ``continuity-jacobian-half``, ``J-flux-jacobian-half``,
     ``J-dchi-dp-sign``, ``viscous-jacobian-half``, ``convection-jacobian-missing``,
     ``transpose-never-assembled`` (a residual without the term its Jacobian has):
@@ -234,7 +237,11 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, c
     in Phi) the rows measure vx 3.4e-11, vy 1.3e-11, p 2.8e-3, J 1.1e-3 (T 5.5e-3 with
     thermal thinning); the hoop term's d/dJ left out makes the vx rows 3.7e-2.  The
     micropolar cone with energy (the azimuthal omega's gamma omega / r^2, the hoop parts
-    of Phi): vx 3.8e-11, p 2.7e-3, J 7.2e-4, omega 9.0e-7, T 1.7e-3."""
+    of Phi): vx 3.8e-11, p 2.7e-3, J 7.2e-4, omega 9.0e-7, T 1.7e-3.  A compressible
+    medium (K = 2, delta = 0.5, zeta = 0.01; mass fluxes rho_f F, rho g, the bulk term,
+    rho chi): paper vx 1.4e-2, vy 5.4e-4, p 8.3e-3, J 5.5e-3 (the cone 1.2e-3 ... 7.5e-3);
+    without d rho_f/d(p, J) in the mass fluxes p 0.17, without the weight's d rho/dp vy
+    1.75e-2 (hence its bound 5e-3), without the bulk term's d rho_f vx 3.7e-2."""
     from fipymodel.balances.base import StepContext
     from fipymodel.solvers.newton_system import assemble
     model = fm.Model(fm.scene(name, n=10, **changes))
@@ -262,6 +269,8 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, c
         errors[c] = np.linalg.norm(Jd[start:start + sizes[c]] - diff) / np.linalg.norm(diff)
         start += sizes[c]
     assert max(errors.values()) < 3e-2, errors
+    for row, limit in (limits or {}).items():
+        assert errors[row] < limit, (row, errors)
 
 
 

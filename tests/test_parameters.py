@@ -31,7 +31,8 @@ NOT_PARAMETERS = {"name", "description", "user_parameters", "dimensional", "J_fi
 PAPER_DEFAULTS = dict(
     g=0.907, alpha=1.575, J0=20.0, eta0=0.01, eta_star=0.1, lam=0.125, p0=0.0,
     inlet_velocity=None, outlet_velocity=None, feed_rate=None, feed_profile="uniform",
-    geometry="plane", H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
+    compressible=False, density="exp(p/K)*(1+delta*(J0-J)/(J0-1))", K=10.0, delta=0.1,
+    zeta=0.0, geometry="plane", H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
     kappa=0.0, gamma=0.0, s=0.0, spin_walls="zero", spin_inlet="zero",
     energy=False, Pe=100.0, Ec=1.0, beta=0.0, thermal_inlet="fixed", thermal_walls="isothermal",
@@ -265,8 +266,8 @@ def test_the_table_is_exactly_the_union_of_the_declarations():
     assert by_name["H"] == "fipymodel.geometry.shapes.GEOMETRY_PARAMETERS"
     assert by_name["lam"] == "fipymodel.parameter_tables.balances.FLOW_PARAMETERS"
     assert {p.used_by for p in PARAMETERS.values()} == {
-        "flow", "microinertia", "spin", "energy", "geometry", "grid", "solver", "newton", "simple",
-        "transient"}
+        "flow", "microinertia", "spin", "compressible", "energy", "geometry", "grid", "solver",
+        "newton", "simple", "transient"}
 
 
 def test_the_solvers_and_balances_check_with_the_table_entries_themselves():

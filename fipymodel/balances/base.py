@@ -77,6 +77,8 @@ class State:
     def __init__(self, fields: dict[str, np.ndarray], flux: np.ndarray):
         self.fields = dict(fields)
         self.flux = flux
+        #: a compressible medium's volume fluxes F (``flux`` holds its mass fluxes)
+        self.volume_flux = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.fields[name]
@@ -91,7 +93,9 @@ class State:
         return self.fields.get(name, default)
 
     def copy(self) -> "State":
-        return State({k: v.copy() for k, v in self.fields.items()}, self.flux.copy())
+        out = State({k: v.copy() for k, v in self.fields.items()}, self.flux.copy())
+        out.volume_flux = None if self.volume_flux is None else self.volume_flux.copy()
+        return out
 
     def __repr__(self):
         return f"State({', '.join(self.fields)})"

@@ -32,7 +32,7 @@ from fipymodel.geometry.ordering import unknown_ordering
 from fipymodel.laws.viscosity import ViscosityError, ViscosityLaw, nonpositive_viscosity_message
 from fipymodel.parameter_tables.balances import FLOW_PARAMETERS
 
-__all__ = ["FlowBalance", "FlowLinearization", "ViscosityError"]
+__all__ = ["FlowBalance", "FlowLinearization", "ViscosityError", "face_fluxes"]
 
 #: fields whose effect on the Rhie-Chow fluxes (through eta in D = V / a_P, an O(h^2)
 #: term) is in the Jacobian: T, so that Newton stays quadratic near a thermal fold;
@@ -47,14 +47,25 @@ MEAN_PRESSURE = "mean-pressure multiplier"
 class FlowLinearization(Linearization):
     """The flow's rows, and what the driver needs of the face fluxes."""
 
-    def __init__(self, residuals, rows, D_face, disc):
+    def __init__(self, residuals, rows, D_face, disc, medium=None):
         super().__init__(residuals, rows)
         self.D_face = D_face
         self.disc = disc
+        self.medium = medium
 
     def flux_of(self, state: State) -> np.ndarray:
         """Rhie-Chow fluxes of ``state`` with this iterate's D (a trial step's fluxes)."""
-        return self.disc.face_flux(state, self.D_face)
+        return face_fluxes(self.disc, self.medium, state, self.D_face)
+
+
+def face_fluxes(disc, medium, state: State, D_face: np.ndarray) -> np.ndarray:
+    """The Rhie-Chow fluxes F of ``state``, or for a compressible ``medium`` its mass
+    fluxes rho_f F_f (``state.volume_flux`` set to F)."""
+    F = disc.face_flux(state, D_face)
+    if medium is None:
+        return F
+    state.volume_flux = F
+    return medium.face_rho(state, F) * F
 
 
 class FlowBalance(Balance):
@@ -69,12 +80,16 @@ class FlowBalance(Balance):
 
     def __init__(self, disc: FlowDiscretization, viscosity: ViscosityLaw, *,
                  given: dict[str, float], varies: bool, transpose_term: bool,
-                 compact_jacobian: bool = False, spin=None):
+                 compact_jacobian: bool = False, spin=None, medium=None,
+                 bulk_viscosity: float = 0.0):
         """``given``: values of the law's arguments where no field supplies them
         (J = J0 without grinding); ``varies``: whether eta varies in space;
         ``compact_jacobian``: the Rhie-Chow flux Jacobian without its averaged
         cell-gradient part (less LU fill, same converged answer); ``spin``: the
-        micropolar terms (``spin.SpinCoupling``: kappa lap v + kappa rot omega)."""
+        micropolar terms (``spin.SpinCoupling``: kappa lap v + kappa rot omega);
+        ``medium``: a compressible medium (``density.CompressibleMedium``), whose
+        fluxes are mass fluxes and whose momentum gains grad((zeta - 2 eta / 3) div v),
+        ``bulk_viscosity`` zeta."""
         self.bind(disc)
         self.spin = spin
         self.viscosity = viscosity
@@ -82,6 +97,8 @@ class FlowBalance(Balance):
         self.varies = bool(varies)
         self.transpose_term = bool(transpose_term)
         self.compact_jacobian = bool(compact_jacobian)
+        self.medium = medium
+        self.zeta = float(bulk_viscosity)
         #: the cells' radii r_P of an axisymmetric section (None: plane)
         self.radius = (np.asarray(disc.mesh.cellCenters[0]) if disc.grid.axisymmetric
                        else None)
@@ -155,20 +172,21 @@ class FlowBalance(Balance):
         eta_face = self.eta_face(state)
         mom = self.momentum(state, eta_face, dt=ctx.dt, old=ctx.old)
         D = disc.face_D(mom.a_p)
-        state.flux = disc.face_flux(state, D)
+        state.flux = face_fluxes(disc, self.medium, state, D)
         (rx, ry, rc), residuals = self._residuals(state, mom, eta_face)
         frozen = state.copy()
 
         def rows(columns):
             return self._newton_rows(frozen, mom, eta_face, D, (rx, ry, rc), columns)
-        return FlowLinearization(residuals, rows, D, disc)
+        return FlowLinearization(residuals, rows, D, disc, self.medium)
 
     def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
                  old: State | None = None):
         """The momentum system at ``state`` (with the hoop diagonal of an axisymmetric
         section)."""
         return self.disc.momentum(state, self.diffusion_face(eta_face), dt=dt, old=old,
-                                  hoop=self.hoop(state))
+                                  hoop=self.hoop(state),
+                                  rho=None if self.medium is None else self.medium.rho(state))
 
     def hoop_factor(self) -> float:
         """c of the hoop stress c eta v_r / r^2: 2 with the transpose term, 1 without."""
@@ -191,6 +209,45 @@ class FlowBalance(Balance):
         """``V kappa rot omega`` per cell (x, y), or None without the spin balance."""
         return None if self.spin is None else self.spin.rot(state)
 
+    def bulk_lambda(self, state: State) -> np.ndarray:
+        """lambda = zeta - 2 eta / 3 per cell."""
+        return self.zeta - 2.0 / 3.0 * self.eta_cell(state)
+
+    def divergence(self, state: State) -> np.ndarray:
+        """div v per cell: the Rhie-Chow volume fluxes' sum over the volume (zero where
+        the medium does not change its density: the incompressible limit exactly)."""
+        return (self.disc.ops.S @ state.volume_flux) / self.disc.ops.volumes
+
+    def bulk_force(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """V grad(lambda div v) per cell (x, y): the isotropic viscous stress."""
+        _, (Gx, Gy) = self.disc.divergence_operators()
+        q = self.bulk_lambda(state) * self.divergence(state)
+        return Gx @ q, Gy @ q
+
+    def derived_fields(self, state: State) -> dict[str, tuple]:
+        """A compressible medium's density and the divergence of its velocity."""
+        if self.medium is None:
+            return {}
+        return {"rho": (self.medium.rho(state), "bulk density relative to the feed's", "1"),
+                "div_v": (self.divergence(state), "divergence of the velocity, -D ln(rho)/Dt "
+                          "(negative where the medium compacts)", "1")}
+
+    def diagnostics(self, state: State) -> dict[str, float]:
+        """A compressible medium's mass flows, its densities at the inlet and the outlet
+        (mass over volume flow) and the compaction rho_out / rho_in."""
+        if self.medium is None:
+            return {}
+        disc = self.disc
+        m, F = state.flux, state.volume_flux
+        inlet, outlet = disc.inlet_faces, disc.outlet_faces
+        rho_in = float(m[inlet].sum() / F[inlet].sum())
+        rho_out = float(m[outlet].sum() / F[outlet].sum())
+        turn = 2 * np.pi if disc.grid.axisymmetric else 1.0
+        return {"mass_inflow_rate": float(-turn * m[inlet].sum()),
+                "mass_outflow_rate": float(turn * m[outlet].sum()),
+                "inlet_density": rho_in, "outlet_density": rho_out,
+                "compaction": rho_out / rho_in}
+
     def residuals_of(self, state: State, mom, eta_face: np.ndarray) -> dict[str, float]:
         """The scale-free residuals of an assembled momentum system ``mom`` (SIMPLE)."""
         return self._residuals(state, mom, eta_face)[1]
@@ -199,6 +256,9 @@ class FlowBalance(Balance):
         (rx, ry, rc), (sx, sy, sc) = self.disc.residuals(state, mom, eta_face, self.transpose_term)
         if self.spin is not None:
             tx, ty = self.spin_force(state)
+            rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
+        if self.medium is not None:
+            tx, ty = self.bulk_force(state)
             rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
         norms = {"momentum": scale_free_norm(np.concatenate([rx, ry]), np.concatenate([sx, sy])),
                  "continuity": scale_free_norm(rc, sc)}
@@ -248,10 +308,52 @@ class FlowBalance(Balance):
         # preconditioner of GMRES (Newton's convergence, GMRES to 1e-10 in 17
         # iterations on the first fine-grid system at n = 200)
         compact = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
+        fluxes = {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian}
+        if self.medium is not None:
+            fluxes, compact = self._compressible_rows(state, blocks, fluxes, compact, columns)
         if self.compact_jacobian:
-            return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": compact, **flux_jacobian})
-        return Rows(rhs, blocks, {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian},
-                    preconditioner_flux={"p": compact})
+            return Rows(rhs, blocks, {**fluxes, "p": compact})
+        return Rows(rhs, blocks, fluxes, preconditioner_flux={"p": compact})
+
+    def _compressible_rows(self, state, blocks, fluxes, compact, columns):
+        """The rows of a compressible medium: the mass flux rho_f F's Jacobian
+        (diag(rho_f) dF + diag(F) U d rho), the weight's d(V g rho)/d(p, J) and the
+        bulk term's -G diag(lambda) div and its d/d(eta's fields)."""
+        disc, ops, medium = self.disc, self.disc.ops, self.medium
+        F = state.volume_flux
+        scale = sp.diags(medium.face_rho(state, F))
+        out = {name: (scale @ block).tocsr() for name, block in fluxes.items()}
+        compact = (scale @ compact).tocsr()
+        for name, block in medium.mass_flux_jacobian(state, F).items():
+            if name in columns:
+                out[name] = (out[name] + block).tocsr() if name in out else block
+                if name == "p":
+                    compact = (compact + block).tocsr()
+        for name, d_rho in medium.derivatives(state).items():
+            if name in columns:
+                weight = sp.diags(disc.g * ops.volumes * d_rho)
+                blocks[("vy", name)] = _plus(blocks.get(("vy", name)), weight)
+        # the bulk term -G diag(lambda / V) S F, F = m / rho_f: through the mass flux
+        # (chained by the driver) and through rho_f
+        _, (Gx, Gy) = disc.divergence_operators()
+        rho_f = medium.face_rho(state, F)
+        weight = sp.diags(self.bulk_lambda(state) / ops.volumes) @ ops.S
+        per_mass = weight @ sp.diags(1.0 / rho_f)
+        per_rho = weight @ sp.diags(-F / rho_f)
+        d_rho_f = medium.face_rho_jacobian(state, F)
+        for row, G in (("vx", Gx), ("vy", Gy)):
+            blocks[(row, FLUX)] = _plus(blocks.get((row, FLUX)), -(G @ per_mass))
+            for name, J in d_rho_f.items():
+                if name in columns:
+                    blocks[(row, name)] = _plus(blocks.get((row, name)), -(G @ per_rho @ J))
+        div = self.divergence(state)
+        for name in self.viscosity.arguments:
+            if name in columns and self.varies:
+                deta = self.viscosity.derivative(name, **self.law_arguments(state))
+                for row, G in (("vx", Gx), ("vy", Gy)):
+                    blocks[(row, name)] = _plus(blocks.get((row, name)),
+                                                G @ sp.diags(2.0 / 3.0 * div * deta))
+        return out, compact
 
     def _viscous_derivative(self, state: State, name: str):
         """d(R_x, R_y)/d(name) through eta: -S diag(A_f stress_f) interp diag(d eta/d name)."""
@@ -295,10 +397,18 @@ class FlowBalance(Balance):
                         "on an axisymmetric section)" if self.radius is not None else
                         "pressure gradient: -grad p (Gauss)")
         if disc.g:
-            momentum.append(f"gravity: -g e_y, g = {disc.g}")
+            momentum.append(f"gravity: -g e_y, g = {disc.g}" if self.medium is None else
+                            f"gravity: -rho g e_y, g = {disc.g}")
+        if self.medium is None:
+            return {"momentum (x, y)": momentum,
+                    "continuity": ["div v = 0 with Rhie-Chow face fluxes "
+                                   "(relaxation-independent D = V / a_P)"]}
+        momentum.append(f"bulk term: grad((zeta - 2 eta / 3) div v), zeta = {self.zeta:g}")
+        momentum[0:0] = ["convection with the mass fluxes: div(rho v v)"] if disc.inertia else []
         return {"momentum (x, y)": momentum,
-                "continuity": ["div v = 0 with Rhie-Chow face fluxes "
-                               "(relaxation-independent D = V / a_P)"]}
+                "continuity": ["div(rho v) = 0: mass fluxes rho_f F_f, rho_f upwind (the "
+                               "inflow's from the law at p0, J0), F_f the Rhie-Chow fluxes",
+                               f"rho = {self.medium.text}"]}
 
     def left_out(self, transient: bool) -> list[str]:
         out = []
@@ -355,3 +465,9 @@ class FlowBalance(Balance):
             out.append("axis r = 0: symmetry (its faces have zero area: no flux of anything; "
                        "v_r -> 0 through the hoop term)")
         return out
+
+
+def _plus(block, extra):
+    """``block + extra`` (``extra`` alone where there is no block yet), CSR."""
+    return (extra if block is None else block + extra).tocsr()
+

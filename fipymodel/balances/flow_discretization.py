@@ -101,6 +101,9 @@ class FlowDiscretization:
         open_faces = np.asarray(open_faces, dtype=bool)
         walls = np.asarray(mesh.exteriorFaces, dtype=bool) & ~open_faces
         self.ops = ops = FaceOperators(mesh, walls, open_faces)
+        #: a compressible medium's density law (``density.CompressibleMedium``), set by
+        #: the model; None: incompressible
+        self.medium = None
         self.cut_faces = (np.zeros(ops.nf, dtype=bool) if cut_faces is None
                           else np.asarray(cut_faces, dtype=bool) & ops.wall)
         #: where the transported fields enter and leave (open or prescribed-velocity
@@ -198,9 +201,12 @@ class FlowDiscretization:
         return self._term_maps
 
     def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
-                 old: State | None = None, hoop: np.ndarray | None = None) -> MomentumSystem:
+                 old: State | None = None, hoop: np.ndarray | None = None,
+                 rho: np.ndarray | None = None) -> MomentumSystem:
         """Assemble ``A`` and ``b`` of FiPy's terms at the current fluxes (term maps);
-        ``hoop``: the radial equation's diagonal H of an axisymmetric section."""
+        ``hoop``: the radial equation's diagonal H of an axisymmetric section; ``rho``:
+        a compressible medium's density per cell (its weight rho g; the fluxes are then
+        mass fluxes)."""
         ops = self.ops
         maps = self.momentum_maps()
 
@@ -221,9 +227,25 @@ class FlowDiscretization:
             bx = bx + vdt * old["vx"]
             by = by + vdt * old["vy"]
         bx = bx + ops.volumes * self.body_force[0]
-        by = by + ops.volumes * (self.body_force[1] - self.g)
+        by = by + ops.volumes * (self.body_force[1] - self.g * (1.0 if rho is None else rho))
         return MomentumSystem(A=A, bx=bx, by=by, a_p=a_p, terms=self.momentum_term_names(dt),
                               hoop=hoop)
+
+    # -- a compressible medium's divergence -------------------------------------
+    def divergence_operators(self):
+        """``(Mx, My, c)``: div v per cell, (1/V) sum_f A_f n . v_f, of the face velocities,
+        and ``(Gx, Gy)``: V d q/dx_k of a cell field q with zero-gradient boundary faces."""
+        if getattr(self, "_divergence", None) is None:
+            ops = self.ops
+            inv_S = sp.diags(1.0 / ops.volumes) @ ops.S
+            div = ((inv_S @ self.flux_vx.M).tocsr(), (inv_S @ self.flux_vy.M).tocsr(),
+                   inv_S @ (self.flux_vx.c + self.flux_vy.c))
+            face = Affine((ops.average + sp.diags((~ops.interior).astype(float))
+                           @ ops.first).tocsr(), np.zeros(ops.nf))
+            V = sp.diags(ops.volumes)
+            grad = tuple((V @ ops.cell_gradient(face, k).M).tocsr() for k in (0, 1))
+            self._divergence = (div, grad)
+        return self._divergence
 
     # -- the transpose viscous term -----------------------------------------
     def face_gradients(self):

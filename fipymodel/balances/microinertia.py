@@ -104,6 +104,9 @@ class MicroinertiaBalance(ScalarTransportBalance):
                 "J_lower_bound": self.lower_bound, "fraction_J_outside": float(np.mean(outside))}
 
     # -- the source ----------------------------------------------------------------
+    #: J per unit mass: rho chi in a compressible medium
+    per_unit_mass = True
+
     def source_rates(self, state: State) -> SourceRates:
         """chi linearised about J (``laws/production.py``) and d chi/dp."""
         J, p = state["J"], state["p"]

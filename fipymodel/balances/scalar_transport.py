@@ -118,6 +118,18 @@ class ScalarTransportBalance(Balance):
         through); None (the default): the constant rows of :meth:`setup_transport`."""
         return None
 
+    #: whether the source is per unit mass (rho q in the rows of a compressible medium:
+    #: J and the declared fields) rather than per unit volume (the heat source)
+    per_unit_mass: bool = False
+
+    def source_weight(self, state: State) -> tuple[np.ndarray, dict] | None:
+        """``(rho, {f: d rho/df})`` that multiplies a source per unit mass in a
+        compressible medium (the flow discretisation's ``medium``), else None."""
+        medium = getattr(self.disc, "medium", None)
+        if medium is None or not self.per_unit_mass:
+            return None
+        return medium.rho(state), medium.derivatives(state)
+
     def source_derivatives(self, state: State, rates: SourceRates, columns) -> dict:
         """dq/df by unknown for the Newton rows, asked only when they are built: by
         default ``rates.others``; a source whose derivatives are costly computes them
@@ -183,6 +195,12 @@ class ScalarTransportBalance(Balance):
         A, b = self.transport_system(state, ctx, inertia)
         V = self.disc.ops.volumes
         rates = self.source_rates(state)
+        weight = self.source_weight(state)
+        if weight is not None:                   # rho q: a source per unit mass
+            rho = weight[0]
+            rates = SourceRates(rho * rates.implicit, rho * rates.explicit, rho * rates.growth,
+                                {f: (sp.diags(rho) @ d if sp.issparse(d) else rho * d)
+                                 for f, d in rates.others.items()})
         A = (A + sp.diags(V * rates.implicit)).tocsr()
         b = b + V * (rates.explicit + self.deferred_correction(state))
         if self.holds_idle_cells:
@@ -213,6 +231,17 @@ class ScalarTransportBalance(Balance):
                 elif f in columns:
                     blocks[(self.field, f)] = block.tocsr()
             blocks[(self.field, self.field)] = (dR_dc * scale).tocsr()
+            weight = self.source_weight(frozen)
+            if weight is not None:                 # d(rho q)/df through rho: q d rho/df
+                rho, drho = weight
+                c = frozen[self.field]
+                q = (rates.explicit - rates.implicit * c) / rho
+                for f, d in drho.items():
+                    block = keep @ minus_V @ sp.diags(q * d)
+                    if f == self.field:
+                        blocks[(f, f)] = (blocks[(f, f)] + block).tocsr()
+                    elif f in columns:
+                        blocks[(self.field, f)] = (blocks.get((self.field, f), 0) + block).tocsr()
             sigma, dsigma = self.capacity(frozen)
             if inertia is not None and dsigma:
                 A_in, b_in = inertia

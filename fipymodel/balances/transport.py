@@ -156,6 +156,9 @@ class TransportBalance(ScalarTransportBalance):
         return gamma, slopes
 
     # -- the source ------------------------------------------------------------------
+    #: a declared field per unit mass: rho q in a compressible medium
+    per_unit_mass = True
+
     def source_rates(self, state: State) -> SourceRates:
         """q and its derivatives by the declared expression's symbolic rules."""
         inputs = {f: state.get(f, self.given.get(f)) for f in self.arguments}

@@ -78,10 +78,11 @@ def boundary_variables(model, state) -> dict:
     on_wall = -t.total[:, walls]                 # force per area of the medium on the wall
     n = ops.normals[:, walls]
     tangent = _downstream_tangent(n, centres[0, walls])
+    volume = state.flux if state.volume_flux is None else state.volume_flux
     data = {
-        "inlet_flux": ("inlet_face", -turn * state.flux[inlet],
+        "inlet_flux": ("inlet_face", -turn * volume[inlet],
                        _meta("volume flux into the medium through the inlet face")),
-        "outlet_flux": ("outlet_face", turn * state.flux[out],
+        "outlet_flux": ("outlet_face", turn * volume[out],
                         _meta("volume flux out of the medium through the outlet face")),
         "wall_p": ("wall_face", t.pressure[walls],
                    _meta("pressure on the wall face (the solver's extrapolation)")),
@@ -99,6 +100,11 @@ def boundary_variables(model, state) -> dict:
         "wall_normal_x": ("wall_face", n[0], _meta("outward normal of the medium, x")),
         "wall_normal_y": ("wall_face", n[1], _meta("outward normal of the medium, y")),
     }
+    if state.volume_flux is not None:          # a compressible medium: its mass fluxes
+        data["inlet_mass_flux"] = ("inlet_face", -turn * state.flux[inlet],
+                                   _meta("mass flux into the medium through the inlet face"))
+        data["outlet_mass_flux"] = ("outlet_face", turn * state.flux[out],
+                                    _meta("mass flux out of the medium through the outlet face"))
     coords = {
         "inlet_x": ("inlet_face", centres[0, inlet], _meta("x of the inlet face centre")),
         "outlet_x": ("outlet_face", centres[0, out], _meta("x of the outlet face centre")),
@@ -133,7 +139,9 @@ def transported_fields(ds: xr.Dataset) -> list[str]:
 def outlet(ds: xr.Dataset) -> xr.Dataset:
     """Outflow rate, outlet width and centre, and the flux-weighted outlet mean
     ``sum_f F_f c_f / sum_f F_f`` of every transported field c (J, T, omega:
-    upwind, so c_f is the bottom-row cell's value)."""
+    upwind, so c_f is the bottom-row cell's value); a compressible medium's mass
+    outflow and outlet density (mass over volume flow), its means weighted by the
+    mass fluxes."""
     _require(ds, ("outlet_flux", "outlet_x"), "fm.outlet")
     F, x = ds["outlet_flux"], ds["outlet_x"]
     h = float(np.diff(ds["x"].values[:2])[0])
@@ -144,6 +152,12 @@ def outlet(ds: xr.Dataset) -> xr.Dataset:
            "width": (xr.DataArray(width), ("width (diameter) of the outlet on the grid", "1")),
            "centre": (xr.zeros_like(x.mean("outlet_face")) if round_ else x.mean("outlet_face"),
                       ("x of the outlet's centre", "1"))}
+    if "outlet_mass_flux" in ds:
+        mass = ds["outlet_mass_flux"].sum("outlet_face")
+        out["mass_outflow_rate"] = (mass, ("mass outflow rate through the outlet", "1"))
+        out["density"] = (mass / rate, ("mean density of the outflow, mass over volume flow",
+                                        "1"))
+        F, rate = ds["outlet_mass_flux"], mass
     bottom = ds.isel(y=0)
     for name in transported_fields(ds):
         c = bottom[name].sel(x=x, method="nearest")
@@ -173,6 +187,9 @@ def balance(ds: xr.Dataset) -> xr.Dataset:
     """Inflow, outflow, the mass balance error and (with Phi) the dissipated power."""
     _require(ds, ("inlet_flux", "outlet_flux"), "fm.balance")
     inflow, outflow = ds["inlet_flux"].sum("inlet_face"), ds["outlet_flux"].sum("outlet_face")
+    if "outlet_mass_flux" in ds:              # what a compressible medium conserves
+        inflow = ds["inlet_mass_flux"].sum("inlet_face")
+        outflow = ds["outlet_mass_flux"].sum("outlet_face")
     scale = np.maximum(np.maximum(abs(inflow), abs(outflow)), 1e-300)
     out = {"inflow_rate": (inflow, HEADLINE["inflow_rate"]),
            "outflow_rate": (outflow, HEADLINE["outflow_rate"]),

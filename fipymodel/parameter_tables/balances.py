@@ -10,7 +10,7 @@ from fipymodel.laws.production import PRODUCTION_LAWS
 from fipymodel.laws.viscosity import VISCOSITY_LAWS
 from fipymodel.parameter import TEXTS, Parameter, choice, number, switch, used_by
 
-__all__ = ["ENERGY_PARAMETERS", "FLOW_PARAMETERS", "MICROINERTIA_PARAMETERS", "PE_MIN", "SCHEME",
+__all__ = ["COMPRESSIBLE_PARAMETERS", "DEFAULT_DENSITY", "ENERGY_PARAMETERS", "FLOW_PARAMETERS", "MICROINERTIA_PARAMETERS", "PE_MIN", "SCHEME",
            "SCHEMES", "SPIN_PARAMETERS", "SPIN_WALLS"]
 
 #: the flow balance (docs/model.md sections 2 and 4) and its viscosity law eta(J) (section 5)
@@ -94,3 +94,20 @@ ENERGY_PARAMETERS = used_by(
     choice("thermal_walls", ("isothermal", "adiabatic"), "isothermal",
            "T on the walls: isothermal (T = 0) or adiabatic (no heat flux)"),
     choice("thermal_scheme", ("upwind", "tvd"), "upwind", "convection scheme of T"))
+
+#: the default density law of a compressible medium (docs/model.md section 15)
+DEFAULT_DENSITY = "exp(p/K)*(1+delta*(J0-J)/(J0-1))"
+#: a compressible medium: its density law and the bulk viscosity
+COMPRESSIBLE_PARAMETERS = used_by(
+    "compressible",
+    switch("compressible", False, "a compressible medium: the density from the law "
+           "`density`, the mass balance d rho/dt + div(rho v) = 0"),
+    choice("density", (DEFAULT_DENSITY,), DEFAULT_DENSITY,
+           "the bulk density rho(p, J) relative to the feed's: the default law or an "
+           "expression in p, J and the parameters", expression_ok=True),
+    number("K", float, 10.0, 0.0, 1e12, "compaction modulus of the default density law "
+           "(K -> inf: no compaction under pressure)", low_open=True),
+    number("delta", float, 0.1, 0.0, 10.0, "packing gain of the default density law: the "
+           "relative rise of rho when the grains are ground from J0 to 1"),
+    number("zeta", float, 0.0, 0.0, 1e6, "bulk viscosity (zeta - 2 eta / 3) div v"))
+

@@ -30,8 +30,9 @@ from __future__ import annotations
 from fipymodel.geometry.gridcheck import GRID_PARAMETERS
 from fipymodel.geometry.shapes import GEOMETRY_PARAMETERS
 from fipymodel.parameter import Parameter, ParameterError
-from fipymodel.parameter_tables.balances import (ENERGY_PARAMETERS, FLOW_PARAMETERS,
-                                                 MICROINERTIA_PARAMETERS, SPIN_PARAMETERS)
+from fipymodel.parameter_tables.balances import (COMPRESSIBLE_PARAMETERS, ENERGY_PARAMETERS,
+                                                 FLOW_PARAMETERS, MICROINERTIA_PARAMETERS,
+                                                 SPIN_PARAMETERS)
 from fipymodel.parameter_tables.solvers import (SIMPLE_PARAMETERS, STEADY_PARAMETERS,
                                                 TRANSIENT_PARAMETERS)
 
@@ -41,7 +42,7 @@ __all__ = ["Parameter", "PARAMETERS", "ParameterError", "CALLABLE_OK", "DECLARAT
 #: the declarations the table collects, in the order of the Scene's fields
 DECLARATIONS: tuple[tuple[Parameter, ...], ...] = (
     FLOW_PARAMETERS, MICROINERTIA_PARAMETERS, SPIN_PARAMETERS, ENERGY_PARAMETERS,
-    GEOMETRY_PARAMETERS, GRID_PARAMETERS, STEADY_PARAMETERS, SIMPLE_PARAMETERS,
+    COMPRESSIBLE_PARAMETERS, GEOMETRY_PARAMETERS, GRID_PARAMETERS, STEADY_PARAMETERS, SIMPLE_PARAMETERS,
     TRANSIENT_PARAMETERS)
 
 

@@ -124,6 +124,17 @@ class Scene(_SceneFields):
                 f"eta_star={self.eta_star} is below eta0={self.eta0}: eta0 is the minimum "
                 "viscosity (coarse grains) and eta_star the maximum (ground) in paper eq. 2.8; "
                 "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
+        if self.compressible:
+            missing = [what for what, on in (
+                ("transient", self.transient), ("energy", self.energy),
+                ("the spin balance (kappa > 0)", self.kappa > 0),
+                (f"solver={self.solver!r}", self.solver not in ("coupled", "auto")),
+                ("domain='cavity'", self.domain == "cavity")) if on]
+            if missing:
+                raise ParameterError(
+                    f"compressible = true is not implemented with {', '.join(missing)}: a "
+                    "compressible medium is solved steady by the coupled Newton solver, with "
+                    "the flow, J and declared fields; drop those, or compressible = false")
         if self.geometry == "axisymmetric" and self.domain == "cavity":
             raise ParameterError("domain='cavity' is a plane lid-driven box; it has no "
                                  "axisymmetric form: use geometry='plane'")
@@ -283,6 +294,8 @@ SWITCHED_PARTS = {
                      "grinding = 'none' (no J equation; J = J0 in the viscosity)"),
     "spin": (lambda s: s.kappa > 0, ("kappa",), "kappa = 0 (no spin balance)"),
     "energy": (lambda s: s.energy, ("energy",), "energy = false (no energy balance)"),
+    "compressible": (lambda s: s.compressible, ("compressible",),
+                     "compressible = false (an incompressible medium)"),
     "transient": (lambda s: s.transient, ("transient",), "transient = false (a steady scene)"),
 }
 
@@ -370,6 +383,16 @@ SCENES: dict[str, Scene] = {
               t_end=120.0, snapshots=(0.00105, 0.0525, 0.105, 105.0, 120.0),
               description="transient start-up of the conical crusher from empty, at the "
                           "paper scene's snapshot times"),
+        Scene(name="paper-compressible", compressible=True, K=100.0, delta=0.2,
+              description="paper scene as a compressible medium: compaction modulus K = 100 "
+                          "(a loose crushed rock, 5 MPa, under the 11 kPa of a 1 m crusher), "
+                          "packing gain delta = 0.2 (ground grains pack 20 % denser)"),
+        Scene(name="channel-compressible", L=0.1, L0=0.1, H1=1.0, viscosity="constant",
+              grinding="none", inertia=False, eta0=1.0, p0=1.0, n=200, compressible=True,
+              K=0.5, delta=0.0,
+              description="slender channel (L/H = 0.1), Stokes, strongly compressible "
+                          "(K = 0.5, density e^2 at the inlet): the lubrication law "
+                          "m = rho (2 L^3 / (3 eta)) (dp/dy + rho g) along y"),
         Scene(name="cavity", domain="cavity", L0=0.5, H1=1.0, g=0.0, viscosity="constant",
               grinding="none", eta0=0.01, n=64,
               description="lid-driven unit square, lid speed 1 in +x, Re = 1/eta0 = 100"),

@@ -76,13 +76,15 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         Fields (y, x): ``vx``, ``vy``, ``p``, ``eta``, ``half_vorticity``, ``mask``
         (flags ``outside_medium inside_medium``); ``J`` with grinding,
         ``omega`` with the spin balance, ``T`` and ``Phi`` with the energy
-        balance, and each extra balance's unknowns.
+        balance, ``rho`` and ``div_v`` for a compressible medium, and each extra
+        balance's unknowns.
 
         Faces: ``inlet_flux`` and ``outlet_flux`` (volume fluxes into and out of
         the medium; coordinates ``inlet_x``, ``outlet_x``), ``wall_p``,
         ``wall_traction_x``, ``wall_traction_y``, ``wall_shear_stress``,
         ``wall_length``, ``wall_normal_x``, ``wall_normal_y`` (coordinates
-        ``wall_x``, ``wall_y``).  :func:`fipymodel.outlet`, :func:`fipymodel.wall`
+        ``wall_x``, ``wall_y``); a compressible medium's ``inlet_mass_flux`` and
+        ``outlet_mass_flux``.  :func:`fipymodel.outlet`, :func:`fipymodel.wall`
         and :func:`fipymodel.balance` reduce them to the reported numbers.
 
         Transients also: ``snapshot_reason``, ``worst_residual``,
@@ -101,7 +103,8 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         Attributes: every scene parameter by name (``mask`` as
         ``mask_parameter``; ``name``, ``description``, ``J_field``,
         ``dimensional``, ``user_parameters``, ``fields``: the declared fields as
-        JSON) and ``scene`` (the scene file that re-runs it); a dimensional
+        JSON), ``scene`` (the scene file that re-runs it) and
+        ``pressure_reference`` (what fixes the pressure); a dimensional
         scene's ``scale_*`` (SI scales, ``fm.to_si``).  The solver's report: ``reason``, ``converged``,
         ``iterations``, ``residual_<balance>``, ``wall_time_s``, ``time_*_s``,
         ``solver_path``, ``linear_*``, events (``damped_steps``,
@@ -118,7 +121,9 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         ``wall_force_x``, ``wall_force_y``, ``max_p``, ``min_p``,
         ``max_abs_vx``, ``max_abs_vy``, ``fraction_p_negative``; with J
         ``min_J``, ``max_J``, ``J_lower_bound``, ``fraction_J_outside``; with
-        temperature ``outlet_mean_T``, ``max_T``, ``dissipated_power``.  The
+        temperature ``outlet_mean_T``, ``max_T``, ``dissipated_power``; for a
+        compressible medium ``mass_inflow_rate``, ``mass_outflow_rate``,
+        ``inlet_density``, ``outlet_density``, ``compaction``.  The
         grid: ``h``, ``number_of_cells``, ``outlet_width_represented``,
         ``outlet_width_error``, ``channel_width_represented``, ``grid_note``;
         ``balances``, ``transported`` (the fields the flow carries out).  CF

@@ -22,10 +22,10 @@ GLOBAL = ("title", "history", "date_created", "source", "references", "Conventio
 
 
 def _small(name):
-    """The scene at n = 10 (the smallest grid every built-in scene accepts); a
+    """The scene at n = 10 (n = 20 for the slender channel, whose outlet needs 4 cells); a
     transient shortened to two snapshots."""
     sc = fm.SCENES[name]
-    changes = dict(n=10)
+    changes = dict(n=10 if sc.L0 >= 0.2 else 20)
     if sc.transient:
         changes.update(t_end=0.5, snapshots=(0.25, 0.5))
     return fm.scene(name, **changes)

@@ -306,3 +306,21 @@ def test_cone_vs_plane_quick(tmp_path):
     assert "| quantity | plane (paper) | cone (cone-crusher) | cone / plane |" in text
     assert (tmp_path / "cone_vs_plane_n20.png").is_file()
     assert_cf_clean(tmp_path / "cone_vs_plane_n20.nc")
+
+
+def test_compaction_study_quick(tmp_path):
+    """paper-compressible at n = 20, K in {10, 1e3}, delta in {0, 0.5} (measured: K = 1e3,
+    delta = 0 is the incompressible answer to 2.6e-4 in the mass outflow; delta = 0.5 packs
+    the ground medium to an outlet density 1.33 and, heavier, discharges 1.49 times the mass
+    and 1.12 times the volume; K = 10 compacts by pressure alone to 1.013)."""
+    text = run("compaction_study.py", "--quick", "--out-dir", str(tmp_path))
+    rows = {(r["K"], r["delta"]): {k: float(v) for k, v in r.items() if k not in ("K", "delta")}
+            for r in (dict(item.split("=") for item in line.split()[1:])
+                      for line in text.splitlines() if line.startswith("RESULT "))}
+    stiff, packed, soft, ref = rows["1000", "0"], rows["1000", "0.5"], rows["10", "0"], rows["inf", "0"]
+    assert stiff["mass_outflow_rate"] == pytest.approx(ref["mass_outflow_rate"], rel=1e-3)
+    assert packed["outlet_density"] > 1.25 and packed["mass_outflow_rate"] > 1.3 * ref["mass_outflow_rate"]
+    assert 1.005 < soft["outlet_density"] < 1.05
+    ds = xr.load_dataset(tmp_path / "compaction_n20.nc")
+    assert ds["outlet_density"].dims == ("K", "delta") and (tmp_path / "compaction_n20.png").is_file()
+    assert_cf_clean(tmp_path / "compaction_n20.nc")

@@ -122,7 +122,7 @@ def _cut_velocity(exact):
         x, y = (np.asarray(c) for c in mesh.faceCenters)
         inlet, outlet = (np.asarray(f, dtype=bool) for f in (grid.inlet, grid.outlet))
         v = np.where(inlet | outlet, [fu(x, y), fw(x, y)], 0.0)
-        flux = np.asarray(mesh._faceAreas) * np.sum(np.asarray(mesh.faceNormals) * v, axis=0)
+        flux = np.asarray(mesh.scaledFaceAreas) * np.sum(np.asarray(mesh.faceNormals) * v, axis=0)
         v[:, outlet] *= -flux[inlet].sum() / flux[outlet].sum()
         return v
 

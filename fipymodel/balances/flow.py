@@ -27,6 +27,7 @@ import scipy.sparse as sp
 
 from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, StepContext,
                                      Unknown, scale_free_norm)
+from fipymodel.balances.compressible_flow import CompressibleFlow
 from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.geometry.ordering import unknown_ordering
 from fipymodel.laws.viscosity import ViscosityError, ViscosityLaw, nonpositive_viscosity_message
@@ -98,7 +99,9 @@ class FlowBalance(Balance):
         self.transpose_term = bool(transpose_term)
         self.compact_jacobian = bool(compact_jacobian)
         self.medium = medium
-        self.zeta = float(bulk_viscosity)
+        #: the compressible medium's terms (None: incompressible)
+        self.compressible = (None if medium is None else
+                             CompressibleFlow(self, medium, bulk_viscosity=bulk_viscosity))
         #: the cells' radii r_P of an axisymmetric section (None: plane)
         self.radius = (np.asarray(disc.mesh.cellCenters[0]) if disc.grid.axisymmetric
                        else None)
@@ -209,44 +212,13 @@ class FlowBalance(Balance):
         """``V kappa rot omega`` per cell (x, y), or None without the spin balance."""
         return None if self.spin is None else self.spin.rot(state)
 
-    def bulk_lambda(self, state: State) -> np.ndarray:
-        """lambda = zeta - 2 eta / 3 per cell."""
-        return self.zeta - 2.0 / 3.0 * self.eta_cell(state)
-
-    def divergence(self, state: State) -> np.ndarray:
-        """div v per cell: the Rhie-Chow volume fluxes' sum over the volume (zero where
-        the medium does not change its density: the incompressible limit exactly)."""
-        return (self.disc.ops.S @ state.volume_flux) / self.disc.ops.volumes
-
-    def bulk_force(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """V grad(lambda div v) per cell (x, y): the isotropic viscous stress."""
-        _, (Gx, Gy) = self.disc.divergence_operators()
-        q = self.bulk_lambda(state) * self.divergence(state)
-        return Gx @ q, Gy @ q
-
     def derived_fields(self, state: State) -> dict[str, tuple]:
         """A compressible medium's density and the divergence of its velocity."""
-        if self.medium is None:
-            return {}
-        return {"rho": (self.medium.rho(state), "bulk density relative to the feed's", "1"),
-                "div_v": (self.divergence(state), "divergence of the velocity, -D ln(rho)/Dt "
-                          "(negative where the medium compacts)", "1")}
+        return {} if self.compressible is None else self.compressible.derived_fields(state)
 
     def diagnostics(self, state: State) -> dict[str, float]:
-        """A compressible medium's mass flows, its densities at the inlet and the outlet
-        (mass over volume flow) and the compaction rho_out / rho_in."""
-        if self.medium is None:
-            return {}
-        disc = self.disc
-        m, F = state.flux, state.volume_flux
-        inlet, outlet = disc.inlet_faces, disc.outlet_faces
-        rho_in = float(m[inlet].sum() / F[inlet].sum())
-        rho_out = float(m[outlet].sum() / F[outlet].sum())
-        turn = 2 * np.pi if disc.grid.axisymmetric else 1.0
-        return {"mass_inflow_rate": float(-turn * m[inlet].sum()),
-                "mass_outflow_rate": float(turn * m[outlet].sum()),
-                "inlet_density": rho_in, "outlet_density": rho_out,
-                "compaction": rho_out / rho_in}
+        """A compressible medium's mass flows, densities and compaction."""
+        return {} if self.compressible is None else self.compressible.diagnostics(state)
 
     def residuals_of(self, state: State, mom, eta_face: np.ndarray) -> dict[str, float]:
         """The scale-free residuals of an assembled momentum system ``mom`` (SIMPLE)."""
@@ -258,7 +230,7 @@ class FlowBalance(Balance):
             tx, ty = self.spin_force(state)
             rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
         if self.medium is not None:
-            tx, ty = self.bulk_force(state)
+            tx, ty = self.compressible.bulk_force(state)
             rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
         norms = {"momentum": scale_free_norm(np.concatenate([rx, ry]), np.concatenate([sx, sy])),
                  "continuity": scale_free_norm(rc, sc)}
@@ -310,50 +282,10 @@ class FlowBalance(Balance):
         compact = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
         fluxes = {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian}
         if self.medium is not None:
-            fluxes, compact = self._compressible_rows(state, blocks, fluxes, compact, columns)
+            fluxes, compact = self.compressible.rows(state, blocks, fluxes, compact, columns)
         if self.compact_jacobian:
             return Rows(rhs, blocks, {**fluxes, "p": compact})
         return Rows(rhs, blocks, fluxes, preconditioner_flux={"p": compact})
-
-    def _compressible_rows(self, state, blocks, fluxes, compact, columns):
-        """The rows of a compressible medium: the mass flux rho_f F's Jacobian
-        (diag(rho_f) dF + diag(F) U d rho), the weight's d(V g rho)/d(p, J) and the
-        bulk term's -G diag(lambda) div and its d/d(eta's fields)."""
-        disc, ops, medium = self.disc, self.disc.ops, self.medium
-        F = state.volume_flux
-        scale = sp.diags(medium.face_rho(state, F))
-        out = {name: (scale @ block).tocsr() for name, block in fluxes.items()}
-        compact = (scale @ compact).tocsr()
-        for name, block in medium.mass_flux_jacobian(state, F).items():
-            if name in columns:
-                out[name] = (out[name] + block).tocsr() if name in out else block
-                if name == "p":
-                    compact = (compact + block).tocsr()
-        for name, d_rho in medium.derivatives(state).items():
-            if name in columns:
-                weight = sp.diags(disc.g * ops.volumes * d_rho)
-                blocks[("vy", name)] = _plus(blocks.get(("vy", name)), weight)
-        # the bulk term -G diag(lambda / V) S F, F = m / rho_f: through the mass flux
-        # (chained by the driver) and through rho_f
-        _, (Gx, Gy) = disc.divergence_operators()
-        rho_f = medium.face_rho(state, F)
-        weight = sp.diags(self.bulk_lambda(state) / ops.volumes) @ ops.S
-        per_mass = weight @ sp.diags(1.0 / rho_f)
-        per_rho = weight @ sp.diags(-F / rho_f)
-        d_rho_f = medium.face_rho_jacobian(state, F)
-        for row, G in (("vx", Gx), ("vy", Gy)):
-            blocks[(row, FLUX)] = _plus(blocks.get((row, FLUX)), -(G @ per_mass))
-            for name, J in d_rho_f.items():
-                if name in columns:
-                    blocks[(row, name)] = _plus(blocks.get((row, name)), -(G @ per_rho @ J))
-        div = self.divergence(state)
-        for name in self.viscosity.arguments:
-            if name in columns and self.varies:
-                deta = self.viscosity.derivative(name, **self.law_arguments(state))
-                for row, G in (("vx", Gx), ("vy", Gy)):
-                    blocks[(row, name)] = _plus(blocks.get((row, name)),
-                                                G @ sp.diags(2.0 / 3.0 * div * deta))
-        return out, compact
 
     def _viscous_derivative(self, state: State, name: str):
         """d(R_x, R_y)/d(name) through eta: -S diag(A_f stress_f) interp diag(d eta/d name)."""
@@ -403,7 +335,8 @@ class FlowBalance(Balance):
             return {"momentum (x, y)": momentum,
                     "continuity": ["div v = 0 with Rhie-Chow face fluxes "
                                    "(relaxation-independent D = V / a_P)"]}
-        momentum.append(f"bulk term: grad((zeta - 2 eta / 3) div v), zeta = {self.zeta:g}")
+        momentum.append("bulk term: grad((zeta - 2 eta / 3) div v), zeta = "
+                        f"{self.compressible.zeta:g}")
         momentum[0:0] = ["convection with the mass fluxes: div(rho v v)"] if disc.inertia else []
         return {"momentum (x, y)": momentum,
                 "continuity": ["div(rho v) = 0: mass fluxes rho_f F_f, rho_f upwind (the "
@@ -465,9 +398,4 @@ class FlowBalance(Balance):
             out.append("axis r = 0: symmetry (its faces have zero area: no flux of anything; "
                        "v_r -> 0 through the hoop term)")
         return out
-
-
-def _plus(block, extra):
-    """``block + extra`` (``extra`` alone where there is no block yet), CSR."""
-    return (extra if block is None else block + extra).tocsr()
 

@@ -104,7 +104,7 @@ def test_the_numpy_formulas_solve_the_equations():
 
 def pipe_errors(n):
     """The axisymmetric channel-micropolar scene against the exact pipe."""
-    sc = fm.scene("channel-micropolar", geometry="axisymmetric", n=n)
+    sc = fm.scene("pipe-micropolar", n=n)
     ds = fm.solve(sc, progress=False)
     assert ds.attrs["converged"] == 1
     S = sc.g + sc.p0 / sc.H
@@ -167,7 +167,7 @@ def test_half_vorticity_walls_give_hagen_poiseuille_with_eta_plus_half_kappa():
     25 % above the measured ones."""
     errors, rates = [], []
     for n in NS:
-        sc = fm.scene("channel-micropolar", geometry="axisymmetric", n=n,
+        sc = fm.scene("pipe-micropolar", n=n,
                       spin_walls="half-vorticity")
         ds = fm.solve(sc, progress=False)
         assert ds.attrs["converged"] == 1

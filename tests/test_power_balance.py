@@ -166,3 +166,16 @@ def test_funnel_imbalance_at_n_50_and_100(name, changes, order, bound):
     assert without(b100, "gravity") > 0.5         # O(1): measured 1.34, 0.95, 1.28
     if changes.get("inertia", True):
         assert without(b100, "kinetic_outflow") > 10 * b100.relative_imbalance
+
+
+@pytest.mark.parametrize("name, bound, order", [("pipe", 1.5e-3, 1.9),
+                                                ("pipe-micropolar", 3.5e-3, 1.9),
+                                                ("cone-crusher", 0.06, 0.9)])
+def test_the_power_balance_of_a_round_crusher(name, bound, order):
+    """The power balance with FiPy's r-weighted areas and volumes and the hoop parts of
+    Phi ((v_r/r)^2, gamma (omega/r)^2): measured relative imbalances at n = 20, 40: pipe
+    4.87e-3, 1.24e-3 (order 1.97), micropolar pipe 1.14e-2, 2.92e-3 (1.97), cone crusher
+    0.104, 0.052 (1.00, as the plane paper funnel's 0.119, 0.053: the stair-stepped walls)."""
+    imbalances = [balance(name, n).relative_imbalance for n in (20, 40)]
+    assert imbalances[1] < bound
+    assert observed_order([20, 40], [abs(i) for i in imbalances]) >= order

@@ -375,6 +375,12 @@ SCENES: dict[str, Scene] = {
               thermal_inlet="zero-gradient",
               description="straight pipe of radius L heated by its dissipation (Pe = 100, "
                           "Ec = 1, beta = 0): T = Pe Ec S^2 (L^4 - r^4) / (64 eta) exactly"),
+        Scene(name="pipe-micropolar", geometry="axisymmetric", L0=0.5, H1=1.0,
+              viscosity="constant", grinding="none", inertia=False, eta0=1.0, kappa=1.0,
+              gamma=1.0 / 24.0, spin_inlet="zero-gradient",
+              description="round pipe, constant eta0 = 1, Stokes, micropolar with kappa = 1, "
+                          "gamma = 1/24 (N R = 3): the micropolar Hagen-Poiseuille flow "
+                          "(modified Bessel functions I0, I1) exactly"),
         Scene(name="cone-crusher", geometry="axisymmetric",
               description="the paper's funnel section revolved about its axis: a conical "
                           "crusher of radius L, outlet radius L0, the paper's laws and "

@@ -147,10 +147,6 @@ FOREIGN_PRIVATE = {
     "_faceAreas": "FiPy mesh geometry (fv/operators.py only)",
     "_cellDistances": "FiPy mesh geometry (fv/operators.py only)",
     "_prepareLinearSystem": "FiPy's assembled matrix of a term (fv/operators.py only)",
-    **{name: "FiPy's mesh construction, reweighted as its cylindrical grids do "
-             "(geometry/cylindrical.py only)"
-       for name in ("_scale", "_calcOrientedAreaProjections", "_calcFaceAspectRatios",
-                    "_calcCellAreas", "_calcCellNormals", "_calcCellCenters")},
 }
 
 

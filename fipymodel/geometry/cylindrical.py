@@ -21,20 +21,14 @@ __all__ = ["CylindricalMesh2D"]
 class CylindricalMesh2D(Mesh2D):
     """``Mesh2D(vertex_coords, face_vertices, cell_faces)`` with r-weighted areas and volumes.
 
-    The weights are applied after the plane construction, because FiPy derives the
-    plane cell volumes from the plane face areas (weighting those first would count
-    the radius twice)."""
+    The face areas are the plane lengths times r_f; FiPy derives every other area
+    (scaled, projected, the aspect ratios) from them.  FiPy's cell volume is the
+    divergence sum sum_f x_f A_f n_x, which with r-weighted areas is
+    sum_f x_f^2 L_f n_x = 2 r_c |cell| exactly on cells with vertical and horizontal
+    faces (x is constant on each vertical face): half of it is the volume r_c |cell|."""
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        r_face = np.asarray(self.faceCenters[0])
-        self._faceAreas = self._faceAreas * r_face
-        self._scaledFaceAreas = self._scale["area"] * self._faceAreas
-        self._areaProjections = self.faceNormals * self._faceAreas
-        self._orientedAreaProjections = self._calcOrientedAreaProjections()
-        self._faceAspectRatios = self._calcFaceAspectRatios()
-        self._cellAreas = self._calcCellAreas()
-        self._cellNormals = self._calcCellNormals()
+    def _calcFaceAreas(self):
+        return super()._calcFaceAreas() * np.asarray(self.faceCenters[0])
 
     def _calcCellVolumes(self):
-        return super()._calcCellVolumes() * np.asarray(self._calcCellCenters()[0])
+        return 0.5 * super()._calcCellVolumes()

@@ -118,6 +118,17 @@ def test_what_a_compressible_medium_cannot_do_is_refused_by_name(changes, words)
         fm.solve(fm.scene("paper", n=10, compressible=True, **changes), progress=False)
 
 
+def test_a_diverging_compressible_solve_does_not_suggest_what_it_refuses():
+    """A compressible medium's stop names what can help it, not SIMPLE or a transient,
+    which it refuses (the hint of the Newton monitor)."""
+    from fipymodel.solvers.newton import solve_newton
+    model = fm.Model(fm.scene("paper", n=20, compressible=True, K=100.0, delta=3.0))
+    with pytest.raises(fm.SolverDivergedError) as err:       # a cold start: diverged-nan
+        solve_newton(model)
+    assert "no SIMPLE or transient path yet" in str(err.value)
+    assert "try solver='simple'" not in str(err.value)
+
+
 def test_a_density_that_turns_non_positive_stops_by_name():
     with pytest.raises(fm.SolverDivergedError) as err:
         fm.solve(fm.scene("paper", n=10, compressible=True, density="p - 1"), progress=False)

@@ -108,7 +108,7 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         scene's ``scale_*`` (SI scales, ``fm.to_si``).  The solver's report: ``reason``, ``converged``,
         ``iterations``, ``residual_<balance>``, ``wall_time_s``, ``time_*_s``,
         ``solver_path``, ``linear_*``, events (``damped_steps``,
-        ``direct_solves``, ``gmres_fallbacks``, ``nonfinite_trial_steps``,
+        ``direct_solves``, ``gmres_fallbacks``, ``segregated_steps``, ``nonfinite_trial_steps``,
         ``projected_cells_last_iteration``, ``projected_cells_total``),
         ``coarse_*``, ``continuation_*``, ``thermal_branch`` and
         ``heating_continuation_*`` (thermal scenes); a transient's ``steps``,

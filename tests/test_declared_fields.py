@@ -128,14 +128,19 @@ def test_a_declared_field_reaches_the_vtk_file_and_the_map(fines, tmp_path):
 
 
 def test_the_j_balance_declared_as_a_field_is_the_built_in_one():
-    built = fm.solve(fm.scene("paper", n=20))
+    """The same discrete equations, both solved to 1e-11: the fields agree to that
+    (measured 3.3e-13 for J, 2.4e-12 for vx).  At 1e-8 they differ by up to 3.2e-9:
+    the built-in J is bounded by [1, J0] and one coupled step that would have left it
+    took the segregated update, which the declared (judged, never projected) field
+    does not, so the two Newton paths end at different points within the tolerance."""
+    built = fm.solve(fm.scene("paper", n=20, tolerance=1e-11))
     declared = fm.solve(fm.scene(
         "paper", n=20, grinding="none", viscosity="eta0 + (eta_star - eta0)*exp(-lam*(Jd - 1))",
-        fields={"Jd": {"source": "-alpha*Max(p, 0)*(Jd - 1)", "inlet": "J0", "initial": "J0"}}))
-    # measured 2.2e-12 (J) and 2.4e-11 (vx): the same discrete equations, both solved to 1e-8
+        fields={"Jd": {"source": "-alpha*Max(p, 0)*(Jd - 1)", "inlet": "J0", "initial": "J0"}},
+        tolerance=1e-11))
     for a, b in (("J", "Jd"), ("vx", "vx"), ("vy", "vy"), ("p", "p")):
         x, y = built[a].values, declared[b].values
-        assert np.nanmax(np.abs(x - y)) <= 1e-9 * np.nanmax(np.abs(x)), a
+        assert np.nanmax(np.abs(x - y)) <= 1e-10 * np.nanmax(np.abs(x)), a
     assert declared.attrs["iterations"] == built.attrs["iterations"]
 
 

@@ -17,7 +17,9 @@ from fipymodel.balances.traction import traction
 @pytest.fixture(scope="module")
 def channel_push():
     """Poiseuille channel pushed by p0 = 1: S = g + p0 / H."""
-    return fm.solve(fm.scene("channel", n=10, p0=1.0))
+    # solved to 1e-12, so the discrete shear is exact to rounding (to the default 1e-8
+    # it is within 8.5e-10 of it)
+    return fm.solve(fm.scene("channel", n=10, p0=1.0, tolerance=1e-12))
 
 
 @pytest.fixture(scope="module")

@@ -1,12 +1,12 @@
-"""GMRES with an iteration budget over several restart cycles (``linear.capped_gmres``),
-and the kept factorisation's convergence-rate test (``DirectSolver.count_krylov``).
+"""GMRES with an iteration budget (``linear.budgeted_gmres``), and the kept
+factorisation's convergence-rate test (``DirectSolver.count_krylov``).
 
 SciPy's GMRES is left-preconditioned: a restart cycle ends when the
 *preconditioned* residual reaches ``rtol``, and the true residual can still be
-far above it.  One cycle called that a failure (and the caller factorised
-afresh); within the budget the next cycle tightens its inner tolerance and
-finishes.  The budget is a count of iterations over all cycles.  A time
-march runs ``RESTART_CYCLES`` cycles; steady solves keep one (linear.py says why).
+far above it.  The project's GMRES (``krylov.gmres``) is right-preconditioned:
+the residual it stops on is the true one, so one cycle within the budget
+either reaches ``rtol`` or fails for a reason of the system, not of the
+measure.
 """
 
 import numpy as np
@@ -14,51 +14,53 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import fipymodel as fm
-from fipymodel.solvers.iterative import make_linear_solver
-from fipymodel.solvers.linear import (REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN, RESTART_CYCLES,
-                                      DirectSolver, capped_gmres)
+from fipymodel.solvers.linear import (REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN, DirectSolver,
+                                      budgeted_gmres)
 
 
 def _badly_scaled_preconditioner(n=100):
     """A = I, M = diag(w): half the rows weighted 1, half 1e-6 (each within 1 %).
 
-    ``|M r|`` then hardly sees the second half's residual: the first cycle
-    stops with those rows unresolved."""
+    ``|M r|`` then hardly sees the second half's residual: a left-preconditioned
+    cycle stops with those rows unresolved."""
     rng = np.random.default_rng(0)
     w = np.where(np.arange(n) < n // 2, 1.0, 1e-6) * (1 + 1e-2 * rng.uniform(-1, 1, n))
-    return (sp.identity(n, format="csr"), spla.LinearOperator((n, n), matvec=lambda r: w * r),
-            np.ones(n))
+    return sp.identity(n, format="csr"), (lambda r: w * r), np.ones(n)
 
 
-def test_a_second_cycle_reaches_the_true_residual():
+def test_the_residual_gmres_stops_on_is_the_true_one():
     A, M, b = _badly_scaled_preconditioner()
-    x, info = spla.gmres(A, b, M=M, rtol=1e-8, atol=0.0, restart=40, maxiter=1)
+    x, info = spla.gmres(A, b, M=spla.LinearOperator(A.shape, matvec=M), rtol=1e-8, atol=0.0,
+                         restart=40, maxiter=1)
     one_cycle = np.linalg.norm(A @ x - b) / np.linalg.norm(b)
-    assert info != 0 and one_cycle > 1e-4            # measured 4.4e-3: one cycle fails
-    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=40, cycles=RESTART_CYCLES)
-    assert y is not None and iterations <= 40       # measured 21
+    assert info != 0 and one_cycle > 1e-4            # measured 4.4e-3: SciPy's cycle fails
+    y, iterations = budgeted_gmres(lambda v: A @ v, M, b, rtol=1e-8, limit=40)
+    assert y is not None and iterations <= 40
     assert np.linalg.norm(A @ y - b) <= 1e-8 * np.linalg.norm(b)
-    # one cycle (the steady solver's): the same failure as SciPy's single cycle
-    assert capped_gmres(A, b, M, rtol=1e-8, limit=40, cycles=1)[0] is None
 
 
-def test_the_budget_counts_iterations_over_all_cycles():
-    A, M, b = _badly_scaled_preconditioner()
-    y, iterations = capped_gmres(A, b, M, rtol=1e-8, limit=5, cycles=RESTART_CYCLES)
-    assert y is None and iterations == 6              # the sixth iteration stops it
-    assert RESTART_CYCLES >= 2
+def test_the_budget_stops_gmres():
+    """A diagonal of 50 distinct values needs 50 iterations without a preconditioner."""
+    A = sp.diags(np.linspace(1.0, 100.0, 50)).tocsr()
+    b = np.ones(50)
+    y, iterations = budgeted_gmres(lambda v: A @ v, lambda r: r, b, rtol=1e-12, limit=5)
+    assert y is None and iterations == 5
+    y, iterations = budgeted_gmres(lambda v: A @ v, lambda r: r, b, rtol=1e-12, limit=60)
+    assert y is not None and np.linalg.norm(A @ y - b) <= 1e-12 * np.linalg.norm(b)
 
 
-def test_only_the_march_runs_several_cycles():
-    assert DirectSolver().krylov_cycles == 1
-    assert make_linear_solver("auto", cells=1000, closed=False, reuse=True,
-                              krylov_cycles=RESTART_CYCLES).krylov_cycles == RESTART_CYCLES
+def test_gmres_from_a_first_guess_keeps_its_residual_relative_to_b():
+    """x0 near the answer: GMRES measures |b - A x| / |b|, not against |b - A x0|."""
+    A = sp.diags(np.linspace(1.0, 100.0, 50)).tocsr()
+    b = np.ones(50)
+    exact = b / A.diagonal()
+    y, iterations = budgeted_gmres(lambda v: A @ v, lambda r: r, b, rtol=1e-3, limit=60,
+                                   x0=exact * (1 + 1e-4))
+    assert y is not None and iterations == 0          # x0 is already within rtol
 
 
-def test_the_startup_keeps_its_factorisation_through_such_cycles():
-    """paper-startup n = 20 to t = 0.105: with one cycle per GMRES call the kept
-    factorisation was replaced after cycles that ended on the preconditioned
-    residual (measured at n = 100: 15 factorisations to t = 120, 7 with the budget)."""
+def test_the_startup_keeps_its_factorisation():
+    """paper-startup n = 20 to t = 0.105: the kept factorisation serves the march."""
     ds = fm.solve(fm.scene("paper-startup", n=20, t_end=0.105, snapshots=(0.0525, 0.105)))
     assert ds.attrs["reason"] == "converged"
     assert ds.attrs["linear_factorizations"] <= 3, ds.attrs["linear_factorizations"]

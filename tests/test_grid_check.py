@@ -118,11 +118,11 @@ def test_coarse_levels_are_good_grids_near_halves(n, levels):
 def test_grid_sequencing_of_the_paper_scene_still_converges_fast():
     """Before the check: 5 fine iterations from n = 25 (9 there); now from n = 20 (9 there
     to the tolerance 1e-8; 7 to 1e-5, 5 to the coarse levels' own 1e-3, the same 5 fine
-    ones each time)."""
+    ones each time; the coarse level takes 4 with every GMRES right-preconditioned)."""
     ds = fm.solve(fm.scene("paper", n=50))
     assert ds.attrs["converged"] == 1 and ds.attrs["iterations"] <= 5
     assert list(np.atleast_1d(ds.attrs["coarse_levels"])) == [20]
-    assert list(np.atleast_1d(ds.attrs["coarse_iterations"])) == [5]
+    assert list(np.atleast_1d(ds.attrs["coarse_iterations"])) == [4]
 
 
 def test_refused_grid_through_the_cli(capsys):

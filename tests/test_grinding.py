@@ -169,33 +169,38 @@ def test_wrong_sign_user_law_is_reported_not_clipped():
     """A user law is not projected (nothing is known of its J): with a weak wrong-sign law
     a steady state exists with J > J0 everywhere (measured at n = 20: max J = 95) and is
     reported; at the paper's alpha the discrete J equation has no positive solution (in
-    the slow cells by the walls production outruns transport) and the solve stops."""
+    the slow cells by the walls production outruns transport) and the solve stops
+    (measured: at iteration 23, every trial step giving J in [-3.5e3, 5.5e3]; a coupled
+    Newton path whose every GMRES converges wanders that long before its trials
+    overflow, where a Picard J step, taken after a failed GMRES, overflowed at 3)."""
     ds = fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(0.3)))
     assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_last_iteration"] == 0
     assert ds.attrs["max_J"] > ds.attrs["J0"]
     assert ds.attrs["fraction_J_outside"] == fraction_outside(ds) > 0.9
     with pytest.raises(fm.SolverDivergedError) as err:
         fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(1.575), continuation=False))
-    assert err.value.reason == "diverged-nan" and err.value.iteration < 10
+    assert err.value.reason == "diverged-nan" and err.value.iteration < 30
     assert "outside [1, J0=20]" in str(err.value)
 
 
 def test_converged_state_needs_no_projection_and_its_residuals_are_its_own():
     """The result reports the cells of J projected onto [1, J0] (none in the last step of
     a converged solve), and its residuals are those of the returned fields: evaluated
-    afresh from them they meet the tolerance.  (Not to the last digit: the convection
+    afresh from them they meet the tolerance.  On the way a coupled step that would have
+    moved J below 1 took the segregated J update instead (measured: one step, and no
+    cell projected).  (Not to the last digit: the convection
     term of an evaluation uses the face fluxes the state arrives with, and each
     evaluation renews them; at convergence that changes the residuals by 5 %.)"""
     model = fm.Model(fm.scene("paper", n=20))
     state, info = fm.solve_steady(model)
     assert info.reason == "converged" and info.counters.projected_cells_last_iteration == 0
-    assert info.counters.projected_cells_total > 0      # the projection did help on the way
+    assert info.counters.segregated_steps > 0           # the bounds test did act on the way
     again = assemble(model, state.copy(), StepContext()).residuals
     assert max(again.values()) <= model.scene.tolerance
     assert tuple(again.values()) == pytest.approx(tuple(info.residuals.values()), rel=0.1)
     ds = state_dataset(model, state, info)
     for key in ("projected_cells_last_iteration", "projected_cells_total", "damped_steps",
-                "gmres_fallbacks", "nonfinite_trial_steps"):
+                "gmres_fallbacks", "segregated_steps", "nonfinite_trial_steps"):
         assert ds.attrs[key] == getattr(info.counters, key), key
     assert ds.attrs["linear_solves"] == info.linear.solves
 

@@ -133,8 +133,13 @@ def test_a_killed_run_resumed_ends_with_the_uninterrupted_file(killed, uninterru
     with fm.open_result(uninterrupted[0]) as whole, fm.open_result(path) as resumed:
         differences = _relative_differences(whole, resumed)
         assert max(differences.values()) <= RTOL, differences
-        for name in ("snapshot_reason", "steps_taken", "newton_iterations"):
+        for name in ("snapshot_reason", "steps_taken"):
             np.testing.assert_array_equal(resumed[name].values, whole[name].values, name)
+        # the resumed run's first step factorises afresh where the uninterrupted one
+        # reuses its kept factorisation: the inexact Newton steps may end one iteration
+        # apart (measured: 13 and 17 against 14 and 18 in the last two snapshots)
+        iterations = resumed["newton_iterations"].values - whole["newton_iterations"].values
+        assert np.abs(iterations).max() <= 1, iterations
         assert (resumed["worst_residual"] <= resumed.attrs["tolerance"]).all()
         for key in ("steps", "largest_dt", "next_dt", "complete", "snapshots_done", "reason"):
             assert resumed.attrs[key] == whole.attrs[key], key

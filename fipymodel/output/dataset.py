@@ -86,7 +86,7 @@ def report_attrs(report: SolveReport) -> dict:
              "linear_factorizations": lin.factorizations, "linear_solves": lin.solves,
              "linear_krylov_iterations": lin.krylov_iterations,
              "damped_steps": c.damped_steps, "direct_solves": c.direct_solves,
-             "gmres_fallbacks": c.gmres_fallbacks,
+             "gmres_fallbacks": c.gmres_fallbacks, "segregated_steps": c.segregated_steps,
              "nonfinite_trial_steps": c.nonfinite_trial_steps,
              "projected_cells_last_iteration": c.projected_cells_last_iteration,
              "projected_cells_total": c.projected_cells_total}

@@ -9,7 +9,8 @@ from fipymodel.output.derived import outlet
 __all__ = ["summary", "SOLVER_EVENTS"]
 
 #: solver events worth a line in the summary when they happened
-SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "nonfinite_trial_steps",
+SOLVER_EVENTS = ("damped_steps", "gmres_fallbacks", "segregated_steps",
+                 "nonfinite_trial_steps",
                  "projected_cells_total", "continuation_steps", "coarse_failures")
 
 

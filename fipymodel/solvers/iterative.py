@@ -201,12 +201,12 @@ class IterativeSolver(LinearWork):
         """Nothing is kept between systems (the interface of ``DirectSolver``)."""
 
 
-def make_linear_solver(backend: str, *, cells: int, closed: bool, reuse: bool = False,
-                       krylov_cycles: int = 1) -> DirectSolver | IterativeSolver:
+def make_linear_solver(backend: str, *, cells: int, closed: bool,
+                       reuse: bool = False) -> DirectSolver | IterativeSolver:
     """The linear solver of a model with ``cells`` cells: :class:`IterativeSolver` for
     ``backend='iterative'``, or for ``auto`` where ``memory.iterative_path`` says the
     direct path does not fit and pyamg is installed (never for a ``closed`` domain);
-    else a ``DirectSolver`` (``reuse``, ``krylov_cycles``: its fields)."""
+    else a ``DirectSolver`` (``reuse``: its field)."""
     if backend == "iterative" or (backend == "auto" and not closed
                                   and memory.iterative_path(cells, backend)):
         if closed:
@@ -214,4 +214,4 @@ def make_linear_solver(backend: str, *, cells: int, closed: bool, reuse: bool = 
         if not memory.pyamg_available():
             raise ParameterError("linear_solver='iterative' needs pyamg: pip install pyamg")
         return IterativeSolver()
-    return DirectSolver(backend=backend, reuse=reuse, krylov_cycles=krylov_cycles)
+    return DirectSolver(backend=backend, reuse=reuse)

@@ -62,8 +62,8 @@ def _rotation(a: float, b: float) -> tuple[float, float]:
 
 
 def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float,
-          restart: int = 60, maxiter: int = 400) -> KrylovResult:
-    """Solve ``A x = b`` from ``x = 0`` to ``|| b - A x || <= rtol || b ||``.
+          restart: int = 60, maxiter: int = 400, x0: np.ndarray | None = None) -> KrylovResult:
+    """Solve ``A x = b`` from ``x0`` (default 0) to ``|| b - A x || <= rtol || b ||``.
 
     ``apply(v) = A v``, ``precondition(v) = P v``; at most ``maxiter``
     iterations in cycles of ``restart`` (the basis holds ``restart + 1``
@@ -72,11 +72,11 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
     b = np.asarray(b, dtype=float)
     size = b.size
     bnorm = float(np.linalg.norm(b))
-    x = np.zeros(size)
+    x = np.zeros(size) if x0 is None else np.array(x0, dtype=float)
     if bnorm == 0.0:
-        return KrylovResult(x, 0, 0.0, "converged")
+        return KrylovResult(np.zeros(size), 0, 0.0, "converged")
     V = np.empty((restart + 1, size))
-    r = b.copy()
+    r = b.copy() if x0 is None else b - apply(x)
     iterations, last = 0, np.inf
     while True:
         beta = float(np.linalg.norm(r))

@@ -24,9 +24,10 @@ Backends:
 ``reuse=True`` turns a sequence of nearby matrices (Newton iterations) into
 one factorisation plus preconditioned GMRES: the last factorisation
 preconditions the new matrix, and a fresh factorisation is made when GMRES
-does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations (over up
-to ``krylov_cycles`` restart cycles: ``capped_gmres``) or when the last solve
-was slow against the factorisation's first (``DirectSolver.count_krylov``).
+does not reach ``krylov_rtol`` within ``krylov_maxiter`` iterations
+(``budgeted_gmres``: the right-preconditioned ``krylov.gmres``, whose residual
+is the true one) or when the last solve was slow against the factorisation's
+first (``DirectSolver.count_krylov``).
 """
 
 from __future__ import annotations
@@ -42,10 +43,11 @@ import scipy.sparse.linalg as spla
 
 from fipymodel.parameter import ParameterError
 from fipymodel.parameter_tables.solvers import LINEAR_SOLVER
+from fipymodel.solvers.krylov import gmres
 from fipymodel.solvers.report import LinearWork
 
 __all__ = ["DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
-           "block_gauss_seidel_gmres", "capped_gmres"]
+           "block_gauss_seidel_gmres", "budgeted_gmres"]
 
 
 
@@ -60,11 +62,11 @@ REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN = 2.0, 1.5, 10
 #: unknowns above which a factorisation is large (its freed memory goes back to the OS)
 LARGE_SYSTEM = 60_000
 
-#: _QUIET_KRYLOV: GMRES on the matrix of a far-off Newton iterate may overflow
-#: inside SciPy; its answer is checked (finite, residual reached) and a failed
+#: _QUIET_KRYLOV: GMRES on the matrix of a far-off Newton iterate may overflow;
+#: its answer is checked (finite, residual reached) and a failed
 #: one is replaced, visibly: a fresh factorisation (``factorizations``) or,
 #: for the block system, a Picard J step (the caller's ``gmres_fallbacks``).
-#: Only these two calls have numpy's overflow/invalid warnings silenced.
+#: Only ``budgeted_gmres`` has numpy's overflow/invalid warnings silenced.
 
 
 class LinearSolveError(RuntimeError):
@@ -179,8 +181,6 @@ class DirectSolver(LinearWork):
     reuse: bool = False
     krylov_rtol: float = 1e-8
     krylov_maxiter: int = 25
-    #: restart cycles of GMRES within its budget (``RESTART_CYCLES`` in a time march)
-    krylov_cycles: int = 1
     used_backend: str = "none"
     #: a fill-reducing permutation of the unknowns for SuperLU (``geometry/ordering.py``),
     #: used for matrices of its size; PARDISO orders by itself
@@ -261,12 +261,11 @@ class DirectSolver(LinearWork):
     def _krylov(self, A, b, rtol: float):
         """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
         t = time.perf_counter()
-        M = spla.LinearOperator(A.shape, matvec=self.apply_factorization)
-        x, iterations = capped_gmres(A, b, M, rtol=rtol, limit=self.krylov_maxiter,
-                                     cycles=self.krylov_cycles)
+        x, iterations = budgeted_gmres(lambda v: A @ v, self.apply_factorization, b,
+                                       rtol=rtol, limit=self.krylov_maxiter)
         self.solve_time += time.perf_counter() - t
         self.count_krylov(iterations, rtol)
-        return x                  # capped_gmres checked |b - A x| <= rtol |b| (or gave None)
+        return x                  # |b - A x| <= rtol |b| (or None)
 
     def solve(self, b: np.ndarray, A: sp.spmatrix | None = None,
               rtol: float | None = None, factor: sp.spmatrix | None = None) -> np.ndarray:
@@ -324,15 +323,11 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
         x, j = v[:n_flow], v[n_flow:]
         return np.concatenate([K @ x + B @ j, C @ x + AJ @ j])
 
-    size = n_flow + AJ.shape[0]
-    M = spla.LinearOperator((size, size), matvec=product)
-    P = spla.LinearOperator((size, size), matvec=precondition)
     b = np.concatenate([rhs_flow, rhs_J])
     x0 = None
     if first_flow is not None:
         x0 = np.concatenate([first_flow, lu_J.solve(rhs_J - C @ first_flow)])
-    sol, iterations = capped_gmres(M, b, P, rtol=rtol, limit=maxiter,
-                                   cycles=flow_solver.krylov_cycles, x0=x0)
+    sol, iterations = budgeted_gmres(product, precondition, b, rtol=rtol, limit=maxiter, x0=x0)
     flow_solver.solve_time += time.perf_counter() - t
     flow_solver.count_krylov(iterations, rtol)
     if sol is None:
@@ -340,43 +335,16 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
     return sol[:n_flow], sol[n_flow:]
 
 
-class _IterationCap(Exception):
-    """Raised from GMRES's callback when the iteration budget is spent."""
+def budgeted_gmres(apply, precondition, b, *, rtol: float, limit: int, x0=None):
+    """``krylov.gmres`` (right-preconditioned: its residual is the true one) to
+    ``|b - A x| <= rtol |b|`` within ``limit`` iterations, one cycle.
 
-
-#: restart cycles GMRES may begin within its iteration budget in a time march
-#: (``DirectSolver.krylov_cycles``): SciPy's GMRES is left-preconditioned, so a
-#: cycle can end with the preconditioned residual at ``rtol`` and the true one
-#: above it; the next cycle then tightens its inner tolerance and usually ends
-#: in a few iterations (one cycle calls that a failure and factorises afresh:
-#: paper-startup n = 100, 8 of its 14 GMRES failures after 2-12 iterations).
-#: Steady solves keep one cycle: there such a failure leads, through the full
-#: factorisation, to the segregated J update, which some stiff steady cases
-#: need (with 4 cycles the literal law's inverted funnel, tests/test_grinding.py,
-#: took 72 Newton iterations instead of 8, and 200 with the refresh; a wrong-sign
-#: user law was stopped at iteration 54 instead of 3)
-RESTART_CYCLES = 4
-
-
-def capped_gmres(A, b, M, *, rtol: float, limit: int, cycles: int = 1, x0=None):
-    """SciPy GMRES (left preconditioner ``M``) to ``|b - A x| <= rtol |b|`` in at most
-    ``limit`` iterations (restart cycles of ``limit``, at most ``cycles``).
-
-    Returns ``(x, iterations)``, ``x`` None if the budget ran out or the answer
-    is not finite."""
-    count = [0]
-
-    def tally(_):
-        count[0] += 1
-        if count[0] > limit:
-            raise _IterationCap
-
-    try:
-        with np.errstate(over="ignore", invalid="ignore"):      # see _QUIET_KRYLOV
-            x, info = spla.gmres(A, b, x0=x0, M=M, rtol=rtol, atol=0.0, restart=limit,
-                                 maxiter=cycles, callback=tally, callback_type="pr_norm")
-    except _IterationCap:
-        return None, count[0]
-    if info != 0 or not np.all(np.isfinite(x)):
-        return None, count[0]
-    return x, count[0]
+    Returns ``(x, iterations)``, ``x`` None if the budget ran out, GMRES stagnated
+    or the answer is not finite (a far-off iterate's matrix may overflow: see
+    ``_QUIET_KRYLOV``)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        result = gmres(apply, precondition, np.asarray(b, dtype=float), rtol=rtol,
+                       restart=limit, maxiter=limit, x0=x0)
+    if not result.converged or not np.all(np.isfinite(result.x)):
+        return None, result.iterations
+    return result.x, result.iterations

@@ -74,6 +74,23 @@ def apply_correction(model, state: State, system: NewtonSystem, correction: dict
     return projected
 
 
+def within_bounds(model, state: State, correction: dict) -> tuple[dict, bool]:
+    """The correction to take and whether it was cut to the flow's part.
+
+    A coupled correction that moves a bounded unknown of the other balances out of
+    its bounds (J below 1) is cut to the flow's unknowns: the other balances are
+    then updated by their segregated solve, which keeps them in range, where the
+    projected coupled step can stall (the literal law's inverted funnel, n = 30:
+    54 cells projected at every step up to the iteration limit).
+    """
+    for unknown in (u for balance in model.transported for u in balance.unknowns):
+        if unknown.bounded and unknown.name in correction \
+                and unknown.project(state[unknown.name] + correction[unknown.name])[1]:
+            flow = {u.name for u in model.flow.unknowns}
+            return {k: c for k, c in correction.items() if k in flow}, True
+    return correction, False
+
+
 def transport_solver() -> DirectSolver:
     """The direct solver of the transport matrices (COLAMD, full pivoting)."""
     return DirectSolver(permc_spec="COLAMD", diag_pivot_thresh=1.0)
@@ -259,6 +276,8 @@ def _newton_iteration(search: _LineSearch, monitor: Monitor,
                                   "for NaN/inf or a degenerate geometry", str(exc)) from exc
     report.counters.gmres_fallbacks += system.gmres_fallback
     report.counters.direct_solves += system.direct_solve
+    correction, cut = within_bounds(search.model, state, correction)
+    report.counters.segregated_steps += cut
     # backtracking on the worst scale-free residual: a full step that makes it
     # worse is halved (up to MAX_HALVINGS times).  The max(p, 0) switch and
     # upwind switches can otherwise trap Newton in a cycle (seen for alpha = 1e3).

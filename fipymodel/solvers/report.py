@@ -88,12 +88,14 @@ class Counters:
     """Events of a Newton solve: line-search halvings, block-GMRES failures
     solved by one direct factorisation of the whole system (small systems) or
     fallen back on (a flow-only step and a segregated update of the other
-    balances), trial steps rejected because a law overflowed, cells projected
-    onto their bounds."""
+    balances), coupled steps that would have left a bounded unknown's range and
+    took the segregated update instead, trial steps rejected because a law
+    overflowed, cells projected onto their bounds."""
 
     damped_steps: int = 0
     direct_solves: int = 0
     gmres_fallbacks: int = 0
+    segregated_steps: int = 0
     nonfinite_trial_steps: int = 0
     projected_cells_last_iteration: int = 0
     projected_cells_total: int = 0
@@ -101,7 +103,7 @@ class Counters:
     def __iadd__(self, other: "Counters") -> "Counters":
         # the last iteration's projection is the finest level's own
         return _add_fields(self, other, ("damped_steps", "direct_solves", "gmres_fallbacks",
-                                         "nonfinite_trial_steps", "projected_cells_total"))
+                                         "segregated_steps", "nonfinite_trial_steps", "projected_cells_total"))
 
 
 @dataclass

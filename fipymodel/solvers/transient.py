@@ -28,9 +28,9 @@ the AMG block preconditioner, rebuilt per Newton iteration) by name or, for
 ``auto``, where the direct path does not fit (``memory.iterative_path``).
 paper-startup, n = 100 / 200: direct 40.8 / 231.6 s, iterative 36.8 / 244.8 s
 (82 / 83 Newton iterations against 76 / 77); snapshots within 6e-6 of each
-other (relative, p at t = 0.00105; 2e-10 at t = 105).  Since the GMRES budget and the
-convergence-rate refresh (``linear.capped_gmres``, ``DirectSolver.count_krylov``)
-the direct path takes 172 s at n = 200 (9 factorisations instead of 21).
+other (relative, p at t = 0.00105; 2e-10 at t = 105).  The GMRES budget and the
+convergence-rate refresh (``linear.budgeted_gmres``, ``DirectSolver.count_krylov``)
+keep one factorisation over many steps.
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ from fipymodel.parameter_tables.solvers import TRANSIENT_PARAMETERS
 from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
                                            law_stop)
 from fipymodel.solvers.iterative import IterativeSolver, make_linear_solver
-from fipymodel.solvers.linear import RESTART_CYCLES, DirectSolver, LinearSolveError
-from fipymodel.solvers.newton import apply_correction, transport_solver
+from fipymodel.solvers.linear import DirectSolver, LinearSolveError
+from fipymodel.solvers.newton import apply_correction, transport_solver, within_bounds
 from fipymodel.solvers.newton_system import assemble, forcing_term
 from fipymodel.solvers.report import LinearStats, SnapshotRecord, Timings, TransientReport
 from fipymodel.solvers.timestep import StepController
@@ -109,9 +109,8 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
         if inexact:
             worst = max(system.residuals.values())
             eta, previous = forcing_term(worst, previous, eta, tolerance), worst
-        projected = apply_correction(model, state, system,
-                                     system.correction(solver, Timings(), rtol=eta),
-                                     ctx=ctx, solver=transport)
+        correction, _ = within_bounds(model, state, system.correction(solver, Timings(), rtol=eta))
+        projected = apply_correction(model, state, system, correction, ctx=ctx, solver=transport)
     raise AssertionError("unreachable")
 
 
@@ -228,7 +227,7 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     # (``DirectSolver.count_krylov``, ``DirectSolver.reuse``);
     # the iterative path (by name, or ``auto`` on large grids) keeps nothing
     solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed,
-                                reuse=True, krylov_cycles=RESTART_CYCLES)
+                                reuse=True)
     t0 = time.perf_counter() - start.report.wall_time
     steps_log = dataclasses.replace(start.log)
     report = copy.deepcopy(start.report)

@@ -18,14 +18,24 @@ outflow.  The viscosity law gains ``exp(-beta T)`` (``laws/viscosity.py``
 Newton rows (not scaled by 1/h): ``d/dT = A - Ec V dPhi/d eta d eta/dT``,
 ``d/dF = S diag(T_upwind)``, ``d/d(vx, vy, omega) = -Ec V dPhi/d(...)`` and
 ``d/dJ = -Ec V dPhi/d eta d eta/dJ``.
+
+In a compressible medium (docs/model.md section 15) T is per unit mass and
+the heating per unit volume: the fluxes F are the mass fluxes m, so the rows
+are the conservative ``div(m T) = (1/Pe) lap T + Ec Phi`` (rho DT/Dt with the
+mass balance), Phi gains the bulk term ``lambda (div v)^2`` and the rows its
+derivatives through m and the upwind face density (``Dissipation.bulk_jacobian``);
+a time step stores ``V (rho T - rho_old T_old) / dt``.  The pressure work
+-p div v is left out: the compaction law is elastic (rho of p, J, T), so that
+work is stored in the packing and given back, not turned into heat.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 import fipy
 
-from fipymodel.balances.base import State, Unknown
+from fipymodel.balances.base import Linearization, State, StepContext, Unknown
 from fipymodel.balances.dissipation import Dissipation
 from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import constrain_faces, term_matrix
@@ -60,7 +70,7 @@ class EnergyBalance(ScalarTransportBalance):
         self.flow = flow
         self.Pe, self.Ec = float(Pe), float(Ec)
         self.inlet, self.walls, self.scheme = inlet, walls, scheme
-        self.dissipation = Dissipation(disc, spin, gamma)
+        self.dissipation = Dissipation(disc, spin, gamma, bulk=flow.compressible)
         mesh, ops = disc.mesh, disc.ops
         inlet_faces, outlet_faces = disc.inlet_faces, disc.outlet_faces
         fixed = inlet_faces & (inlet == "fixed")
@@ -106,6 +116,35 @@ class EnergyBalance(ScalarTransportBalance):
                     out[name] = self.Ec * d["eta"] * deta
         return out
 
+    def storage_density(self, state: State, ctx: StepContext) -> tuple | None:
+        """``(rho, rho_old, {f: d rho/df})`` of a compressible medium's storage
+        V (rho T - rho_old T_old) / dt (T per unit mass, the heating per volume)."""
+        medium = getattr(self.disc, "medium", None)
+        if medium is None or not ctx.transient:
+            return None
+        old = ctx.old if ctx.old is not None else state
+        return medium.rho(state), medium.rho(old), medium.derivatives(state)
+
+    def linearize(self, state: State, ctx: StepContext) -> Linearization:
+        """The transported scalar's rows, with a compressible medium's bulk dissipation's
+        ``-Ec V dPhi/d(m, f)`` through the mass fluxes and the face density."""
+        lin = super().linearize(state, ctx)
+        if self.dissipation.bulk is None:
+            return lin
+        frozen, rows = state.copy(), lin.rows
+
+        def with_bulk(columns):
+            out = rows(columns)
+            eta = self.flow.eta_cell(frozen)
+            V = self.disc.ops.volumes
+            for name, d in self.dissipation.bulk_jacobian(frozen, eta, columns).items():
+                block = sp.diags(-self.Ec * V) @ d
+                key = ("T", name)
+                out.blocks[key] = (block if out.blocks.get(key) is None
+                                   else out.blocks[key] + block).tocsr()
+            return out
+        return Linearization(lin.residuals, with_bulk)
+
     # -- results ---------------------------------------------------------------------
     def derived_fields(self, state: State) -> dict[str, tuple]:
         phi = self.dissipation.value(state, self.flow.eta_cell(state))
@@ -149,13 +188,18 @@ class EnergyBalance(ScalarTransportBalance):
 
     # -- words -----------------------------------------------------------------------
     def terms(self, transient: bool) -> dict[str, list[str]]:
-        lines = ["TransientTerm: dT/dt"] if transient else []
-        lines += ["UpwindConvectionTerm: v . grad T (Rhie-Chow fluxes)"
+        mass = self.dissipation.bulk is not None
+        lines = ([("storage d(rho T)/dt: V (rho T - rho_old T_old) / dt" if mass
+                   else "TransientTerm: dT/dt")] if transient else [])
+        lines += [("UpwindConvectionTerm: div(rho v T) (mass fluxes)" if mass else
+                   "UpwindConvectionTerm: v . grad T (Rhie-Chow fluxes)")
                   + (" + van Leer deferred correction" if self.scheme == "tvd" else ""),
                   f"DiffusionTerm: (1/Pe) lap T, Pe = {self.Pe:g}",
                   f"source: Ec Phi, Ec = {self.Ec:g}, Phi = "
                   + ("(2 eta + kappa) D:D + 2 kappa (curl(v)/2 - omega)^2 + gamma |grad omega|^2"
-                     if self.dissipation.spin is not None else "2 eta D:D")]
+                     if self.dissipation.spin is not None else "2 eta D:D")
+                  + (" + lambda (div v)^2, lambda = zeta - 2 eta / 3 (capped: Phi >= 0; no "
+                     "pressure work -p div v)" if mass else "")]
         return {"energy": lines}
 
     def left_out(self, transient: bool) -> list[str]:

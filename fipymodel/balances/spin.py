@@ -23,6 +23,12 @@ developed inflow), outlet zero normal gradient.
 Newton blocks: ``d/d omega`` (the operator), ``d/d(vx, vy)`` (curl source and
 half-vorticity wall values), ``d/dF`` (convection, ``s J S diag(omega_up)``)
 and ``d/dJ`` (``s (C omega + V (omega - omega_old)/dt)``).
+
+In a compressible medium (docs/model.md section 15) omega is per unit mass:
+the fluxes F are the mass fluxes m, so the inertia is ``s J div(m omega)``
+(rho s J D omega/Dt with the mass balance), a time step stores
+``s J V (rho omega - rho_old omega_old) / dt``; the couples (gamma lap omega,
+kappa (curl v - 2 omega)) stay per unit volume.
 """
 
 from __future__ import annotations
@@ -31,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 import fipy
 
-from fipymodel.balances.base import State, Unknown
+from fipymodel.balances.base import State, StepContext, Unknown
 from fipymodel.balances.scalar_transport import ScalarTransportBalance, SourceRates
 from fipymodel.fv.operators import Affine, term_matrix
 from fipymodel.parameter_tables.balances import SPIN_PARAMETERS, SPIN_WALLS
@@ -213,6 +219,15 @@ class SpinBalance(ScalarTransportBalance):
         sJ = self.s * (J if J is not None else np.full(self.disc.nc, self.J0))
         return sJ, ({"J": np.full(self.disc.nc, self.s)} if J is not None else {})
 
+    def storage_density(self, state: State, ctx: StepContext) -> tuple | None:
+        """``(rho, rho_old, {f: d rho/df})`` of a compressible medium's storage
+        s J V (rho omega - rho_old omega_old) / dt (omega per unit mass)."""
+        medium = getattr(self.disc, "medium", None)
+        if medium is None or not (ctx.transient and self.stores):
+            return None
+        old = ctx.old if ctx.old is not None else state
+        return medium.rho(state), medium.rho(old), medium.derivatives(state)
+
     def source_rates(self, state: State) -> SourceRates:
         """V q = V kappa curl v + the extra couple - the walls' omega through the
         diffusion; explicit (the vorticity is the flow's)."""
@@ -237,10 +252,13 @@ class SpinBalance(ScalarTransportBalance):
 
     def terms(self, transient: bool) -> dict[str, list[str]]:
         lines = []
+        mass = getattr(self.disc, "medium", None) is not None
         if self.s:
             if transient:
-                lines.append(f"TransientTerm: s J d omega/dt, s = {self.s:g}")
-            lines.append("UpwindConvectionTerm: s J v . grad omega (Rhie-Chow fluxes)")
+                lines.append(f"storage s J d(rho omega)/dt, s = {self.s:g}" if mass else
+                             f"TransientTerm: s J d omega/dt, s = {self.s:g}")
+            lines.append("UpwindConvectionTerm: s J div(rho v omega) (mass fluxes)" if mass
+                         else "UpwindConvectionTerm: s J v . grad omega (Rhie-Chow fluxes)")
         lines += [f"DiffusionTerm: gamma lap omega, gamma = {self.gamma:g}"]
         if self.disc.grid.axisymmetric:
             lines.append("ImplicitSourceTerm: gamma omega / r^2 (the azimuthal omega; "

@@ -126,8 +126,7 @@ class Scene(_SceneFields):
                 "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
         if self.compressible:
             missing = [what for what, on in (
-                ("transient", self.transient), ("energy", self.energy),
-                ("the spin balance (kappa > 0)", self.kappa > 0),
+                ("transient", self.transient),
                 (f"solver={self.solver!r}", self.solver not in ("coupled", "auto")),
                 ("domain='cavity'", self.domain == "cavity")) if on]
             if missing:

@@ -107,7 +107,7 @@ def test_describe_names_the_law_and_the_result_re_runs(compacting, tmp_path, mon
 
 
 @pytest.mark.parametrize("changes, words", [
-    ({"transient": True}, "not implemented with transient"),
+    ({"transient": True, "solver": "simplec"}, r"with solver='simplec': .* \(steady or transient\)"),
     ({"solver": "simplec"}, "not implemented with solver='simplec'"),
     ({"K": 0.0}, "K=0.0 is out of range"),
     ({"density": "exp(p/K)*(1 + w)"}, "unknown symbol 'w'"),

@@ -9,6 +9,15 @@ changes: the incompressible limit exactly).  Its Newton rows: the mass
 fluxes' Jacobian ``diag(rho_f) dF + diag(F) d rho_f``, the weight's
 ``V g d rho``, and the bulk term ``-G diag(lambda / V) S diag(1/rho_f) m``
 through the mass fluxes (chained by the driver), rho_f and eta.
+
+A time step (implicit Euler, the old step's density rho_old) stores mass and
+momentum in conservative form:
+
+    continuity  V (rho - rho_old) / dt + sum_f m_f = 0
+    momentum    V (rho v - rho_old v_old) / dt + ...   (``FlowDiscretization.momentum``)
+
+whose rows gain ``diag(V d rho/df / dt)`` (continuity, scaled by 1/h like its
+rows) and ``diag(V v d rho/df / dt)`` (momentum) for each field f of the law.
 """
 
 from __future__ import annotations
@@ -70,10 +79,38 @@ class CompressibleFlow:
                 "inlet_density": rho_in, "outlet_density": rho_out,
                 "compaction": rho_out / rho_in}
 
-    def rows(self, state: State, blocks: dict, fluxes: dict, compact, columns):
+    def old_density(self, state: State, ctx) -> np.ndarray | None:
+        """rho_old, the density of the step's old state (None: steady)."""
+        if ctx is None or not ctx.transient:
+            return None
+        return self.medium.rho(ctx.old if ctx.old is not None else state)
+
+    def storage(self, state: State, ctx) -> np.ndarray | None:
+        """V (rho - rho_old) / dt per cell, the continuity row's mass storage (None: steady)."""
+        rho_old = self.old_density(state, ctx)
+        if rho_old is None:
+            return None
+        return self.disc.ops.volumes * (self.medium.rho(state) - rho_old) / ctx.dt
+
+    def storage_rows(self, state: State, blocks: dict, columns, dt: float) -> None:
+        """d/df of the storage in continuity, V (d rho/df) / (dt h), and in momentum,
+        V v (d rho/df) / dt, added to ``blocks`` for each field f of the law."""
+        V, h = self.disc.ops.volumes, self.disc.grid.h
+        for name, d_rho in self.medium.derivatives(state).items():
+            if name not in columns:
+                continue
+            rate = V * d_rho / dt
+            blocks[("p", name)] = plus(blocks.get(("p", name)), sp.diags(rate / h))
+            for row in ("vx", "vy"):
+                blocks[(row, name)] = plus(blocks.get((row, name)), sp.diags(rate * state[row]))
+
+    def rows(self, state: State, blocks: dict, fluxes: dict, compact, columns, dt=None):
         """The flow rows' compressible parts: ``(flux Jacobian, its compact stand-in)``
-        of the mass fluxes, the weight's and the bulk term's blocks added to ``blocks``."""
+        of the mass fluxes, the weight's, the bulk term's and (a time step ``dt``) the
+        storage's blocks added to ``blocks``."""
         disc, ops, medium, flow = self.disc, self.disc.ops, self.medium, self.flow
+        if dt is not None:
+            self.storage_rows(state, blocks, columns, dt)
         F = state.volume_flux
         rho_f = medium.face_rho(state, F)
         scale = sp.diags(rho_f)

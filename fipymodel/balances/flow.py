@@ -187,20 +187,23 @@ class FlowBalance(Balance):
         mom = self.momentum(state, eta_face, dt=ctx.dt, old=ctx.old)
         D = disc.face_D(mom.a_p)
         state.flux = face_fluxes(disc, self.medium, state, D)
-        (rx, ry, rc), residuals = self._residuals(state, mom, eta_face)
+        (rx, ry, rc), residuals = self._residuals(state, mom, eta_face, ctx)
         frozen = state.copy()
 
         def rows(columns):
-            return self._newton_rows(frozen, mom, eta_face, D, (rx, ry, rc), columns)
+            return self._newton_rows(frozen, mom, eta_face, D, (rx, ry, rc), columns, ctx.dt)
         return FlowLinearization(residuals, rows, D, disc, self.medium)
 
     def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
                  old: State | None = None):
         """The momentum system at ``state`` (with the hoop diagonal of an axisymmetric
         section)."""
+        rho = rho_old = None
+        if self.medium is not None:
+            rho = self.medium.rho(state)
+            rho_old = self.compressible.old_density(state, StepContext(dt, old))
         return self.disc.momentum(state, self.diffusion_face(eta_face), dt=dt, old=old,
-                                  hoop=self.hoop(state),
-                                  rho=None if self.medium is None else self.medium.rho(state))
+                                  hoop=self.hoop(state), rho=rho, rho_old=rho_old)
 
     def hoop_factor(self) -> float:
         """c of the hoop stress c eta v_r / r^2: 2 with the transpose term, 1 without."""
@@ -235,7 +238,7 @@ class FlowBalance(Balance):
         """The scale-free residuals of an assembled momentum system ``mom`` (SIMPLE)."""
         return self._residuals(state, mom, eta_face)[1]
 
-    def _residuals(self, state, mom, eta_face):
+    def _residuals(self, state, mom, eta_face, ctx=None):
         (rx, ry, rc), (sx, sy, sc) = self.disc.residuals(state, mom, eta_face, self.transpose_term)
         if self.spin is not None:
             tx, ty = self.spin_force(state)
@@ -243,12 +246,15 @@ class FlowBalance(Balance):
         if self.medium is not None:
             tx, ty = self.compressible.bulk_force(state)
             rx, ry, sx, sy = rx - tx, ry - ty, sx + np.abs(tx), sy + np.abs(ty)
+            stored = self.compressible.storage(state, ctx)      # V (rho - rho_old) / dt
+            if stored is not None:
+                rc, sc = rc + stored, sc + np.abs(stored)
         norms = {"momentum": scale_free_norm(np.concatenate([rx, ry]), np.concatenate([sx, sy])),
                  "continuity": scale_free_norm(rc, sc)}
         return (rx, ry, rc), norms
 
-    def _newton_rows(self, state, mom, eta_face, D, r, columns) -> Rows:
-        """The flow rows for the system's ``columns``."""
+    def _newton_rows(self, state, mom, eta_face, D, r, columns, dt=None) -> Rows:
+        """The flow rows for the system's ``columns`` (``dt``: a time step's)."""
         disc, ops = self.disc, self.disc.ops
         h = disc.grid.h
         Gx, Gy = disc.vgrad_p
@@ -293,7 +299,7 @@ class FlowBalance(Balance):
         compact = (sp.diags(D * ops.areas) @ (-disc.p_normal_grad.M)).tocsr()
         fluxes = {"vx": Fu, "vy": Fw, "p": Fp, **flux_jacobian}
         if self.medium is not None:
-            fluxes, compact = self.compressible.rows(state, blocks, fluxes, compact, columns)
+            fluxes, compact = self.compressible.rows(state, blocks, fluxes, compact, columns, dt)
         if self.compact_jacobian:
             return Rows(rhs, blocks, {**fluxes, "p": compact})
         return Rows(rhs, blocks, fluxes, preconditioner_flux={"p": compact})
@@ -321,7 +327,8 @@ class FlowBalance(Balance):
                                                          if not self.varies else
                                                          np.ones(disc.ops.nf),
                                                          dt=1.0 if transient else None)]
-        words = {"transient": "TransientTerm: dv/dt",
+        words = {"transient": ("TransientTerm: dv/dt" if self.medium is None else "storage "
+                               "d(rho v)/dt: V (rho v - rho_old v_old) / dt (implicit Euler)"),
                  "convection": "UpwindConvectionTerm: (v . grad) v with Rhie-Chow face fluxes",
                  "viscous": (f"DiffusionTerm: div(eta grad v), eta = {self.viscosity.formula}"
                              if self.varies else
@@ -350,7 +357,9 @@ class FlowBalance(Balance):
                         f"{self.compressible.zeta:g}")
         momentum[0:0] = ["convection with the mass fluxes: div(rho v v)"] if disc.inertia else []
         return {"momentum (x, y)": momentum,
-                "continuity": ["div(rho v) = 0: mass fluxes rho_f F_f, rho_f upwind (the "
+                "continuity": [("d rho/dt + " if transient else "") + "div(rho v) = 0"
+                               + (" (storage V (rho - rho_old) / dt)" if transient else "")
+                               + ": mass fluxes rho_f F_f, rho_f upwind (the "
                                "inflow's from the law at p0, J0), F_f the Rhie-Chow fluxes",
                                f"rho = {self.medium.text}"]}
 

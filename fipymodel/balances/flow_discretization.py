@@ -10,7 +10,8 @@ On each cell (volume V), with face fluxes F (Rhie-Chow, below):
 ``[TransientTerm] + [UpwindConvectionTerm(F)] - DiffusionTerm(eta_f)``,
 assembled through the maps of ``fv/term_maps.py`` (read from FiPy once per
 velocity component, then a sparse product of eta_f and F per assembly; the
-transient part is ``V / dt`` on the diagonal);
+transient part is ``V / dt`` on the diagonal, ``V rho / dt`` for a compressible
+medium, whose right-hand side holds ``V rho_old v_old / dt``);
 ``T = div(eta (grad v)^T)`` is present only when eta varies (for constant eta
 it is ``eta grad(div v) = 0``); dp/dx is the cell gradient (``FaceOperators.cell_gradient``).
 
@@ -202,11 +203,13 @@ class FlowDiscretization:
 
     def momentum(self, state: State, eta_face: np.ndarray, dt: float | None = None,
                  old: State | None = None, hoop: np.ndarray | None = None,
-                 rho: np.ndarray | None = None) -> MomentumSystem:
+                 rho: np.ndarray | None = None,
+                 rho_old: np.ndarray | None = None) -> MomentumSystem:
         """Assemble ``A`` and ``b`` of FiPy's terms at the current fluxes (term maps);
         ``hoop``: the radial equation's diagonal H of an axisymmetric section; ``rho``:
         a compressible medium's density per cell (its weight rho g; the fluxes are then
-        mass fluxes)."""
+        mass fluxes; with ``dt`` the storage V (rho v - rho_old v_old) / dt, ``rho_old``
+        the old step's density)."""
         ops = self.ops
         maps = self.momentum_maps()
 
@@ -223,9 +226,11 @@ class FlowDiscretization:
         if dt is not None:
             old = old if old is not None else state
             vdt = ops.volumes / dt
-            A = (A + sp.diags(vdt)).tocsr()
-            bx = bx + vdt * old["vx"]
-            by = by + vdt * old["vy"]
+            # a compressible medium's storage: V rho / dt on the diagonal, V rho_old v_old / dt
+            A = (A + sp.diags(vdt if rho is None else vdt * rho)).tocsr()
+            old_vdt = vdt if rho is None else vdt * (rho if rho_old is None else rho_old)
+            bx = bx + old_vdt * old["vx"]
+            by = by + old_vdt * old["vy"]
         bx = bx + ops.volumes * self.body_force[0]
         by = by + ops.volumes * (self.body_force[1] - self.g * (1.0 if rho is None else rho))
         return MomentumSystem(A=A, bx=bx, by=by, a_p=a_p, terms=self.momentum_term_names(dt),

@@ -83,7 +83,9 @@ class MicroinertiaBalance(ScalarTransportBalance):
 
     # -- words -------------------------------------------------------------------
     def terms(self, transient: bool) -> dict[str, list[str]]:
-        lines = ["TransientTerm: dJ/dt"] if transient else []
+        mass = getattr(self.disc, "medium", None) is not None
+        lines = ([("storage d(rho J)/dt: V (rho J - rho_old J_old) / dt" if mass else
+                   "TransientTerm: dJ/dt")] if transient else [])
         lines.append("UpwindConvectionTerm: v . grad J (Rhie-Chow fluxes)"
                      + (" + van Leer deferred correction" if self.scheme == "tvd" else ""))
         lines.append(f"ImplicitSourceTerm + source: {self.law.formula}")

@@ -9,7 +9,9 @@ product of F per assembly; with ``scheme = "tvd"``, a van Leer deferred
 correction), a diffusion term (built once by the subclass when Gamma is fixed;
 FiPy's ``DiffusionTerm`` through its map at every assembly when the subclass's
 :meth:`face_diffusivity` makes Gamma_f a function of the unknowns), the transient term
-``V (c - c_old) / dt`` and the source, linearised about the current c,
+``V (c - c_old) / dt`` (``V (rho c - rho_old c_old) / dt`` for a field per unit mass in
+a compressible medium, with the rows ``dR/df += V c (d rho/df) / dt``) and the source,
+linearised about the current c,
 
     q ~ -s c + e  (s = max(-dq/dc, 0) implicit),   g = max(dq/dc, 0) explicit,
 
@@ -160,9 +162,23 @@ class ScalarTransportBalance(Balance):
         if ctx.transient and self.stores:           # V (c - c_old) / dt
             c = state[self.field]
             old = ctx.old[self.field] if ctx.old is not None else c
-            A = A + sp.diags(ops.volumes / ctx.dt)
-            b = b + ops.volumes / ctx.dt * old
+            density = self.storage_density(state, ctx)
+            if density is None:
+                A = A + sp.diags(ops.volumes / ctx.dt)
+                b = b + ops.volumes / ctx.dt * old
+            else:                                   # V (rho c - rho_old c_old) / dt
+                A = A + sp.diags(ops.volumes * density[0] / ctx.dt)
+                b = b + ops.volumes * density[1] / ctx.dt * old
         return A, b
+
+    def storage_density(self, state: State, ctx: StepContext) -> tuple | None:
+        """``(rho, rho_old, {f: d rho/df})`` of the storage V (rho c - rho_old c_old) / dt
+        of a field per unit mass in a compressible medium's time step, else None."""
+        medium = getattr(self.disc, "medium", None)
+        if medium is None or not self.per_unit_mass or not (ctx.transient and self.stores):
+            return None
+        old = ctx.old if ctx.old is not None else state
+        return medium.rho(state), medium.rho(old), medium.derivatives(state)
 
     def transport_system(self, state: State, ctx: StepContext, inertia=None):
         """``(A, b)``: the convection, storage (times the capacity) and diffusion rows,
@@ -243,6 +259,14 @@ class ScalarTransportBalance(Balance):
                     elif f in columns:
                         blocks[(self.field, f)] = (blocks.get((self.field, f), 0) + block).tocsr()
             sigma, dsigma = self.capacity(frozen)
+            density = self.storage_density(frozen, ctx)
+            if density is not None:                # d(V rho c / dt)/df = V c (d rho/df) / dt
+                rate = ops.volumes * frozen[self.field] / ctx.dt
+                rate = rate if sigma is None else sigma * rate
+                for f, d in density[2].items():
+                    if f in columns or f == self.field:
+                        key = (self.field, f)
+                        blocks[key] = (blocks.get(key, 0) + keep @ sp.diags(rate * d)).tocsr()
             if inertia is not None and dsigma:
                 A_in, b_in = inertia
                 r_in = A_in @ frozen[self.field] - b_in

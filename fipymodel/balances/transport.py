@@ -192,7 +192,9 @@ class TransportBalance(ScalarTransportBalance):
     def terms(self, transient: bool) -> dict[str, list[str]]:
         d = self.declaration
         lines = [f"equation: {d.equation}"] if d.equation is not None else []
-        lines += [f"TransientTerm: d{d.name}/dt"] if transient else []
+        mass = getattr(self.disc, "medium", None) is not None
+        lines += ([f"storage d(rho {d.name})/dt: V (rho {d.name} - rho_old {d.name}_old) / dt"
+                   if mass else f"TransientTerm: d{d.name}/dt"] if transient else [])
         if d.transport:
             lines.append(f"UpwindConvectionTerm: div({d.name} v) (Rhie-Chow fluxes)"
                          + (" + van Leer deferred correction" if d.scheme == "tvd" else ""))

@@ -126,14 +126,14 @@ class Scene(_SceneFields):
                 "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
         if self.compressible:
             missing = [what for what, on in (
-                ("transient", self.transient),
                 (f"solver={self.solver!r}", self.solver not in ("coupled", "auto")),
                 ("domain='cavity'", self.domain == "cavity")) if on]
             if missing:
                 raise ParameterError(
                     f"compressible = true is not implemented with {', '.join(missing)}: a "
-                    "compressible medium is solved steady by the coupled Newton solver, with "
-                    "the flow, J and declared fields; drop those, or compressible = false")
+                    "compressible medium is solved by the coupled Newton solver (steady or "
+                    "transient), with the flow, J and declared fields; drop those, or "
+                    "compressible = false")
         if self.geometry == "axisymmetric" and self.domain == "cavity":
             raise ParameterError("domain='cavity' is a plane lid-driven box; it has no "
                                  "axisymmetric form: use geometry='plane'")
@@ -392,6 +392,10 @@ SCENES: dict[str, Scene] = {
               description="paper scene as a compressible medium: compaction modulus K = 100 "
                           "(a loose crushed rock, 5 MPa, under the 11 kPa of a 1 m crusher), "
                           "packing gain delta = 0.2 (ground grains pack 20 % denser)"),
+        Scene(name="paper-compressible-startup", compressible=True, K=100.0, delta=0.2,
+              transient=True, t_end=120.0, snapshots=(0.00105, 0.0525, 0.105, 105.0, 120.0),
+              description="transient start-up of paper-compressible from the empty crusher "
+                          "(K = 100, delta = 0.2), at paper-startup's snapshot times"),
         Scene(name="channel-compressible", L=0.1, L0=0.1, H1=1.0, viscosity="constant",
               grinding="none", inertia=False, eta0=1.0, p0=1.0, n=200, compressible=True,
               K=0.5, delta=0.0,

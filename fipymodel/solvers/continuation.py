@@ -10,6 +10,12 @@ reaches ``max_steps`` first is recorded as not settled
 (``continuation_settled = 0``, with a warning).  The time path is
 not accurate (large steps, loose tolerance): only its end point is used.
 
+A compressible medium marches with its mass storage (the transient's steps,
+``V (rho - rho_old) / dt`` in continuity, ``V (rho v - rho_old v_old) / dt`` in
+momentum): its change per step counts as settled only per unit pseudo-time,
+``change < change_tol min(1, dt / dt0)``, so a march held at steps shorter
+than dt0 by failures (strong compaction) is not called settled.
+
 A step whose iterate overflows or turns invalid (NaN) raises inside the step
 (``np.errstate``: divergence is expected there, and only there) and counts as
 failed; ``continuation_nonfinite_steps`` records how many failed that way.
@@ -47,7 +53,11 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
     solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed)
     control = StepController(dt0, dt_max, min_dt=1e-8)
     t, steps, failures, nonfinite = 0.0, 0, 0, 0
-    change = float("inf")
+    change, dt = float("inf"), dt0
+    compressible = getattr(model.disc, "medium", None) is not None
+
+    def settles(dt: float) -> bool:
+        return change < change_tol * (min(1.0, dt / dt0) if compressible else 1.0)
     while steps < max_steps:
         dt = control.dt
         try:
@@ -67,11 +77,11 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
             continue
         change = relative_state_change(result.state, state, names)
         state, t, steps = result.state, t + dt, steps + 1
-        if dt >= dt_max or change < change_tol:
+        if dt >= dt_max or settles(dt):
             break
         control.accepted(dt, result.iterations)
     solver.release()
-    settled = control.dt >= dt_max or change < change_tol
+    settled = control.dt >= dt_max or settles(dt)
     if not settled:
         log.warning("pseudo-transient start did not settle in %d steps (last relative change "
                     "%.1e per step): Newton starts from an unsettled state", steps, change)

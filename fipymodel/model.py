@@ -22,8 +22,8 @@ from fipymodel.balances.flow_discretization import FlowDiscretization
 from fipymodel.balances.microinertia import MicroinertiaBalance
 from fipymodel.balances.spin import SpinBalance, SpinCoupling
 from fipymodel.balances.transport import TransportBalance
-from fipymodel.geometry.memory import iterative_path
 from fipymodel.geometry.gridcheck import ResolutionWarning
+from fipymodel.geometry.memory import large_grid_iterative
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.balances.density import CompressibleMedium
 from fipymodel.balances.feed import prescribed_cuts
@@ -196,13 +196,13 @@ class Model:
         if scene.jacobian == "auto":
             cells = grid.number_of_cells
             return (3 * cells > AUTO_COMPACT_SIZE
-                    and not iterative_path(cells, Model._linear_path(scene)))
+                    and not large_grid_iterative(Model._linear_path(scene)))
         return scene.jacobian == "compact"
 
     @staticmethod
     def _linear_path(scene: Scene) -> str:
-        """The scene's ``linear_solver``, as ``memory.iterative_path`` reads it: a closed
-        domain always takes the direct path (``iterative.make_linear_solver``)."""
+        """The scene's ``linear_solver``, as the path policy reads it: a closed domain
+        always takes the direct path (``linear_strategy.make_strategy``)."""
         return "superlu" if scene.domain == "cavity" else scene.linear_solver
 
     def at_resolution(self, n: int) -> "Model | None":

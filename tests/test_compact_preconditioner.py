@@ -1,5 +1,5 @@
 """The full Jacobian's Newton step with the compact Jacobian's factorisation as GMRES's
-preconditioner (balances/flow.py, solvers/newton_system.py): the preconditioner is
+preconditioner (balances/flow.py, solvers/linear_strategy.py): the preconditioner is
 exactly the compact Jacobian, the step is the full one's, and a failing GMRES falls back
 to factorising the full Jacobian."""
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fipymodel as fm
-import fipymodel.solvers.newton_system as newton_system
+import fipymodel.solvers.linear_strategy as linear_strategy
 from fipymodel.balances.base import StepContext
 from fipymodel.solvers.linear import DirectSolver
 from fipymodel.solvers.newton_system import assemble
@@ -76,19 +76,19 @@ def test_a_failing_gmres_with_the_compact_factorisation_factorises_the_full_jaco
     """The first block GMRES (on the compact factorisation) made to fail: the full
     Jacobian is factorised next (2 factorisations) and the step is the exact one."""
     full, state = start
-    original = newton_system.block_gauss_seidel_gmres
+    original = linear_strategy.block_gauss_seidel_gmres
     calls = []
 
     def failing_first(*args, **kwargs):
         calls.append(kwargs.get("first_flow") is not None)
-        return None if len(calls) == 1 else original(*args, **kwargs)
+        return (None, 0) if len(calls) == 1 else original(*args, **kwargs)
 
-    monkeypatch.setattr(newton_system, "block_gauss_seidel_gmres", failing_first)
+    monkeypatch.setattr(linear_strategy, "block_gauss_seidel_gmres", failing_first)
     solver = DirectSolver(backend="superlu", reuse=True)
     correction = assemble(full, state.copy(), StepContext()).correction(solver, Timings(),
                                                                         rtol=1e-10)
     assert calls == [False, True] and solver.factorizations == 2
-    monkeypatch.setattr(newton_system, "block_gauss_seidel_gmres", original)
+    monkeypatch.setattr(linear_strategy, "block_gauss_seidel_gmres", original)
     exact = assemble(full, state.copy(), StepContext()).correction(
         DirectSolver(backend="superlu", reuse=False), Timings())
     for name in ("vx", "vy", "p", "J"):

@@ -18,7 +18,9 @@ import fipymodel.solvers.steady as steady
 from fipymodel.balances.base import StepContext
 from fipymodel.geometry import memory
 from fipymodel.output.summary import summary
-from fipymodel.solvers.iterative import BlockPreconditioner, IterativeSolver, make_linear_solver
+from fipymodel.solvers.iterative import BlockPreconditioner, IterativeSolver
+from fipymodel.solvers.linear_strategy import (DirectStrategy, IterativeStrategy, iterative_path,
+                                               make_strategy)
 from fipymodel.solvers.convergence import Tolerances
 from fipymodel.solvers.krylov import gmres
 from fipymodel.solvers.linear import DirectSolver
@@ -201,19 +203,18 @@ def test_gmres_that_stops_short_ends_the_solve_with_its_reason(name):
 # -- choice and refusals ---------------------------------------------------------------------
 
 def test_auto_takes_the_iterative_path_where_the_direct_one_does_not_fit(monkeypatch):
-    assert isinstance(make_linear_solver("auto", cells=2000, closed=False), DirectSolver)
-    assert isinstance(make_linear_solver("iterative", cells=2000, closed=False), IterativeSolver)
+    assert isinstance(make_strategy("auto", cells=2000, closed=False), DirectStrategy)
+    assert isinstance(make_strategy("iterative", cells=2000, closed=False), IterativeStrategy)
     # on an 8 GB machine paper n = 800 (11 GB direct) takes the iterative path and fits
     monkeypatch.setattr(memory, "available_bytes", lambda: 8e9)
-    assert memory.iterative_path(CELLS_800, "auto") and not memory.iterative_path(CELLS_800,
-                                                                                   "superlu")
+    assert iterative_path(CELLS_800, "auto") and not iterative_path(CELLS_800, "superlu")
     memory.check_memory(CELLS_800, 800, linear_solver="auto")
     with pytest.raises(memory.InsufficientMemoryError, match="needs an estimated 11"):
         memory.check_memory(CELLS_800, 800, linear_solver="superlu")
     # a small threshold: paper n = 20 solved by auto on the iterative path, said so
     monkeypatch.setattr(memory, "AUTO_ITERATIVE_FRACTION", 1e-9)
-    assert isinstance(make_linear_solver("auto", cells=2000, closed=False), IterativeSolver)
-    assert isinstance(make_linear_solver("auto", cells=2000, closed=True), DirectSolver)
+    assert isinstance(make_strategy("auto", cells=2000, closed=False), IterativeStrategy)
+    assert isinstance(make_strategy("auto", cells=2000, closed=True), DirectStrategy)
     ds = fm.solve(fm.scene("paper", n=20, grid_sequencing=False))
     assert ds.attrs["linear_solver"] == "auto" and ds.attrs["linear_backend"] == "iterative"
     assert ds.attrs["converged"]
@@ -225,10 +226,10 @@ def test_auto_takes_the_iterative_path_where_the_direct_one_needs_the_compact_ja
     """Above 100,000 cells (paper n = 400: 145,480) auto is iterative: there it was 69.9 s
     and 1.5 GiB against the compact-Jacobian direct path's 102.5 s and 2.4 GiB; at n = 200
     (36,340 cells) direct: 13.0 s against 13.8 s.  Without pyamg, direct."""
-    assert memory.iterative_path(145_480, "auto") and not memory.iterative_path(36_340, "auto")
-    assert not memory.iterative_path(145_480, "superlu")
+    assert iterative_path(145_480, "auto") and not iterative_path(36_340, "auto")
+    assert not iterative_path(145_480, "superlu")
     monkeypatch.setattr(memory, "pyamg_available", lambda: False)
-    assert not memory.iterative_path(145_480, "auto")
+    assert not iterative_path(145_480, "auto")
 
 
 def test_coarse_levels_take_autos_choice_when_iterative_is_named(monkeypatch):
@@ -280,14 +281,14 @@ def test_a_closed_domain_on_the_iterative_path_is_refused():
 def test_solver_level_refusals_name_the_parameter(monkeypatch):
     with pytest.raises(fm.ParameterError, match="linear_solver='iterative' cannot solve a "
                                                 "closed domain"):
-        make_linear_solver("iterative", cells=100, closed=True)
+        make_strategy("iterative", cells=100, closed=True)
     with pytest.raises(ValueError, match="'iterative' is not a direct solver"):
         DirectSolver(backend="iterative")
     monkeypatch.setattr(memory, "pyamg_available", lambda: False)
     with pytest.raises(fm.ParameterError, match="needs pyamg"):
-        make_linear_solver("iterative", cells=100, closed=False)
+        make_strategy("iterative", cells=100, closed=False)
     monkeypatch.setattr(memory, "AUTO_ITERATIVE_FRACTION", 1e-9)
-    assert isinstance(make_linear_solver("auto", cells=2000, closed=False), DirectSolver)
+    assert isinstance(make_strategy("auto", cells=2000, closed=False), DirectStrategy)
 
 
 def test_benchmark_smoke():

@@ -44,7 +44,7 @@ def test_a_band_as_wide_as_the_stencil_separates_the_halves(name, jacobian):
     neighbours)."""
     K, model = flow_jacobian(fm.scene(name, n=20, jacobian=jacobian))
     width = 1 if jacobian == "compact" else 2
-    assert model.flow.fill_reducing_order.shape == (K.shape[0],)
+    assert model.flow.jacobian_reach[0] == width
     assert couplings_across(K, model, width) == 0
     assert couplings_across(K, model, width - 1) > 0      # (a band of 0 cells: neighbours)
 
@@ -68,7 +68,9 @@ def test_the_ordering_reduces_the_fill_and_keeps_the_solution():
     shrinks as the grid grows), the same solution to round-off."""
     K, model = flow_jacobian(fm.scene("paper", n=100, tolerance=1e-4))
     b = np.random.default_rng(1).standard_normal(K.shape[0])
-    own, nested = DirectSolver(), DirectSolver(ordering=model.flow.fill_reducing_order)
+    order = unknown_ordering(model.flow.cell_coordinates(), fields=3, extra=0,
+                             width=model.flow.jacobian_reach[0])
+    own, nested = DirectSolver(), DirectSolver(ordering=order)
     fill_own = (lambda lu: lu.lu.L.nnz + lu.lu.U.nnz)(own.factorize(K))
     fill_nested = (lambda lu: lu.lu.L.nnz + lu.lu.U.nnz)(nested.factorize(K))
     assert fill_nested < 0.9 * fill_own

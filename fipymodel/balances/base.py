@@ -177,9 +177,6 @@ class Balance:
     owns_flux: bool = False
     #: False for a balance that a closed domain (no inlet) can hold
     needs_inflow: bool = True
-    #: the flux owner's fill-reducing order of its system rows for the LU (None: the
-    #: solver's own ordering)
-    fill_reducing_order: np.ndarray | None = None
 
     def bind(self, disc) -> None:
         """Attach the flow discretisation (mesh, face operators, boundaries)."""

@@ -20,8 +20,6 @@ by 1/h (O(1) like the momentum rows).
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import scipy.sparse as sp
 
@@ -29,7 +27,6 @@ from fipymodel.balances.base import (FLUX, Balance, Linearization, Rows, State, 
                                      Unknown, scale_free_norm)
 from fipymodel.balances.compressible_flow import CompressibleFlow
 from fipymodel.balances.flow_discretization import FlowDiscretization
-from fipymodel.geometry.ordering import unknown_ordering
 from fipymodel.laws.viscosity import ViscosityError, ViscosityLaw, nonpositive_viscosity_message
 from fipymodel.parameter_tables.balances import FLOW_PARAMETERS
 
@@ -147,35 +144,24 @@ class FlowBalance(Balance):
     def initial_fields(self, kind: str) -> dict[str, np.ndarray]:
         return dict(self.disc.zero_state().fields)
 
-    @functools.cached_property
-    def fill_reducing_order(self) -> np.ndarray:
-        """Nested-dissection order of the rows of :attr:`system_unknowns` (for the LU):
-        separators as wide as the Jacobian's reach, 2 cells (the Rhie-Chow flux's
-        averaged cell gradients), 1 with the compact Jacobian, and one more for a
-        compressible medium (:attr:`bulk_reach`)."""
-        return self._order(width=(1 if self.compact_jacobian else 2) + self.bulk_reach)
-
-    @functools.cached_property
-    def preconditioner_order(self) -> np.ndarray:
-        """The order of the factorised preconditioner, the compact Jacobian
-        (``Rows.preconditioner_flux``): separators 1 cell wide (2 for a compressible
-        medium)."""
-        return self._order(width=1 + self.bulk_reach)
-
     @property
-    def bulk_reach(self) -> int:
-        """Cells the bulk term grad(lambda div v) adds to the Jacobian's reach: 1 for a
-        compressible medium (the gradient of a cell's flux sum), else 0.  Separators
-        narrower than the reach let the fill grow: paper-compressible n = 70, 12.7 M
-        entries in L + U and 2.0 s per factorisation of the preconditioner with
-        separators 1 cell wide, 4.1 M and 0.23 s with 2."""
-        return 0 if self.medium is None else 1
+    def jacobian_reach(self) -> tuple[int, int]:
+        """Cells two coupled unknowns of the Jacobian lie apart at most, of the full
+        Jacobian and of its compact stand-in (``Rows.preconditioner_flux``): 2 and 1
+        (the Rhie-Chow flux's averaged cell gradients couple cells two apart; 1 with
+        the compact Jacobian), one more each for a compressible medium, whose bulk
+        term grad(lambda div v) takes the gradient of a cell's flux sum.  The LU's
+        nested-dissection separators are as wide (``linear_strategy``): narrower ones
+        let the fill grow (paper-compressible n = 70: 12.7 M entries in L + U and
+        2.0 s per factorisation of the preconditioner with separators 1 cell wide,
+        4.1 M and 0.23 s with 2)."""
+        bulk = 0 if self.medium is None else 1
+        return (1 if self.compact_jacobian else 2) + bulk, 1 + bulk
 
-    def _order(self, width: int) -> np.ndarray:
+    def cell_coordinates(self) -> np.ndarray:
+        """The cells' integer grid coordinates (i, j), shape (cells, 2)."""
         grid = self.disc.grid
-        ij = np.stack([grid.cell_index % grid.nx, grid.cell_index // grid.nx], axis=1)
-        extra = sum(size for _, size in self.system_unknowns) - 3 * self.disc.nc
-        return unknown_ordering(ij, fields=3, extra=extra, width=width)
+        return np.stack([grid.cell_index % grid.nx, grid.cell_index // grid.nx], axis=1)
 
     def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
         return self.linearize(state, ctx).residuals

@@ -28,7 +28,8 @@ above ``COMPACT_ABOVE_CELLS`` (where the direct path needs the compact
 Jacobian and is slower: paper n = 400, 69.9 s and 1.5 GiB against 102.5 s
 and 2.4 GiB; at n = 200 the direct path is faster, 13.0 s against 13.8 s)
 and where the direct estimate exceeds ``AUTO_ITERATIVE_FRACTION`` of the
-memory (``iterative_path``).
+memory (the solvers' path policy, ``solvers/linear_strategy.iterative_path``,
+reads these estimates).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ import os
 from fipymodel.parameter import ParameterError
 
 __all__ = ["estimate_peak_bytes", "estimate_iterative_peak_bytes", "available_bytes",
-           "check_memory", "iterative_path", "pyamg_available", "InsufficientMemoryError"]
+           "check_memory", "large_grid_iterative", "pyamg_available", "InsufficientMemoryError"]
 
 #: interpreter, FiPy and numpy before the first grid (bytes)
 BASE = 0.204e9
@@ -85,16 +86,11 @@ def pyamg_available() -> bool:
     return importlib.util.find_spec("pyamg") is not None
 
 
-def iterative_path(cells: int, linear_solver: str) -> bool:
-    """Whether a solve on ``cells`` cells takes the iterative path: by name, or for
-    ``auto`` (with pyamg installed) above ``COMPACT_ABOVE_CELLS`` cells or where the
-    direct path's estimated peak exceeds ``AUTO_ITERATIVE_FRACTION`` of
-    :func:`available_bytes`."""
-    if linear_solver != "auto":
-        return linear_solver == "iterative"
-    large = (cells > COMPACT_ABOVE_CELLS
-             or estimate_peak_bytes(cells) > AUTO_ITERATIVE_FRACTION * available_bytes())
-    return large and pyamg_available()
+def large_grid_iterative(linear_solver: str) -> bool:
+    """Whether a grid too large for the direct path (above ``COMPACT_ABOVE_CELLS`` cells,
+    or beyond the memory) is solved on the iterative path: by name, or for ``auto`` with
+    pyamg installed (the solvers' policy, ``linear_strategy.iterative_path``)."""
+    return linear_solver == "iterative" or (linear_solver == "auto" and pyamg_available())
 
 
 def available_bytes() -> float:
@@ -116,9 +112,13 @@ def check_memory(cells: int, n: int, rectangle_cells: int = 0,
     """Raise InsufficientMemoryError when the estimated peak exceeds the machine's memory.
 
     ``cells = 0`` checks the full rectangle's grid alone (before the mask is computed);
-    ``linear_solver`` (a scene's) says which path's estimate applies."""
+    ``linear_solver`` (a scene's) says which path's estimate applies: the iterative
+    path's by name, and for ``auto`` with pyamg installed (``auto`` leaves the direct
+    path wherever that does not fit, and the iterative path needs less on every grid
+    that can fail this check)."""
+    iterative = large_grid_iterative(linear_solver)
+
     def estimate(c, r):
-        iterative = iterative_path(c, linear_solver)
         return (estimate_iterative_peak_bytes if iterative else estimate_peak_bytes)(c, r)
     need, have = estimate(cells, rectangle_cells), available_bytes()
     if need <= have:
@@ -130,7 +130,7 @@ def check_memory(cells: int, n: int, rectangle_cells: int = 0,
     what = f"{cells:,} cells" if cells else f"a rectangle of {rectangle_cells:,} cells"
     law = (f"{ITERATIVE_BASE / 1e9:.2g} GB + {PER_CELL_ITERATIVE / 1e3:.3g} kB x N, the "
            "iterative path"
-           if iterative_path(cells, linear_solver) else
+           if iterative else
            f"{BASE / 1e9:.3g} GB + {PER_CELL_LOG_COMPACT / 1e3:.2g}-{PER_CELL_LOG_FULL / 1e3:.3g} "
            "kB x N log2 N")
     raise InsufficientMemoryError(

@@ -37,7 +37,8 @@ from fipymodel.output.selection import read_result
 from fipymodel.output.storage import write_netcdf, write_netcdf_new
 from fipymodel.scenes.files import scene_attribute, scene_from_attrs
 from fipymodel.scenes.parameters import ParameterError
-from fipymodel.solvers.report import LinearStats, SnapshotRecord, TransientReport
+from fipymodel.solvers.report import (LinearStats, SnapshotRecord, TransientReport,
+                                      attempts_from_text)
 from fipymodel.solvers.transient import Checkpoint, StepLog
 
 __all__ = ["ResultFile", "checkpoint_dataset", "checkpoint_from_result", "refuse_partial",
@@ -188,6 +189,7 @@ def checkpoint_from_result(ds: xr.Dataset, model, times: list[float]) -> Checkpo
                            factorizations=int(a["linear_factorizations"]),
                            solves=int(a["linear_solves"]),
                            krylov_iterations=int(a["linear_krylov_iterations"]),
+                           attempts=attempts_from_text(a.get("linear_attempts", "none")),
                            factor_time=float(a["resume_linear_factor_time_s"]),
                            solve_time=float(a["resume_linear_solve_time_s"])),
         wall_time=float(a["wall_time_s"]))

@@ -85,6 +85,7 @@ def report_attrs(report: SolveReport) -> dict:
              "time_other_s": t.other, "linear_backend": lin.backend,
              "linear_factorizations": lin.factorizations, "linear_solves": lin.solves,
              "linear_krylov_iterations": lin.krylov_iterations,
+             "linear_attempts": lin.attempts_text(),
              "damped_steps": c.damped_steps, "direct_solves": c.direct_solves,
              "gmres_fallbacks": c.gmres_fallbacks, "segregated_steps": c.segregated_steps,
              "nonfinite_trial_steps": c.nonfinite_trial_steps,
@@ -297,7 +298,8 @@ def transient_dataset(model, states: list, report: TransientReport,
                                                if report.relative_change_times else "none"),
                      "initial_state": report.initial_state, "wall_time_s": report.wall_time,
                      "linear_backend": lin.backend, "linear_factorizations": lin.factorizations,
-                     "linear_solves": lin.solves, "linear_krylov_iterations": lin.krylov_iterations})
+                     "linear_solves": lin.solves, "linear_krylov_iterations": lin.krylov_iterations,
+                     "linear_attempts": lin.attempts_text()})
     planned = len(states) if planned is None else planned
     ds.attrs.update({"snapshots_done": len(states), "snapshots_planned": planned,
                      "complete": int(len(states) == planned)})

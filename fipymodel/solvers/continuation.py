@@ -31,7 +31,7 @@ import numpy as np
 from fipymodel.balances.base import State
 from fipymodel.laws.production import LawError
 from fipymodel.solvers.convergence import SolverDivergedError, law_stop
-from fipymodel.solvers.iterative import make_linear_solver
+from fipymodel.solvers.linear_strategy import make_strategy
 from fipymodel.solvers.linear import LinearSolveError
 from fipymodel.solvers.report import ContinuationReport
 from fipymodel.solvers.timestep import StepController
@@ -50,7 +50,7 @@ def pseudo_transient_start(model, *, dt0: float = 1e-2, dt_max: float = 1e4,
     t0 = time.perf_counter()
     state = model.initial_state("filled")
     names = [u.name for u in model.unknowns]
-    solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed)
+    solver = make_strategy(linear_backend, cells=model.disc.nc, closed=model.disc.closed)
     control = StepController(dt0, dt_max, min_dt=1e-8)
     t, steps, failures, nonfinite = 0.0, 0, 0, 0
     change, dt = float("inf"), dt0

@@ -52,20 +52,18 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fipymodel.geometry import memory
-from fipymodel.parameter import ParameterError
 from fipymodel.solvers.krylov import KrylovResult, gmres
 from fipymodel.solvers.linear import (LARGE_SYSTEM, DirectSolver, LinearSolveError,
                                       fix_mmap_threshold)
 from fipymodel.solvers.report import LinearWork
 
-__all__ = ["BlockPreconditioner", "IterativeSolver", "KrylovSolveError", "make_linear_solver"]
+__all__ = ["BlockPreconditioner", "CLOSED_DOMAIN", "IterativeSolver", "KrylovSolveError"]
 
 #: GMRES restart length (the basis holds RESTART + 1 vectors: 1.1 GB at n = 800
 #: with J) and iteration limit; the paper scene needs 10-61 iterations per
 #: correction at n = 50 ... 150
 RESTART, MAX_ITERATIONS = 60, 600
-#: the refusal of a closed domain (a solver made directly or through make_linear_solver)
+#: the refusal of a closed domain (``linear_strategy.make_strategy``, ``IterativeStrategy``)
 CLOSED_DOMAIN = ("linear_solver='iterative' cannot solve a closed domain (domain='cavity'): "
                  "its mean-pressure multiplier has no preconditioner block; use "
                  "linear_solver='auto', 'superlu' or 'pardiso'")
@@ -146,46 +144,31 @@ class IterativeSolver(LinearWork):
     max_iterations: int = MAX_ITERATIONS
     used_backend: str = "iterative"
 
-    def solve_system(self, K: sp.spmatrix, rhs_flow: np.ndarray, nc: int, coupling=None,
-                     rtol: float | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-        """The flow and other balances' corrections, to GMRES's relative ``rtol``.
-
-        ``coupling``: ``(B, C, A, r_other)`` of the other balances, or None.  If
-        GMRES on the coupled system stops short of ``rtol``, the flow block is
-        solved alone and the other part is None (the caller's segregated update).
-        Raises :class:`KrylovSolveError` when GMRES on the flow stops short of ``rtol``.
-        """
-        if K.shape[0] != 3 * nc:
-            raise ParameterError(CLOSED_DOMAIN)
-        rtol = DEFAULT_RTOL if rtol is None else rtol
+    def preconditioner(self, K: sp.spmatrix, nc: int, coupling=None) -> BlockPreconditioner:
+        """The block preconditioner of one system (its setup counts as a factorisation);
+        ``coupling``: ``(B, C, A, r_y)`` of the other balances, or None."""
         if K.shape[0] > LARGE_SYSTEM:          # a large system: freed arrays go back to the OS
             fix_mmap_threshold()
         t0 = time.perf_counter()
-        blocks = None if coupling is None else coupling[:3]
-        preconditioner = BlockPreconditioner(K, nc, blocks)
+        preconditioner = BlockPreconditioner(K, nc, None if coupling is None else coupling[:3])
         self.factor_time += time.perf_counter() - t0
         self.factorizations += 1
-        if coupling is None:
-            apply, rhs = (lambda v: K @ v), rhs_flow
-        else:
-            B, C, A, r_other = coupling
-            n_flow = K.shape[0]
+        return preconditioner
 
-            def apply(v):            # [[K, B], [C, A]] v without forming the block matrix
-                return np.concatenate([K @ v[:n_flow] + B @ v[n_flow:],
-                                       C @ v[:n_flow] + A @ v[n_flow:]])
-            rhs = np.concatenate([rhs_flow, r_other])
-        result = self._gmres(apply, preconditioner, rhs, rtol)
-        if coupling is not None and not result.converged:
-            # a strong two-way coupling (eta*/eta0 = 1e6 from a cold start: stagnated at
-            # 0.02) defeats the block-triangular preconditioner; as on the direct path
-            # the correction then holds the flow only, and the caller updates the other
-            # balances by a segregated solve (newton_system.NewtonSystem.gmres_fallback)
-            result = self._gmres(lambda v: K @ v, preconditioner.flow, rhs_flow, rtol)
-            coupling = None
-        if not result.converged:
-            raise KrylovSolveError(result, rtol)
-        return result.x[:K.shape[0]], (None if coupling is None else result.x[K.shape[0]:])
+    def gmres_system(self, K: sp.spmatrix, rhs_flow: np.ndarray, coupling, precondition,
+                     rtol: float | None = None) -> KrylovResult:
+        """GMRES on the flow block, or with ``coupling = (B, C, A, r_y)`` on the whole
+        ``[[K, B], [C, A]]``, to the relative residual ``rtol`` (default 1e-10)."""
+        rtol = DEFAULT_RTOL if rtol is None else rtol
+        if coupling is None:
+            return self._gmres(lambda v: K @ v, precondition, rhs_flow, rtol)
+        B, C, A, r_other = coupling
+        n_flow = K.shape[0]
+
+        def apply(v):                # [[K, B], [C, A]] v without forming the block matrix
+            return np.concatenate([K @ v[:n_flow] + B @ v[n_flow:],
+                                   C @ v[:n_flow] + A @ v[n_flow:]])
+        return self._gmres(apply, precondition, np.concatenate([rhs_flow, r_other]), rtol)
 
     def _gmres(self, apply, precondition, rhs, rtol: float) -> KrylovResult:
         t = time.perf_counter()
@@ -199,19 +182,3 @@ class IterativeSolver(LinearWork):
 
     def release(self) -> None:
         """Nothing is kept between systems (the interface of ``DirectSolver``)."""
-
-
-def make_linear_solver(backend: str, *, cells: int, closed: bool,
-                       reuse: bool = False) -> DirectSolver | IterativeSolver:
-    """The linear solver of a model with ``cells`` cells: :class:`IterativeSolver` for
-    ``backend='iterative'``, or for ``auto`` where ``memory.iterative_path`` says the
-    direct path does not fit and pyamg is installed (never for a ``closed`` domain);
-    else a ``DirectSolver`` (``reuse``: its field)."""
-    if backend == "iterative" or (backend == "auto" and not closed
-                                  and memory.iterative_path(cells, backend)):
-        if closed:
-            raise ParameterError(CLOSED_DOMAIN)
-        if not memory.pyamg_available():
-            raise ParameterError("linear_solver='iterative' needs pyamg: pip install pyamg")
-        return IterativeSolver()
-    return DirectSolver(backend=backend, reuse=reuse)

@@ -17,9 +17,9 @@ Backends:
     take 50 ms against SuperLU's 39 ms: paper n = 200 steady 14.9 s against
     8.9 s, paper-startup 307 s against 232 s).
 ``auto``: superlu, or the iterative path above 100,000 cells or where the
-    direct one would not fit (``geometry.memory.iterative_path``).
+    direct one would not fit (``linear_strategy.iterative_path``).
 ``iterative``: not a factorisation: GMRES with an AMG block preconditioner
-    (``iterative.py``; ``iterative.make_linear_solver`` builds either kind).
+    (``iterative.py``; ``linear_strategy.make_strategy`` builds either kind).
 
 ``reuse=True`` turns a sequence of nearby matrices (Newton iterations) into
 one factorisation plus preconditioned GMRES: the last factorisation
@@ -185,6 +185,9 @@ class DirectSolver(LinearWork):
     #: a fill-reducing permutation of the unknowns for SuperLU (``geometry/ordering.py``),
     #: used for matrices of its size; PARDISO orders by itself
     ordering: np.ndarray | None = field(default=None, repr=False)
+    #: the orders made for this solver's systems, by (size, separator width)
+    #: (``linear_strategy.DirectStrategy``)
+    orders: dict = field(default_factory=dict, repr=False)
     #: the kept factorisation's last GMRES was slow (``count_krylov``)
     refresh_due: bool = field(default=False, repr=False)
     #: iterations per decade of the first GMRES after the last factorisation
@@ -195,7 +198,7 @@ class DirectSolver(LinearWork):
         LINEAR_SOLVER.check(self.backend)
         if self.backend == "iterative":
             raise ValueError("linear backend 'iterative' is not a direct solver: "
-                             "build it with fipymodel.solvers.iterative.make_linear_solver")
+                             "build it with fipymodel.solvers.linear_strategy.make_strategy")
         if self.backend == "pardiso" and "pardiso" not in available_backends():
             raise ParameterError("linear backend 'pardiso' needs pypardiso: "
                                  "pip install 'fipymodel[fast]'")
@@ -252,20 +255,22 @@ class DirectSolver(LinearWork):
             self._lu.free()
         self._lu = None
 
-    def _direct(self, b):
+    def direct(self, b):
+        """The kept factorisation's solve of ``b`` (timed)."""
         t = time.perf_counter()
         x = self._lu.solve(np.asarray(b, dtype=float))
         self.solve_time += time.perf_counter() - t
         return x
 
-    def _krylov(self, A, b, rtol: float):
-        """GMRES on ``A`` preconditioned by the kept factorisation; None on failure."""
+    def krylov(self, A, b, rtol: float):
+        """GMRES on ``A`` preconditioned by the kept factorisation: ``(x, iterations)``,
+        ``x`` None on failure."""
         t = time.perf_counter()
         x, iterations = budgeted_gmres(lambda v: A @ v, self.apply_factorization, b,
                                        rtol=rtol, limit=self.krylov_maxiter)
         self.solve_time += time.perf_counter() - t
         self.count_krylov(iterations, rtol)
-        return x                  # |b - A x| <= rtol |b| (or None)
+        return x, iterations      # |b - A x| <= rtol |b| (or None)
 
     def solve(self, b: np.ndarray, A: sp.spmatrix | None = None,
               rtol: float | None = None, factor: sp.spmatrix | None = None) -> np.ndarray:
@@ -276,16 +281,16 @@ class DirectSolver(LinearWork):
         x = None
         rtol = self.krylov_rtol if rtol is None else rtol
         if A is not None and self.reuse and self.has_factorization:
-            x = self._krylov(A, np.asarray(b, dtype=float), rtol)
+            x, _ = self.krylov(A, np.asarray(b, dtype=float), rtol)
         if x is None and A is not None and self.reuse and factor is not None:
             self.factorize(factor)
-            x = self._krylov(A, np.asarray(b, dtype=float), rtol)
+            x, _ = self.krylov(A, np.asarray(b, dtype=float), rtol)
         if x is None:
             if A is not None:
                 self.factorize(A)
             if self._lu is None:
                 raise LinearSolveError("no factorisation to solve with")
-            x = self._direct(b)
+            x = self.direct(b)
         self.solves += 1
         if not np.all(np.isfinite(x)):
             raise LinearSolveError("the linear solve returned non-finite values")
@@ -304,13 +309,14 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
     ``K`` is the flow block, ``AJ`` the block of the other balances' rows and
     unknowns.  Preconditioner: ``x = K^-1 r_x`` with the factorisation
     ``flow_solver`` already holds for ``K``, then ``j = AJ^-1 (r_J - C x)`` (a
-    separate LU of the transport block).  Returns ``(x, j)`` or None if GMRES fails.
+    separate LU of the transport block).  Returns ``((x, j), iterations)``, ``(x, j)``
+    None if GMRES fails.
     """
     n_flow = K.shape[0]
     try:
         lu_J = spla.splu(sp.csc_matrix(AJ), permc_spec="COLAMD")
     except RuntimeError:
-        return None
+        return None, 0
     t = time.perf_counter()
 
     def precondition(r):
@@ -331,8 +337,8 @@ def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, r
     flow_solver.solve_time += time.perf_counter() - t
     flow_solver.count_krylov(iterations, rtol)
     if sol is None:
-        return None
-    return sol[:n_flow], sol[n_flow:]
+        return None, iterations
+    return (sol[:n_flow], sol[n_flow:]), iterations
 
 
 def budgeted_gmres(apply, precondition, b, *, rtol: float, limit: int, x0=None):

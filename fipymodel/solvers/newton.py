@@ -26,7 +26,9 @@ from fipymodel.laws.production import LawError
 from fipymodel.laws.law_vocabulary import LawRangeError
 from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Tolerances, law_stop
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
-from fipymodel.solvers.iterative import IterativeSolver, KrylovSolveError, make_linear_solver
+from fipymodel.solvers.iterative import IterativeSolver, KrylovSolveError
+from fipymodel.solvers.linear_strategy import (DirectStrategy, IterativeStrategy, as_strategy,
+                                               make_strategy)
 from fipymodel.solvers.newton_system import NewtonSystem, assemble, forcing_term
 from fipymodel.solvers.report import SolveReport
 
@@ -149,7 +151,8 @@ class _LineSearch:
 
 
 def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = Tolerances(),
-                 solver: DirectSolver | IterativeSolver | None = None, strict: bool = True,
+                 solver: DirectStrategy | IterativeStrategy | DirectSolver | IterativeSolver
+                 | None = None, strict: bool = True,
                  progress=None, linear_backend: str = "auto", reuse: bool = True,
                  coupled: bool = True, inexact: bool = True) -> tuple[State, SolveReport]:
     """Steady state of every balance by Newton steps: ``(state, report)``.
@@ -176,8 +179,8 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     warm = state is not None              # a given first guess (a coarse level's answer)
     state = state if state is not None else model.initial_state()
     own_solver = solver is None
-    solver = solver or make_linear_solver(linear_backend, reuse=reuse, cells=model.disc.nc,
-                                          closed=model.disc.closed)
+    solver = as_strategy(solver) if solver is not None else make_strategy(
+        linear_backend, reuse=reuse, cells=model.disc.nc, closed=model.disc.closed)
     report = SolveReport(solver="coupled")
     limits = tolerances.for_residuals(_residual_names(model))
     monitor = Monitor(tolerances=limits,
@@ -259,7 +262,7 @@ def _first_system(search: _LineSearch, state: State) -> NewtonSystem:
 
 
 def _newton_iteration(search: _LineSearch, monitor: Monitor,
-                      solver: DirectSolver | IterativeSolver,
+                      solver: DirectStrategy | IterativeStrategy,
                       state: State, system: NewtonSystem, iteration: int, rtol=None):
     """One correction (GMRES to ``rtol``) and its line search: the accepted (state, system)."""
     report = search.report

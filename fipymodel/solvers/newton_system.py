@@ -11,19 +11,10 @@ derivative with respect to the face fluxes; it is chained with the flux
 Jacobian ``dF / d(vx, vy, p)`` here, so the momentum convection, continuity
 and every transported balance reach the flow unknowns the same way.
 
-Solve: the flow block ``K`` is factorised (SuperLU/PARDISO; with ``reuse``
-the last factorisation preconditions GMRES on the new K, and a new one is of
-the compact Jacobian, ``Rows.preconditioner_flux``: a quarter of the full
-one's factorisation time, while GMRES keeps Newton's step; the full K is
-factorised only when GMRES fails on it); with other
-balances the whole system goes to GMRES with the block Gauss-Seidel
-preconditioner ``[[K, 0], [C, A]]`` (one K solve and one LU solve of the
-small transport block per iteration).  If GMRES fails (a strong two-way
-coupling: temperature thinning the flow, a large vortex viscosity), a system
-of at most ``DIRECT_SIZE`` unknowns, none kept in a range (J is), is
-factorised whole (``direct_solve``); otherwise the correction holds the flow
-unknowns only (``gmres_fallback``) and the caller updates the other balances
-by a segregated solve (which keeps J inside its range).
+The joined system is a ``linear_strategy.BlockSystem``; its solve is the
+linear strategy's (``linear_strategy.py``: a numbered list of attempts, from
+GMRES preconditioned by the kept factorisation to a flow-only correction whose
+other balances the caller updates by their segregated solve).
 """
 
 from __future__ import annotations
@@ -34,16 +25,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from fipymodel.balances.base import FLUX, State, StepContext
-from fipymodel.solvers.linear import DirectSolver, block_gauss_seidel_gmres
+from fipymodel.solvers.linear import DirectSolver
 from fipymodel.solvers.iterative import IterativeSolver
+from fipymodel.solvers.linear_strategy import (WHOLE_SYSTEM, BlockSystem, DirectStrategy,
+                                               IterativeStrategy, as_strategy)
 from fipymodel.solvers.report import Timings
 
-__all__ = ["DIRECT_SIZE", "ETA_MAX", "ETA_MIN", "NewtonSystem", "assemble", "forcing_term"]
-
-#: unknowns up to which a system whose block-GMRES failed is factorised whole
-#: (the channel-thermal and paper scenes at n = 40: 6,400 and about 18,000)
-DIRECT_SIZE = 40_000
-
+__all__ = ["ETA_MAX", "ETA_MIN", "NewtonSystem", "assemble", "forcing_term"]
 
 #: GMRES's relative tolerance on the block system when the caller gives none
 BLOCK_RTOL = 1e-10
@@ -173,78 +161,44 @@ class NewtonSystem:
         return (_block_matrix(flow_cols, flow_cols, blocks, sizes),
                 None if stand_in is None else _block_matrix(flow_cols, flow_cols, stand_in, sizes))
 
-    def correction(self, solver: DirectSolver | IterativeSolver, timings: Timings,
-                   rtol: float | None = None) -> dict[str, np.ndarray]:
-        """Solve the Newton system to GMRES's relative tolerance ``rtol`` (default:
-        1e-10 for the block system, the solver's ``krylov_rtol`` for the flow
-        alone; a direct solve is exact): the correction of each unknown by name.
-        An :class:`IterativeSolver` solves the whole system by block-preconditioned
-        GMRES (``iterative.py``; default ``rtol`` 1e-10)."""
-        t0 = time.perf_counter()
+    def block_system(self) -> tuple[BlockSystem, list, list, dict]:
+        """The assembled :class:`BlockSystem` and the names and sizes of its unknowns
+        (flow columns, other columns, sizes)."""
         flow_cols, other_cols, sizes, blocks, rhs, stand_in = self._assemble()
         K = _block_matrix(flow_cols, flow_cols, blocks, sizes)
-        # the factorised preconditioner: the flow block with the flux Jacobian's
-        # sparser stand-in (Rows.preconditioner_flux), where GMRES corrects it
-        P = None
-        if stand_in is not None and isinstance(solver, DirectSolver) and solver.reuse:
-            P = _block_matrix(flow_cols, flow_cols, stand_in, sizes)
-        if isinstance(solver, DirectSolver):
-            flow = self.model.flow
-            solver.ordering = flow.fill_reducing_order if P is None else flow.preconditioner_order
-        rhs_flow = np.concatenate([rhs[c] for c in flow_cols])
         coupling = None
         if other_cols:
             coupling = (_block_matrix(flow_cols, other_cols, blocks, sizes),
                         _block_matrix(other_cols, flow_cols, blocks, sizes),
                         _block_matrix(other_cols, other_cols, blocks, sizes),
                         np.concatenate([rhs[c] for c in other_cols]))
-        del blocks
+        flow = self.model.flow
+        system = BlockSystem(
+            K=K, rhs_flow=np.concatenate([rhs[c] for c in flow_cols]), coupling=coupling,
+            compact_matrix=None if stand_in is None else (
+                lambda: _block_matrix(flow_cols, flow_cols, stand_in, sizes)),
+            cells_ij=flow.cell_coordinates(), extra=K.shape[0] - 3 * self.model.disc.nc,
+            reach=flow.jacobian_reach,
+            limited=any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns))
+        return system, flow_cols, other_cols, sizes
+
+    def correction(self, strategy: DirectStrategy | IterativeStrategy | DirectSolver
+                   | IterativeSolver, timings: Timings,
+                   rtol: float | None = None) -> dict[str, np.ndarray]:
+        """Solve the Newton system by ``strategy`` (``linear_strategy.py``: its numbered
+        attempts; a bare solver is wrapped in its strategy) to GMRES's relative tolerance ``rtol`` (default 1e-10; a direct solve is
+        exact): the correction of each unknown by name.  Without the other balances'
+        part when the strategy left them to their segregated update
+        (:attr:`gmres_fallback`)."""
+        t0 = time.perf_counter()
+        system, flow_cols, other_cols, sizes = self.block_system()
         timings.add("assembly", time.perf_counter() - t0)
-        split = lambda x, cols: _split(x, cols, sizes)
-        if isinstance(solver, IterativeSolver):
-            x, y = solver.solve_system(K, rhs_flow, self.model.disc.nc, coupling, rtol=rtol)
-            self.gmres_fallback = coupling is not None and y is None
-            return {**split(x, flow_cols), **({} if y is None else split(y, other_cols))}
-        if coupling is None:
-            return split(solver.solve(rhs_flow, K, rtol=rtol, factor=P), flow_cols)
-        B, C, A, r_other = coupling
-        block_rtol = BLOCK_RTOL if rtol is None else rtol
-        if solver.reuse and solver.has_factorization:
-            # the last factorisation of K preconditions the new system
-            result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other,
-                                              rtol=block_rtol)
-            if result is not None:
-                return {**split(result[0], flow_cols), **split(result[1], other_cols)}
-        result = None
-        if P is not None:
-            solver.factorize(P)
-            result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other,
-                                              rtol=block_rtol)
-        if result is not None:
-            return {**split(result[0], flow_cols), **split(result[1], other_cols)}
-        solver.ordering = self.model.flow.fill_reducing_order
-        solver.factorize(K)
-        first = solver.solve(rhs_flow)
-        result = block_gauss_seidel_gmres(solver, K, B, C, A, rhs_flow, r_other, first_flow=first,
-                                          rtol=block_rtol)
-        limited = any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns)
-        if result is None and K.shape[0] + A.shape[0] <= DIRECT_SIZE and not limited:
-            # strong two-way coupling defeats the block Gauss-Seidel preconditioner:
-            # a small system is factorised whole (a Newton step, not a Picard one);
-            # with an unknown kept in a range (J in [1, J0]) the segregated update
-            # stays the fallback: it keeps J in range where a full step would need
-            # projection (the literal law's inverted funnel stalled on projected cells
-            # that way, and a wrong-sign user law took longer to be stopped)
-            self.direct_solve = True
-            whole = DirectSolver(permc_spec="COLAMD")
-            x = whole.solve(np.concatenate([rhs_flow, r_other]),
-                            sp.bmat([[K, B], [C, A]], format="csc"))
-            whole.release()
-            return {**split(x[:K.shape[0]], flow_cols), **split(x[K.shape[0]:], other_cols)}
-        if result is None:
-            self.gmres_fallback = True
-            return split(first, flow_cols)
-        return {**split(result[0], flow_cols), **split(result[1], other_cols)}
+        strategy = as_strategy(strategy)
+        x, y, attempt = strategy.solve(system, BLOCK_RTOL if rtol is None else rtol)
+        self.gmres_fallback = system.coupling is not None and y is None
+        self.direct_solve = attempt == WHOLE_SYSTEM and isinstance(strategy, DirectStrategy)
+        out = _split(x, flow_cols, sizes)
+        return out if y is None else {**out, **_split(y, other_cols, sizes)}
 
 
 def _add(a, b):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-__all__ = ["CoarseLevel", "ContinuationReport", "Counters", "LinearStats", "LinearWork",
+__all__ = ["attempts_from_text", "CoarseLevel", "ContinuationReport", "Counters", "LinearStats", "LinearWork",
            "SolveReport", "Timings", "TransientReport", "SnapshotRecord"]
 
 
@@ -60,10 +60,30 @@ class LinearWork:
     krylov_iterations: int = 0
     factor_time: float = 0.0
     solve_time: float = 0.0
+    #: the linear strategy's attempts tried, ``"<number> <name>: <outcome>"`` -> count
+    #: (``linear_strategy.py``)
+    attempts: dict[str, int] = field(default_factory=dict)
 
     def stats(self) -> "LinearStats":
-        return LinearStats(backend=self.used_backend,
+        return LinearStats(backend=self.used_backend, attempts=dict(sorted(self.attempts.items())),
                            **{name: getattr(self, name) for name in LINEAR_COUNTS})
+
+    def attempts_text(self) -> str:
+        """The attempts tallied, in their order: ``"1 kept factorisation: solved x12; ..."``
+        (``"none"`` without any)."""
+        return "; ".join(f"{key} x{count}" for key, count in sorted(self.attempts.items())) \
+            or "none"
+
+
+def attempts_from_text(text: str) -> dict[str, int]:
+    """The tally of :meth:`LinearWork.attempts_text` read back (a result file's)."""
+    if text == "none":
+        return {}
+    out = {}
+    for item in text.split("; "):
+        key, _, count = item.rpartition(" x")
+        out[key] = int(count)
+    return out
 
 
 @dataclass
@@ -80,6 +100,10 @@ class LinearStats(LinearWork):
 
     def __iadd__(self, other: "LinearStats") -> "LinearStats":
         self.backend = other.backend if self.backend == "none" else self.backend
+        merged = dict(self.attempts)
+        for key, count in other.attempts.items():
+            merged[key] = merged.get(key, 0) + count
+        self.attempts = dict(sorted(merged.items()))
         return _add_fields(self, other, LINEAR_COUNTS)
 
 

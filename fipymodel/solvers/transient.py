@@ -22,10 +22,10 @@ preconditions GMRES with its kept factorisation; with inexact Newton steps the
 two agree below the step tolerance, not bit for bit (4e-9 in the fields on
 tests/test_resume.py's run).
 
-The linear systems take the scene's path (``iterative.make_linear_solver``):
+The linear systems take the scene's path (``linear_strategy.make_strategy``):
 sparse direct with the kept factorisation, or the iterative path (GMRES with
 the AMG block preconditioner, rebuilt per Newton iteration) by name or, for
-``auto``, where the direct path does not fit (``memory.iterative_path``).
+``auto``, where the direct path does not fit (``linear_strategy.iterative_path``).
 paper-startup, n = 100 / 200: direct 40.8 / 231.6 s, iterative 36.8 / 244.8 s
 (82 / 83 Newton iterations against 76 / 77); snapshots within 6e-6 of each
 other (relative, p at t = 0.00105; 2e-10 at t = 105).  The GMRES budget and the
@@ -49,7 +49,9 @@ from fipymodel.laws.production import LawError
 from fipymodel.parameter_tables.solvers import TRANSIENT_PARAMETERS
 from fipymodel.solvers.convergence import (Monitor, SolverDivergedError, SolverStagnatedError,
                                            law_stop)
-from fipymodel.solvers.iterative import IterativeSolver, make_linear_solver
+from fipymodel.solvers.iterative import IterativeSolver
+from fipymodel.solvers.linear_strategy import (DirectStrategy, IterativeStrategy, as_strategy,
+                                               make_strategy)
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import apply_correction, transport_solver, within_bounds
 from fipymodel.solvers.newton_system import assemble, forcing_term
@@ -75,7 +77,8 @@ class StepResult:
 
 def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
                         max_iterations: int = 30,
-                        solver: DirectSolver | IterativeSolver | None = None,
+                        solver: DirectStrategy | IterativeStrategy | DirectSolver
+                        | IterativeSolver | None = None,
                         inexact: bool = True) -> StepResult:
     """One implicit-Euler step from ``old`` (raises the monitor's stop if it fails).
 
@@ -83,7 +86,7 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
     term (``newton_system.forcing_term``), not at 1e-10; the step still ends
     at the residual ``tolerance``.
     """
-    solver = solver or DirectSolver(backend="auto")
+    solver = as_strategy(solver if solver is not None else DirectSolver(backend="auto"))
     transport = transport_solver()
     ctx = StepContext(dt, old)
     state = old.copy()
@@ -226,8 +229,8 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     # to GMRES's tolerance), refreshed when its GMRES gets slow or fails
     # (``DirectSolver.count_krylov``, ``DirectSolver.reuse``);
     # the iterative path (by name, or ``auto`` on large grids) keeps nothing
-    solver = make_linear_solver(linear_backend, cells=model.disc.nc, closed=model.disc.closed,
-                                reuse=True)
+    solver = make_strategy(linear_backend, cells=model.disc.nc, closed=model.disc.closed,
+                           reuse=True)
     t0 = time.perf_counter() - start.report.wall_time
     steps_log = dataclasses.replace(start.log)
     report = copy.deepcopy(start.report)

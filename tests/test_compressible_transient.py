@@ -142,7 +142,8 @@ def test_the_march_is_first_order_in_dt():
     """Implicit Euler: the error at t = 0.05 falls as dt.  Steps 0.05/4 and 0.05/8 against
     0.05/64 (the reference's own error accounted, :func:`observed_order`); the bound
     0.85 ... 1.15 leaves room for the O(dt^2) part of the error at these steps.  Measured
-    errors (0.05/8) vx 1.2e-2, p 1.2e-2, J 5e-4; orders vx 0.96, vy 0.95, p 0.92, J 1.05."""
+    errors at 0.05/8 (relative L2) vx 1.9e-1, vy 7.1e-3, p 6.9e-2, J 3.6e-5, rho 1.8e-4;
+    orders vx 0.96, vy 0.95, p 0.92, J 1.05, rho 0.93."""
     coarse, fine = time_errors((4, 8), 64)
     for f in coarse:
         assert 0.85 < observed_order(coarse[f], fine[f], 16.0) < 1.15, (f, coarse[f], fine[f])
@@ -151,7 +152,7 @@ def test_the_march_is_first_order_in_dt():
 @pytest.mark.slow
 def test_the_march_is_first_order_in_dt_on_finer_steps():
     """As above with 0.05/16, 0.05/32 against 0.05/512: the O(dt^2) part shrinks, the bound
-    with it (0.93 ... 1.07)."""
+    with it (0.93 ... 1.07).  Measured: vx 0.99, vy 0.99, p 0.98, J 1.02, rho 0.98."""
     coarse, fine = time_errors((16, 32), 512)
     for f in coarse:
         assert 0.93 < observed_order(coarse[f], fine[f], 32.0) < 1.07, (f, coarse[f], fine[f])
@@ -246,14 +247,12 @@ def test_a_strongly_compacting_startup_converges_early_on():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("K, delta", [(1.0, 1.0), (1.0, 3.0), (5.0, 1.0)])
+@pytest.mark.parametrize("K, delta", [(1.0, 1.0), (1.0, 3.0), (5.0, 1.0), (5.0, 3.0)])
 def test_strongly_compacting_startups_reach_their_steady_state(K, delta):
     """The whole start-up to t = 120 at n = 10: each converges, ending steady: the mass
     inflow equals the outflow to the tolerance and the last two snapshots agree.  Measured
-    246, 475, 110 steps (3.3, 2.9, 1.9 min on a shared core), mass flows 4.068, 4.143,
-    0.623, the largest rho 18.9, 21.7, 2.34.  K = 5, delta = 3 converges too, in 976 steps
-    (23 min; mass flow 3.391, rho up to 7.9): its steps fail and shrink where the block
-    preconditioner's GMRES gives up on the strong d rho/dJ coupling, so it is left out."""
+    264, 507, 110, 939 steps (95, 102, 32, 313 s on a shared core), mass flows 4.068,
+    4.143, 0.623, 3.391, the largest rho 18.9, 21.7, 2.34, 7.90."""
     ds = fm.solve(fm.scene("paper-compressible-startup", n=10, K=K, delta=delta),
                   progress=False)
     assert ds.attrs["reason"] == "converged"
@@ -290,3 +289,20 @@ def test_describe_names_the_storage():
     text = out.getvalue()
     assert "d rho/dt + div(rho v) = 0 (storage V (rho - rho_old) / dt)" in text
     assert "V (rho v - rho_old v_old) / dt" in text and "V (rho J - rho_old J_old) / dt" in text
+
+
+def test_j_declared_as_a_field_per_unit_mass_follows_the_built_in_one():
+    """A declared field Jd with the J equation beside the built-in J (the density law and
+    the viscosity in J): its storage V (rho Jd - rho_old Jd_old)/dt and rho q go through
+    transport.py, the built-in J's through microinertia.py, on the same rho and mass
+    fluxes, so the two agree to the step tolerance: five steps of dt = 0.02 from the
+    filled crusher, K = 2, delta = 0.5, n = 10, to 1e-11.  Measured: 3.6e-15 (Jd - J)."""
+    ds = fm.solve(fm.scene(
+        "paper-compressible-startup", n=10, K=2.0, delta=0.5, dt=0.02, adaptive_dt=False,
+        t_end=0.1, snapshots=(0.1,), initial="filled", tolerance=1e-11,
+        fields={"Jd": {"source": "-alpha*Max(p, 0)*(Jd - 1)", "inlet": "J0", "initial": "J0"}}),
+        progress=False)
+    assert ds.attrs["reason"] == "converged"
+    J, Jd = ds["J"].isel(time=-1).values, ds["Jd"].isel(time=-1).values
+    assert np.nanmax(np.abs(J - Jd)) < 1e-9 * ds.attrs["J0"], np.nanmax(np.abs(J - Jd))
+    assert np.nanmin(J) < ds.attrs["J0"] - 0.05         # ground (19.91): the source acted

@@ -99,7 +99,7 @@ class Model:
         if scene.compressible:
             fy = np.asarray(grid.mesh.faceCenters[1])
             medium = CompressibleMedium(
-                disc, scene.density, parameters=values,
+                disc, scene.density, parameters=values, face_density=scene.face_density,
                 fields=("p", "J") + (("T",) if scene.energy else ()) + declared,
                 given={"J": scene.J0, **self.given},
                 boundary={"p": disc.p_open, "J": np.where(fy > 0.5 * scene.H, scene.J0, 1.0)})

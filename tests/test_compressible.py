@@ -34,6 +34,12 @@ def test_a_stiff_medium_is_the_incompressible_one_at_order_one_over_k(incompress
 
 @pytest.fixture(scope="module")
 def compacting():
+    """paper, K = 2, delta = 0.3, n = 20.  This strongly compacting crusher has (at least)
+    two steady states on coarse grids: grid-sequenced Newton reaches a slow one with the
+    central face density (mass outflow 0.483, compaction 1.48, outlet J 5.69) and a fast
+    one with the upwind density (3.97, 2.39, 13.6); n = 40 gives the fast one with both
+    (4.09, 2.07 / 2.24); at n = 80 cold Newton diverges for both and the pseudo-transient
+    start reaches the slow one (0.499, 1.55 / 1.56)."""
     return fm.solve(fm.scene("paper", n=20, compressible=True, K=2.0, delta=0.3),
                     progress=False)
 
@@ -46,7 +52,10 @@ def test_the_mass_flow_in_is_the_mass_flow_out(compacting):
     assert float(fm.balance(ds)["mass_balance_error"]) < 5e-7
     assert ds.attrs["mass_inflow_rate"] == pytest.approx(ds.attrs["mass_outflow_rate"], rel=5e-7)
     volume_in = float(ds["inlet_flux"].sum())
-    assert float(fm.outlet(ds)["outflow_rate"]) < 0.5 * volume_in   # compacted 2.3 times
+    # compacted 1.48 times: the volume flows differ by the densities' ratio
+    assert ds.attrs["compaction"] > 1.3
+    assert float(fm.outlet(ds)["outflow_rate"]) == pytest.approx(
+        volume_in / ds.attrs["compaction"], rel=1e-6)
     assert ds.attrs["inlet_density"] == pytest.approx(1.0, abs=1e-12)   # p0 = 0, J = J0
     assert ds.attrs["compaction"] == pytest.approx(ds.attrs["outlet_density"])
     rho = ds["rho"].values

@@ -16,8 +16,11 @@ from fipymodel.balances.dissipation import Dissipation
 EXPANDING = "exp(p/K)*(1+delta*(J0-J)/(J0-1))*(1-a_T*T)"
 #: strongly compacting, with thermal expansion and bulk viscosity: a_T T ~ 0.03 at the
 #: paper-thermal heating, ~ 0.2 at paper-micropolar's (Ec = 1)
+#: strongly compacting hot media at n = 10; the hot paper-thermal takes the upwind face
+#: density: with the central one Newton does not converge on this coarse grid (measured:
+#: diverged-continuation, and diverged-nan with K = 2, zeta = 0.05, balances/density.py)
 HOT = {"paper-thermal": dict(compressible=True, K=2.0, delta=0.5, zeta=0.01, density=EXPANDING,
-                             user_parameters={"a_T": 30.0}),
+                             user_parameters={"a_T": 30.0}, face_density="upwind"),
        "paper-micropolar": dict(compressible=True, K=5.0, delta=0.3, zeta=0.01, energy=True,
                                 density=EXPANDING, user_parameters={"a_T": 0.5})}
 
@@ -224,11 +227,13 @@ def test_thermal_expansion_lowers_the_outlet_density_by_a_t_times_the_outlet_tem
 
 
 def test_bulk_viscosity_raises_the_dissipated_power():
-    """paper-thermal, K = 2, delta = 0: zeta = 0 -> 0.05 raises int Phi dV 0.17035 ->
+    """paper-thermal, K = 2, delta = 0 (upwind face density: see HOT): zeta = 0 -> 0.05
+    raises int Phi dV 0.17035 ->
     0.18674 (+9.6 %); the bulk part int zeta (div v)^2 dV is > 0 where div v != 0."""
     powers = []
     for zeta in (0.0, 0.05):
-        model, state, _ = solved("paper-thermal", compressible=True, K=2.0, delta=0.0, zeta=zeta)
+        model, state, _ = solved("paper-thermal", compressible=True, K=2.0, delta=0.0, zeta=zeta,
+                                 face_density="upwind")
         powers.append(model.balance("energy").diagnostics(state)["dissipated_power"])
     assert powers[1] > 1.05 * powers[0]
 

@@ -32,7 +32,7 @@ PAPER_DEFAULTS = dict(
     g=0.907, alpha=1.575, J0=20.0, eta0=0.01, eta_star=0.1, lam=0.125, p0=0.0,
     inlet_velocity=None, outlet_velocity=None, feed_rate=None, feed_profile="uniform",
     compressible=False, density="exp(p/K)*(1+delta*(J0-J)/(J0-1))", K=10.0, delta=0.1,
-    zeta=0.0, geometry="plane", H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
+    zeta=0.0, face_density="central", geometry="plane", H=1.0, L=0.5, L0=0.2, H1=0.7, wall_angle=None, shape=None, n=50, allow_inexact_grid=False, domain="crusher",
     inertia=True, viscosity="exponential", grinding="compression-only", scheme="upwind",
     kappa=0.0, gamma=0.0, s=0.0, spin_walls="zero", spin_inlet="zero",
     energy=False, Pe=100.0, Ec=1.0, beta=0.0, thermal_inlet="fixed", thermal_walls="isothermal",

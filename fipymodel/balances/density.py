@@ -7,16 +7,24 @@ section 15).  The pressure stays the unknown: the law gives rho and its
 derivatives from the law parser's symbolic rules.  The mass flux through a
 face is
 
-    m_f = rho_f F_f,    rho_f = rho of the upwind cell (F_f >= 0: the face's first
-                        cell), or on an inflow face the law at the boundary's
-                        p and J (the inlet's p0 and J0)
+    m_f = rho_f F_f,    rho_f = the mean of the face's two cells' rho (the cell's
+                        own on an outflow boundary face), or on an inflow face
+                        the law at the boundary's p and J (the inlet's p0 and J0)
 
-with F_f the Rhie-Chow volume flux.  Upwinding keeps the mass balance's
-matrix an M-matrix in the density (a dense medium carried into a loose one,
-never the reverse) and is what pressure-based compressible solvers do for
-rho at the faces; it is first order where rho varies.  The derivatives of m
-with respect to the cell fields are ``diag(F) U diag(d rho / d field)``, U the
-upwind selection (zero on inflow faces, whose rho is the boundary's).
+with F_f the Rhie-Chow volume flux.  By default (``face_density =
+"central"``) the density is interpolated, not upwinded: the mass flux is then
+second order where rho varies (a manufactured solution on the funnel,
+tests/test_compressible_mms.py: every field of order 2.0 to n = 80, where the
+upwind cell's rho leaves pressure and rho of order 1.2 and the velocity 1.7
+and falling).  ``face_density = "upwind"`` takes the upwind cell's rho (first
+order).  Strongly compacting media (K of order 1) on coarse grids may converge
+with one and not the other, either way round: paper-thermal with K = 2,
+zeta = 0.05 at n = 10 diverges with central and converges with upwind; at
+n = 20 central converges and upwind reports a thermal runaway; at n = 40 both
+converge (their mass outflows 2.17 and 2.67: such a medium needs finer grids).  The
+derivatives of m with respect to the cell fields are ``diag(F) W diag(d rho /
+d field)``, W the face weights (zero on inflow faces, whose rho is the
+boundary's).
 """
 
 from __future__ import annotations
@@ -44,11 +52,12 @@ class CompressibleMedium:
     ``parameters``: the scene's numbers; ``fields``: the fields the law may name;
     ``given``: values of fields the scene fixes (J = J0 without grinding);
     ``boundary``: the fields' values on the open faces (p, J, ...) for the
-    inflow density."""
+    inflow density; ``face_density``: ``"central"`` or ``"upwind"``."""
 
     def __init__(self, disc, text: str, *, parameters: dict, fields: tuple[str, ...],
-                 given: dict, boundary: dict[str, np.ndarray]):
+                 given: dict, boundary: dict[str, np.ndarray], face_density: str = "central"):
         self.disc = disc
+        self.face_density = face_density
         self.text = text
         self.law = LawExpression(text, fields=fields, parameters=parameters,
                                  what="density law")
@@ -85,26 +94,35 @@ class CompressibleMedium:
         return {f: np.broadcast_to(self.law.derivative(f, **inputs), (self.disc.nc,)).copy()
                 for f in self.arguments if f in state}
 
-    def upwind(self, flux: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(cell, inflow)``: each face's upwind cell and whether it is an inflow boundary
-        face (its rho the boundary's)."""
-        inflow = ~self.interior & (flux < 0)
-        cell = np.where(flux >= 0, self.id0, self.id1)
-        return cell, inflow
+    def inflow(self, flux: np.ndarray) -> np.ndarray:
+        """Whether each face is an inflow boundary face (its rho the boundary's)."""
+        return ~self.interior & (flux < 0)
+
+    def face_weights(self, flux: np.ndarray) -> sp.csr_matrix:
+        """W (faces x cells): rho_f = W rho away from the inflow faces.  Central: a half on
+        each of an interior face's cells; upwind: the whole upwind cell (F_f >= 0: the
+        face's first); the whole cell on an outflow boundary face, nothing on an inflow
+        face."""
+        inflow = self.inflow(flux)
+        nf = flux.size
+        if self.face_density == "upwind":
+            cell = np.where(flux >= 0, self.id0, self.id1)
+            return sp.csr_matrix(((~inflow).astype(float), (np.arange(nf), cell)),
+                                 shape=(nf, self.disc.nc))
+        half = np.where(inflow, 0.0, 0.5)            # a boundary face: id1 = id0, 0.5 + 0.5
+        return sp.csr_matrix((np.concatenate([half, half]),
+                              (np.tile(np.arange(nf), 2), np.concatenate([self.id0, self.id1]))),
+                             shape=(nf, self.disc.nc))
 
     def face_rho(self, state, flux: np.ndarray) -> np.ndarray:
-        """rho_f: the upwind cell's, the boundary's on inflow faces."""
-        cell, inflow = self.upwind(flux)
-        return np.where(inflow, self.boundary_rho, self.rho(state)[cell])
+        """rho_f: the mean of the face's cells, the boundary's on inflow faces."""
+        inflow = self.inflow(flux)
+        return np.where(inflow, self.boundary_rho, self.face_weights(flux) @ self.rho(state))
 
     def face_rho_jacobian(self, state, flux: np.ndarray) -> dict[str, sp.csr_matrix]:
-        """d rho_f / d field: ``U diag(d rho / d field)`` (faces x cells), U the upwind
-        selection (zero on inflow faces)."""
-        cell, inflow = self.upwind(flux)
-        nf = flux.size
-        U = sp.csr_matrix(((~inflow).astype(float), (np.arange(nf), cell)),
-                          shape=(nf, self.disc.nc))
-        return {f: (U @ sp.diags(d)).tocsr() for f, d in self.derivatives(state).items()}
+        """d rho_f / d field: ``W diag(d rho / d field)`` (faces x cells)."""
+        W = self.face_weights(flux)
+        return {f: (W @ sp.diags(d)).tocsr() for f, d in self.derivatives(state).items()}
 
     def mass_flux_jacobian(self, state, flux: np.ndarray) -> dict[str, sp.csr_matrix]:
         """d m_f / d field through rho_f: ``diag(F) d rho_f / d field`` (faces x cells)."""

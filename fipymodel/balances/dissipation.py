@@ -19,7 +19,7 @@ discrete div v and the Gauss gradients of D part by more than their error.
 Its derivatives with respect to the cell values of
 vx, vy and omega (sparse) and to eta (per cell) for the Newton rows of the
 energy balance, and (:meth:`Dissipation.bulk_jacobian`) those of the bulk
-term through the mass fluxes and the upwind face density.
+term through the mass fluxes and the face density.
 """
 
 from __future__ import annotations

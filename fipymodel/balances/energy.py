@@ -23,7 +23,7 @@ In a compressible medium (docs/model.md section 15) T is per unit mass and
 the heating per unit volume: the fluxes F are the mass fluxes m, so the rows
 are the conservative ``div(m T) = (1/Pe) lap T + Ec Phi`` (rho DT/Dt with the
 mass balance), Phi gains the bulk term ``lambda (div v)^2`` and the rows its
-derivatives through m and the upwind face density (``Dissipation.bulk_jacobian``);
+derivatives through m and the face density (``Dissipation.bulk_jacobian``);
 a time step stores ``V (rho T - rho_old T_old) / dt``.  The pressure work
 -p div v is left out: the compaction law is elastic (rho of p, J, T), so that
 work is stored in the packing and given back, not turned into heat.

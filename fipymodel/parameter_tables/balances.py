@@ -109,5 +109,8 @@ COMPRESSIBLE_PARAMETERS = used_by(
            "(K -> inf: no compaction under pressure)", low_open=True),
     number("delta", float, 0.1, 0.0, 10.0, "packing gain of the default density law: the "
            "relative rise of rho when the grains are ground from J0 to 1"),
-    number("zeta", float, 0.0, 0.0, 1e6, "bulk viscosity (zeta - 2 eta / 3) div v"))
+    number("zeta", float, 0.0, 0.0, 1e6, "bulk viscosity (zeta - 2 eta / 3) div v"),
+    choice("face_density", ("central", "upwind"), "central",
+           "the density on the faces of the mass fluxes: central (the mean of the two cells, "
+           "second order) or upwind (the upwind cell's, first order)"))
 

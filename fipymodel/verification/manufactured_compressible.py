@@ -125,11 +125,12 @@ def _fields(r0: float, kc: float, delta: float, zeta: float, g: float, j0: float
 def compressible_model(n: int, *, K: float = K, delta: float = DELTA, zeta: float = ZETA,
                        g: float = GRAVITY, rate: float = RELAXATION, scheme: str = "tvd",
                        bulk: bool = True, per_mass: bool = True, scene_zeta: float | None = None,
-                       **model_extras):
+                       face_density: str = "central", **model_extras):
     """The manufactured problem's Model on the open funnel (core radius r0 = L0) and the
     exact (vx, vy, p, J, rho): chi(J, p) = chi_m + R (J_m - J) at the cell centres;
     ``bulk``, ``per_mass``: see :func:`_fields`; ``scene_zeta``: the bulk viscosity the
-    scene solves with (default ``zeta``, the one f is derived with)."""
+    scene solves with (default ``zeta``, the one f is derived with); ``face_density``: the
+    scene's."""
     base = scene("funnel-newtonian", L0=CORE, allow_inexact_grid=True)
     exact, force, transport = _fields(base.L0, float(K), float(delta), float(zeta), float(g),
                                       J0, bool(bulk), bool(per_mass))
@@ -143,7 +144,7 @@ def compressible_model(n: int, *, K: float = K, delta: float = DELTA, zeta: floa
 
     sc = base.replace(n=n, viscosity=identity_law, g=float(g), grinding=chi, J0=J0,
                       p0=float(fp(0.0, base.H)), scheme=scheme, solver="coupled",
-                      compressible=True, K=float(K), delta=float(delta),
+                      compressible=True, K=float(K), delta=float(delta), face_density=face_density,
                       zeta=float(zeta if scene_zeta is None else scene_zeta),
                       grid_sequencing=False)            # chi knows the centres of one grid
     model = Model(sc, body_force=on_cells(lambda x, y: np.array([f(x, y) for f in force])),

@@ -140,6 +140,8 @@ class Model:
             self.balances.append(TransportBalance(disc, declaration, parameters=values,
                                                   fields=tuple(solved + list(fixed)),
                                                   given=fixed))
+            if medium is not None:        # a density law of the field: its inflow value
+                medium.set_inflow(declaration.name, self.balances[-1].inflow)
         self.extra_balances = list(extra_balances)
         for balance in self.extra_balances:
             balance.bind(disc)

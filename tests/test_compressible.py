@@ -126,15 +126,15 @@ def test_what_a_compressible_medium_cannot_do_is_refused_by_name(changes, words)
         fm.solve(fm.scene("paper", n=10, compressible=True, **changes), progress=False)
 
 
-def test_a_diverging_compressible_solve_does_not_suggest_what_it_refuses():
-    """A compressible medium's stop names what can help it, not SIMPLE or a transient,
-    which it refuses (the hint of the Newton monitor)."""
+def test_a_diverging_compressible_solve_names_what_can_help_it():
+    """A compressible medium's stop names what can help it: a transient start, a stiffer
+    medium, the other face density (the hint of the Newton monitor)."""
     from fipymodel.solvers.newton import solve_newton
     model = fm.Model(fm.scene("paper", n=20, compressible=True, K=100.0, delta=3.0))
     with pytest.raises(fm.SolverDivergedError) as err:       # a cold start: diverged-nan
         solve_newton(model)
-    assert "no SIMPLE or transient path yet" in str(err.value)
-    assert "try solver='simple'" not in str(err.value)
+    assert "pseudo-transient start" in str(err.value) and "larger K" in str(err.value)
+    assert "face_density='upwind'" in str(err.value)
 
 
 def test_a_density_that_turns_non_positive_stops_by_name():
@@ -142,3 +142,15 @@ def test_a_density_that_turns_non_positive_stops_by_name():
         fm.solve(fm.scene("paper", n=10, compressible=True, density="p - 1"), progress=False)
     assert err.value.reason == "diverged-law"
     assert "density law 'p - 1' gave rho = -1 at cell 0 (p = 0)" in str(err.value)
+
+
+def test_a_density_law_of_a_declared_field_takes_its_inlet_value_on_the_inflow():
+    """rho = exp(p/K) (1 + 0.2 c) with c = 1 on the inlet (p0 = 0): the inflow density is
+    the law at c = 1, 1.2 exactly (it took c = 0 on the inflow faces: 1.0), and the mass
+    flow in = out."""
+    sc = fm.scene("paper", n=10, compressible=True, K=100.0, density="exp(p/K)*(1 + 0.2*c)",
+                  fields={"c": {"source": "0", "inlet": "1", "initial": "1"}})
+    ds = fm.solve(sc, progress=False)
+    assert ds.attrs["inlet_density"] == pytest.approx(1.2, abs=1e-12)
+    assert ds.attrs["mass_inflow_rate"] == pytest.approx(ds.attrs["mass_outflow_rate"], rel=5e-7)
+    assert np.nanmin(ds["c"].values) == pytest.approx(1.0, abs=1e-8)      # carried unchanged

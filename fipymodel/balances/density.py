@@ -64,12 +64,23 @@ class CompressibleMedium:
         self.arguments = tuple(self.law.arguments)
         self.given = dict(given)
         ops = disc.ops
-        values = {f: np.broadcast_to(boundary.get(f, self.given.get(f, 0.0)), (ops.nf,))
-                  for f in self.arguments}
-        self.boundary_rho = np.broadcast_to(self.law.value(**values), (ops.nf,)).copy()
+        self._boundary = {f: np.broadcast_to(boundary.get(f, self.given.get(f, 0.0)),
+                                             (ops.nf,)).copy() for f in self.arguments}
+        self.boundary_rho = self._boundary_density()
         self.interior = ops.interior
         self.id0 = ops.id0
         self.id1 = np.where(ops.id1 >= 0, ops.id1, ops.id0)
+
+    def _boundary_density(self) -> np.ndarray:
+        return np.broadcast_to(self.law.value(**self._boundary), (self.disc.ops.nf,)).copy()
+
+    def set_inflow(self, name: str, values: np.ndarray) -> None:
+        """A field's prescribed values on the inflow faces (NaN elsewhere: kept), for the
+        inflow density: a declared field's inlet value, known once its balance is built."""
+        if name in self._boundary:
+            given = np.isfinite(values)
+            self._boundary[name] = np.where(given, values, self._boundary[name])
+            self.boundary_rho = self._boundary_density()
 
     def _inputs(self, state) -> dict[str, np.ndarray]:
         nc = self.disc.nc

@@ -189,9 +189,9 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
                       hint=("the Newton iteration diverged: try solver='simple' or a "
                             "pseudo-transient start (transient run), or check the parameters"
                             if getattr(model.disc, "medium", None) is None else
-                            "the Newton iteration diverged: a compressible medium has no SIMPLE "
-                            "or transient path yet; try a stiffer medium (larger K, smaller "
-                            "delta), or check the density law"),
+                            "the Newton iteration diverged: try a pseudo-transient start "
+                            "(transient run), a stiffer medium (larger K, smaller delta), "
+                            "face_density='upwind', or check the density law"),
                       progress=progress, history=report.history)
     search = _LineSearch(model, coupled, report)
     t_start = time.perf_counter()

@@ -1,6 +1,6 @@
 """How much does compaction change the paper's conclusions?  A K x delta study.
 
-    python studies/compaction_study.py            # paper-compressible, n = 50 (about a minute)
+    python studies/compaction_study.py            # paper-compressible, n = 50 (about 20 s)
     python studies/compaction_study.py --quick    # n = 20, K in {10, 1e3}, delta in {0, 0.5}
 
 The paper scene as a compressible medium (docs/model.md section 15) with the

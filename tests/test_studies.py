@@ -203,6 +203,26 @@ def test_benchmark_smoke():
     assert ratio == pytest.approx(rows["simplec"]["wall"] / rows["coupled"]["wall"], rel=0.05)
 
 
+def test_benchmark_overhead_smoke():
+    """The overhead benchmark runs both versions (the baseline: this checkout's HEAD) and
+    prints its table: every row with two times and a ratio, the overhead the command's
+    time less the solve's; no timed assertion (times are noisy)."""
+    text = run("benchmark_overhead.py", "--n", "10", "--repeat", "1", "--baseline", "HEAD")
+    rows = {}
+    for line in text.splitlines():
+        f = line.split()
+        if len(f) == 4 and f[0] in ("command", "solve", "overhead", "startup", "import",
+                                    "model", "dataset", "derived", "file", "summary", "exit"):
+            rows[f[0]] = (float(f[1]), float(f[2]))
+    assert len(rows) == 11, text
+    for old, new in (rows["command"], rows["solve"]):
+        assert old > 0 and new > 0
+    for version in (0, 1):
+        assert rows["overhead"][version] == pytest.approx(
+            rows["command"][version] - rows["solve"][version], abs=2e-3)
+    assert "overhead_ratio=" in text.splitlines()[-1]
+
+
 def test_calibration_quick(tmp_path):
     """Three pairs at n = 20: every case solved and scored, a choice per reading of lam."""
     import json

@@ -333,3 +333,22 @@ def test_simplec_above_the_fold_stops_with_no_steady_state_too():
     with pytest.raises(NoSteadyStateError):
         fm.solve(fm.scene("channel-thermal", n=10, beta=1.0, solver="simplec",
                           max_iterations=300, Ec=channel_Ec(1.3 * fold()[0])))
+
+
+def test_the_branch_check_costs_one_factorisation_and_can_be_switched_off():
+    """The branch of a heated answer from its tangent (one LU of the Newton Jacobian):
+    the same "lower" as the determinant's sign against a cold solve at Ec ~ 0 (the check
+    it replaces: a second Newton solve and two LUs), and thermal_branch = "off" says it
+    was not checked."""
+    from fipymodel.solvers.thermal_fold import (_heating, branch, determinant_sign,
+                                                newton_matrix, start_heating)
+    from fipymodel.solvers.newton import solve_newton
+    model = fm.Model(fm.scene("paper-thermal", n=20))
+    state, report = fm.solve_steady(model)
+    assert report.thermal_branch == branch(model, state) == "lower"
+    here = determinant_sign(newton_matrix(model, state))
+    with _heating(model, start_heating(model.balance("energy").Ec)):
+        cold, _ = solve_newton(model)
+        assert determinant_sign(newton_matrix(model, cold)) == here
+    off = fm.solve(fm.scene("paper-thermal", n=20, thermal_branch="off"))
+    assert off.attrs["thermal_branch"] == "not checked (thermal_branch = 'off')"

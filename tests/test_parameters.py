@@ -38,7 +38,7 @@ PAPER_DEFAULTS = dict(
     energy=False, Pe=100.0, Ec=1.0, beta=0.0, thermal_inlet="fixed", thermal_walls="isothermal",
     thermal_scheme="upwind",
     solver="coupled", linear_solver="auto", jacobian="auto", continuation=True,
-    grid_sequencing=True, tolerance=1e-8, max_iterations=200, relax_velocity=0.9,
+    grid_sequencing=True, thermal_branch="check", tolerance=1e-8, max_iterations=200, relax_velocity=0.9,
     relax_pressure=0.2, transient=False, dt=0.001, t_end=105.0, adaptive_dt=True, dt_max=10.0,
     initial="empty", snapshots=(), max_steps=100_000)
 

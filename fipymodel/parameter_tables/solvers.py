@@ -46,7 +46,10 @@ STEADY_PARAMETERS = (
            "retry a coupled steady solve that diverged from a cold start from a "
            "pseudo-transient start (implicit-Euler steps of growing dt)", used_by="newton"),
     switch("grid_sequencing", True, "start the coupled solver from coarser-grid solutions",
-           used_by="newton"))
+           used_by="newton"),
+    choice("thermal_branch", ("check", "off"), "check",
+           "name the steady branch of a scene with a thermal fold (lower or upper: one "
+           "factorisation of the Newton Jacobian), or off: skip that check", used_by="solver"))
 
 #: the time march's parameters
 TRANSIENT_PARAMETERS = used_by(

@@ -153,6 +153,16 @@ class NewtonSystem:
         cols = flow_cols + other_cols
         return _block_matrix(cols, cols, blocks, sizes)
 
+    def vector(self) -> np.ndarray:
+        """The right-hand side -R of :meth:`matrix`, in its order."""
+        flow_cols, other_cols, sizes, _, rhs, _ = self._assemble()
+        return np.concatenate([rhs[c] for c in flow_cols + other_cols])
+
+    def by_name(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """A vector in :meth:`matrix`'s order split by unknown."""
+        flow_cols, other_cols, sizes, _, _, _ = self._assemble()
+        return _split(x, flow_cols + other_cols, sizes)
+
     def flow_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix | None]:
         """The flow block ``K`` and the matrix a direct solver factorises to precondition
         GMRES on it (``K`` with the flux Jacobian's stand-in, ``Rows.preconditioner_flux``;

@@ -134,8 +134,10 @@ def _solve(model, strategy: SteadyStrategy, state, progress):
             log.warning("Newton from a cold start stopped (%s); retrying from a "
                         "pseudo-transient start", exc.reason)
             state, report = _continuation_solve(model, strategy, progress, first_failure=exc)
-    if runs_away(model):
-        started = time.perf_counter()        # a cold solve and two LUs: part of the run's time
+    if runs_away(model) and model.scene.thermal_branch == "off":
+        report.thermal_branch = "not checked (thermal_branch = 'off')"
+    elif runs_away(model):
+        started = time.perf_counter()        # one LU: part of the run's time
         report.thermal_branch = branch(model, state)
         report.timings.total += time.perf_counter() - started
     report.absorb_coarse(levels)

@@ -14,10 +14,13 @@ Ec: the fold is bracketed and the solve stops with the named reason
 straight channel also Lambda = beta Pe Ec S^2 L^4 / eta0 of docs/model.md
 section 10).  No field is returned above the fold.
 
-:func:`branch` tells the lower branch from an upper one by the sign of the
-Newton Jacobian's determinant, relative to its sign at Ec = 0 (it changes
-sign once at the fold); :func:`smallest_singular_value` measures how close
-the Jacobian is to singular (it vanishes like sqrt(Ec_c - Ec) at the fold).
+:func:`branch` tells the lower branch from an upper one by the branch's
+tangent: d<T>/dEc from J dx/dEc = -dR/dEc at the answer (one factorisation
+of the Newton Jacobian J) is positive on the branch through Ec = 0 (more
+heating, a hotter medium) and negative past the fold, where Ec falls as the
+medium heats; :func:`determinant_sign` gives the sign of det J (which changes
+once at the fold) and :func:`smallest_singular_value` measures how close J
+is to singular (it vanishes like sqrt(Ec_c - Ec) at the fold).
 """
 
 from __future__ import annotations
@@ -237,19 +240,23 @@ def _parity(perm: np.ndarray) -> int:
 
 
 def branch(model, state) -> str:
-    """"lower" or "upper" by the determinant's sign against the branch near Ec = 0
-    (at ``START`` times the scene's Ec), or why it was not determined."""
+    """"lower" or "upper" by the sign of d<T>/dEc along the branch at ``state``: the
+    tangent dx/dEc = J^-1 d(-R)/dEc (R is linear in Ec: a difference of two
+    assemblies), <T> the volume mean of T; or why it was not determined."""
     if not runs_away(model):
         return "only branch (no thermal fold: beta = 0 or Ec = 0)"
     size = sum(n for _, n in model.flow.system_unknowns) + model.disc.nc * (
         len(model.unknowns) - 3)
     if size > DETERMINANT_SIZE:
         return f"not determined ({size} unknowns: above {DETERMINANT_SIZE} for one LU)"
-    here = determinant_sign(newton_matrix(model, state))
-    with _heating(model, start_heating(model.balance("energy").Ec)):
-        cold, _ = solve_newton(model)
-        start = determinant_sign(newton_matrix(model, cold))
-    return "lower" if here == start else "upper"
+    Ec = model.balance("energy").Ec
+    system = assemble(model, state.copy(), StepContext())
+    with _heating(model, 2.0 * Ec):
+        hotter = assemble(model, state.copy(), StepContext()).vector()
+    lu = spla.splu(system.matrix().tocsc(), permc_spec="COLAMD")
+    tangent = system.by_name(lu.solve((hotter - system.vector()) / Ec))["T"]
+    volumes = np.asarray(model.disc.mesh.cellVolumes)
+    return "lower" if float(np.sum(volumes * tangent)) > 0 else "upper"
 
 
 def smallest_singular_value(model, state, iterations: int = 40) -> float:

@@ -26,3 +26,25 @@ def observed_order(ns, errors) -> float:
     """Slope of log(error) against log(h) by least squares (h = 1/n)."""
     h = 1.0 / np.asarray(ns, dtype=float)
     return float(np.polyfit(np.log(h), np.log(np.asarray(errors, dtype=float)), 1)[0])
+
+
+def random_direction(state, system, rng, along=None, e=1e-6):
+    """A direction d of the Newton unknowns of ``system`` (random, scaled by each field's
+    largest value; zero outside ``along`` when given) and ``shifted(sign)``: the state
+    moved by ``sign e d``, for central differences of the residuals.  Returns
+    ``(cols, sizes, d, shifted)``."""
+    cols, sizes = system.columns()
+    d = {c: rng.standard_normal(sizes[c]) * np.abs(state[c]).max()
+         * (1.0 if along is None else float(c in along)) for c in cols}
+
+    def shifted(sign):
+        out = state.copy()
+        for c in cols:
+            out[c] = state[c] + sign * e * d[c]
+        return out
+    return cols, sizes, d, shifted
+
+
+def rhs_by_name(system) -> dict:
+    """The right-hand side -R of a Newton system, by unknown."""
+    return system.by_name(system.vector())

@@ -11,6 +11,7 @@ tolerance from the method's order or measured with a stated margin.
 import numpy as np
 import pytest
 
+from conftest import random_direction, rhs_by_name
 import fipymodel as fm
 from fipymodel.geometry.mesh import build_grid
 from fipymodel.geometry.polygon import Polygon
@@ -198,7 +199,7 @@ def _residual_vectors(model, system, state):
     from fipymodel.solvers.newton_system import assemble
     trial = state.copy()
     trial.flux = system.flow.flux_of(trial)
-    rhs = assemble(model, trial, StepContext())._assemble()[4]
+    rhs = rhs_by_name(assemble(model, trial, StepContext()))
     return {name: -value for name, value in rhs.items()}
 
 
@@ -248,18 +249,9 @@ def test_the_newton_jacobian_is_the_derivative_of_the_residuals(name, changes, c
     state, report = fm.solve_steady(model)
     assert report.converged
     system = assemble(model, state.copy(), StepContext())
-    flow_cols, other_cols, sizes, _, _, _ = system._assemble()
-    cols = flow_cols + other_cols
+    cols, sizes, d, shifted = random_direction(state, system, np.random.default_rng(0))
     assert cols == columns
-    rng = np.random.default_rng(0)
-    d = {c: rng.standard_normal(sizes[c]) * np.abs(state[c]).max() for c in cols}
     e = 1e-6
-
-    def shifted(sign):
-        out = state.copy()
-        for c in cols:
-            out[c] = state[c] + sign * e * d[c]
-        return out
     plus = _residual_vectors(model, system, shifted(+1))
     minus = _residual_vectors(model, system, shifted(-1))
     Jd = system.matrix() @ np.concatenate([d[c] for c in cols])

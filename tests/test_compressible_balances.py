@@ -8,6 +8,7 @@ import functools
 import numpy as np
 import pytest
 
+from conftest import random_direction, rhs_by_name
 import fipymodel as fm
 from fipymodel.balances.base import FLUX, StepContext
 from fipymodel.balances.dissipation import Dissipation
@@ -124,7 +125,7 @@ def _raw_residuals(model, system, state):
     from fipymodel.solvers.newton_system import assemble
     trial = state.copy()
     trial.flux = system.flow.flux_of(trial)
-    return {k: -v for k, v in assemble(model, trial, StepContext())._assemble()[4].items()}
+    return {k: -v for k, v in rhs_by_name(assemble(model, trial, StepContext())).items()}
 
 
 def jacobian_errors(model, state, along) -> dict[str, float]:
@@ -133,17 +134,8 @@ def jacobian_errors(model, state, along) -> dict[str, float]:
     difference is below 1e-9 of the largest is measured against the largest."""
     from fipymodel.solvers.newton_system import assemble
     system = assemble(model, state.copy(), StepContext())
-    flow_cols, other_cols, sizes, _, _, _ = system._assemble()
-    cols = flow_cols + other_cols
-    rng = np.random.default_rng(0)
-    d = {c: rng.standard_normal(sizes[c]) * np.abs(state[c]).max() * (c in along) for c in cols}
+    cols, sizes, d, shifted = random_direction(state, system, np.random.default_rng(0), along)
     e = 1e-6
-
-    def shifted(sign):
-        out = state.copy()
-        for c in cols:
-            out[c] = state[c] + sign * e * d[c]
-        return out
     plus, minus = _raw_residuals(model, system, shifted(1)), _raw_residuals(model, system, shifted(-1))
     Jd = system.matrix() @ np.concatenate([d[c] for c in cols])
     diffs, start = {}, 0

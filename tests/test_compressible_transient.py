@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from conftest import random_direction, rhs_by_name
 import fipymodel as fm
 from fipymodel.balances.base import StepContext
 from fipymodel.solvers.newton_system import assemble
@@ -164,7 +165,7 @@ def _residual_vectors(model, system, state, ctx):
     """The raw residuals by row of ``state`` evaluated as a trial iterate (``flux_of``)."""
     trial = state.copy()
     trial.flux = system.flow.flux_of(trial)
-    return {name: -value for name, value in assemble(model, trial, ctx)._assemble()[4].items()}
+    return {name: -value for name, value in rhs_by_name(assemble(model, trial, ctx)).items()}
 
 
 def _jacobian_errors(name, changes, drop_storage=False, monkeypatch=None):
@@ -186,16 +187,8 @@ def _jacobian_errors(name, changes, drop_storage=False, monkeypatch=None):
         monkeypatch.setattr(CompressibleFlow, "storage_rows", lambda *a, **k: None)
     contexts = {"step": StepContext(dt, old), "steady": StepContext()}
     systems = {k: assemble(model, state.copy(), ctx) for k, ctx in contexts.items()}
-    flow_cols, other_cols, sizes, _, _, _ = systems["step"]._assemble()
-    cols = flow_cols + other_cols
-    d = {c: rng.standard_normal(sizes[c]) * np.abs(state[c]).max() for c in cols}
+    cols, sizes, d, shifted = random_direction(state, systems["step"], rng)
     e = 1e-6
-
-    def shifted(sign):
-        out = state.copy()
-        for c in cols:
-            out[c] = state[c] + sign * e * d[c]
-        return out
     jd, diff = {}, {}
     for k, ctx in contexts.items():
         plus = _residual_vectors(model, systems[k], shifted(+1), ctx)

@@ -153,6 +153,11 @@ class NewtonSystem:
         cols = flow_cols + other_cols
         return _block_matrix(cols, cols, blocks, sizes)
 
+    def columns(self) -> tuple[list[str], dict[str, int]]:
+        """The unknowns of :meth:`matrix` in its order, and their sizes."""
+        flow_cols, other_cols, sizes, _, _, _ = self._assemble()
+        return flow_cols + other_cols, sizes
+
     def vector(self) -> np.ndarray:
         """The right-hand side -R of :meth:`matrix`, in its order."""
         flow_cols, other_cols, sizes, _, rhs, _ = self._assemble()

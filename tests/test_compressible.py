@@ -116,8 +116,9 @@ def test_describe_names_the_law_and_the_result_re_runs(compacting, tmp_path, mon
 
 
 @pytest.mark.parametrize("changes, words", [
-    ({"transient": True, "solver": "simplec"}, r"with solver='simplec': .* \(steady or transient\)"),
-    ({"solver": "simplec"}, "not implemented with solver='simplec'"),
+    ({"transient": True, "solver": "simplec"},
+     r"transient = true and solver='simplec' is not implemented: .* use solver='coupled'"),
+    ({"transient": True, "solver": "simple"}, r"solver='simple' is not implemented"),
     ({"K": 0.0}, "K=0.0 is out of range"),
     ({"density": "exp(p/K)*(1 + w)"}, "unknown symbol 'w'"),
 ])

@@ -126,14 +126,19 @@ class Scene(_SceneFields):
                 "allowed: eta_star >= eta0 (pass a user viscosity law for a medium that thins)")
         if self.compressible:
             missing = [what for what, on in (
-                (f"solver={self.solver!r}", self.solver not in ("coupled", "auto")),
-                ("domain='cavity'", self.domain == "cavity")) if on]
+                ("domain='cavity'", self.domain == "cavity"),) if on]
             if missing:
                 raise ParameterError(
                     f"compressible = true is not implemented with {', '.join(missing)}: a "
                     "compressible medium is solved by the coupled Newton solver (steady or "
-                    "transient), with the flow, J and declared fields; drop those, or "
-                    "compressible = false")
+                    "transient) or SIMPLE(C) (steady), with the flow, J and declared fields; "
+                    "drop those, or compressible = false")
+            if self.transient and self.solver in ("simple", "simplec"):
+                raise ParameterError(
+                    f"compressible = true with transient = true and solver={self.solver!r} is "
+                    "not implemented: SIMPLE(C) solves a compressible medium's steady state "
+                    "only; its transient is marched by the coupled Newton solver: use "
+                    "solver='coupled'")
         if self.geometry == "axisymmetric" and self.domain == "cavity":
             raise ParameterError("domain='cavity' is a plane lid-driven box; it has no "
                                  "axisymmetric form: use geometry='plane'")

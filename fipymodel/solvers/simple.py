@@ -14,6 +14,10 @@ pressure:
    (SIMPLE) or ``V / (a_P / alpha_u - sum a_nb)`` (SIMPLEC);
 4. corrections ``v = v* - Dc grad p'``, ``p += alpha_p p'``, ``F = F* - Dc_f A_f dp'/dn``.
 
+A compressible medium (``simple_compressible.py``): the predictor carries the
+weight rho g and the bulk term grad(lambda div v) of the last volume fluxes
+(explicit); the correction balances the mass fluxes m' = rho_f* F' + F* (d rho/dp)_f p'.
+
 The relaxation only shapes the path: the converged fields make the same
 unrelaxed residuals vanish as the coupled solver (see ``coupled.py``).
 Matrices and factorisations are reused while their coefficients are frozen
@@ -30,6 +34,8 @@ import fipy
 
 from fipymodel.balances.base import State, StepContext
 from fipymodel.fv.term_maps import DiffusionMap
+from fipymodel.laws.law_vocabulary import LawRangeError
+from fipymodel.laws.viscosity import ViscosityError
 from fipymodel.parameter import choice
 from fipymodel.parameter_tables.solvers import (RELAX_PRESSURE, RELAX_VELOCITY, SIMPLE_PARAMETERS,
                                                 VARIANTS)
@@ -37,6 +43,7 @@ from fipymodel.solvers.convergence import Monitor, SolverDivergedError, Toleranc
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import segregated_update, transport_solver
 from fipymodel.solvers.report import SolveReport
+from fipymodel.solvers.simple_compressible import CompressibleCorrection
 
 __all__ = ["solve_simple", "SIMPLE_PARAMETERS", "VARIANTS"]
 
@@ -89,6 +96,9 @@ class _Sweep:
         self.momentum_solver = DirectSolver()
         self.radial_solver = DirectSolver()       # vx of an axisymmetric section (hoop term)
         self.correction = _PressureCorrection(self.disc)
+        medium = self.flow.medium
+        #: a compressible medium's pressure correction (None: incompressible)
+        self.compressible = None if medium is None else CompressibleCorrection(self.disc, medium)
         self.transport = transport_solver()
         #: momentum coefficients frozen: constant viscosity, no inertia (the
         #: other balances change only the momentum's right-hand side)
@@ -99,10 +109,14 @@ class _Sweep:
         """Assemble the momentum system at ``state`` (new fluxes) and every residual."""
         t0 = time.perf_counter()
         self.eta_face = self.flow.eta_face(state)
-        if not (self.frozen and self.mom is not None):
+        # (a compressible medium's weight rho g changes the right-hand side)
+        if not (self.frozen and self.mom is not None) or self.compressible is not None:
             self.mom = self.flow.momentum(state, self.eta_face)
         self.D = self.disc.face_D(self.mom.a_p)
         state.flux = self.disc.face_flux(state, self.D)
+        if self.compressible is not None:       # mass fluxes m = rho_f F of the volume fluxes F
+            state.volume_flux = state.flux
+            state.flux = self.flow.medium.face_rho(state, state.flux) * state.flux
         lin = self.flow.residuals_of(state, self.mom, self.eta_face)
         self.report.timings.add("assembly", time.perf_counter() - t0)
         for balance in self.model.transported:
@@ -123,6 +137,9 @@ class _Sweep:
         spin = self.flow.spin_force(state)
         if spin is not None:           # kappa rot omega, lagged like the transpose term
             bx, by = bx + spin[0], by + spin[1]
+        if self.compressible is not None:    # V grad(lambda div v) of the last volume fluxes
+            tx, ty = self.flow.compressible.bulk_force(state)
+            bx, by = bx + tx, by + ty
         if self.variant == "simplec":
             neighbours = -(np.asarray(mom.A.sum(axis=1)).ravel() - mom.A.diagonal())
             dc_cell = disc.ops.volumes / (mom.a_p / alpha_u - neighbours)
@@ -143,6 +160,9 @@ class _Sweep:
         """Pressure correction p' and the corrected velocity, pressure and fluxes."""
         disc = self.disc
         flux_star = disc.face_flux(star, self.D)
+        if self.compressible is not None:
+            self.compressible.correct(state, star, dc_cell, dc_face, flux_star, self.alpha_p)
+            return
         if not (self.frozen and self.correction.solver.factorizations):
             t0 = time.perf_counter()
             self.correction.factorize(dc_face)
@@ -158,6 +178,18 @@ class _Sweep:
             t0 = time.perf_counter()
             segregated_update(self.model, state, StepContext(), self.transport)
             self.report.timings.add(self.model.transported[0].name, time.perf_counter() - t0)
+
+
+def _density_stop(exc: LawRangeError, iteration: int, residuals: dict,
+                  compressible: bool) -> SolverDivergedError:
+    """``diverged-law``: a compressible medium's law (the density's) out of its range, at the
+    first guess (the law's fault) or where the sweeps carried the fields; a ViscosityError
+    (``steady.py`` asks whether T ran away) and an incompressible medium's go on as they are."""
+    if isinstance(exc, ViscosityError) or not compressible:
+        raise exc
+    hint = (exc.hint if iteration == 0 else "the sweeps drove a law out of its range: lower "
+            "relax_velocity (e.g. 0.8) and relax_pressure (e.g. 0.1), or use solver='coupled'")
+    return SolverDivergedError("diverged-law", iteration, residuals, hint, str(exc))
 
 
 def solve_simple(model, state: State | None = None, *,
@@ -187,11 +219,15 @@ def solve_simple(model, state: State | None = None, *,
                       progress=progress, stagnation_window=SWEEPS_PER_HALVING,
                       history=report.history)
     sweep = _Sweep(model, variant, alpha_u, alpha_p, report)
+    compressible = sweep.compressible is not None
     t_start = time.perf_counter()
     residuals = {}
     iteration = 0
     for iteration in range(tolerances.max_iterations + 1):
-        residuals = sweep.residuals(state)
+        try:
+            residuals = sweep.residuals(state)
+        except LawRangeError as exc:     # a density out of range
+            raise _density_stop(exc, iteration, residuals, compressible) from exc
         if monitor.check(iteration, residuals):
             break
         if iteration == tolerances.max_iterations:
@@ -203,10 +239,14 @@ def solve_simple(model, state: State | None = None, *,
         except LinearSolveError as exc:
             raise SolverDivergedError("diverged-linear-solve", iteration, residuals,
                                       "lower the relaxation factors", str(exc)) from exc
+        except LawRangeError as exc:     # a density out of range
+            raise _density_stop(exc, iteration, residuals, compressible) from exc
         sweep.transport_update(state)
     report.reason, report.iterations, report.residuals = monitor.reason, iteration, residuals
     report.linear = sweep.momentum_solver.stats()
     report.linear += sweep.correction.solver.stats()
+    if sweep.compressible is not None:
+        report.linear += sweep.compressible.solver.stats()
     report.timings.linear = report.linear.factor_time + report.linear.solve_time
     report.linear += sweep.transport.stats()
     report.timings.total = time.perf_counter() - t_start

@@ -139,3 +139,23 @@ def test_a_density_out_of_range_stops_simple_by_name():
                  progress=False)
     assert err.value.reason == "diverged-law" and err.value.iteration == 0
     assert "density law 'p - 1' gave rho = -1 at cell 0 (p = 0)" in str(err.value)
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:the micropolar length")     # spin layers unresolved at n = 10
+@pytest.mark.parametrize("name, extra", [
+    ("cone-crusher", {"K": 5.0, "delta": 0.3}),
+    ("paper-thermal", {"K": 100.0, "delta": 0.2,
+                       "density": "exp(p/K)*(1+delta*(J0-J)/(J0-1))*(1-20*T)"}),
+    ("paper-micropolar", {"K": 5.0, "delta": 0.3}),
+])
+def test_simplec_reaches_the_coupled_answer_with_the_other_balances(name, extra):
+    """Axisymmetric, energy (a density law in T: thermal expansion) and spin at n = 10:
+    measured 8.1e-11, 2.9e-11 and 1.3e-10 (197, 186, 167 sweeps; 30 s in all)."""
+    scene = fm.scene(name, n=10, compressible=True, **extra, tolerance=TOL)
+    coupled = solved(scene)
+    simplec = solved(scene.replace(solver="simplec", max_iterations=5000))
+    fields = tuple(k for k in coupled[1].fields)
+    diff = relative_differences(coupled, simplec, fields)
+    print(name, simplec[2].iterations, diff)
+    assert max(diff.values()) < BOUND, diff

@@ -40,7 +40,7 @@ PAPER_DEFAULTS = dict(
     solver="coupled", linear_solver="auto", jacobian="auto", continuation=True,
     grid_sequencing=True, thermal_branch="check", tolerance=1e-8, max_iterations=200, relax_velocity=0.9,
     relax_pressure=0.2, transient=False, dt=0.001, t_end=105.0, adaptive_dt=True, dt_max=10.0,
-    initial="empty", snapshots=(), max_steps=100_000)
+    initial="empty", snapshots=(), max_steps=100_000, time_tolerance=None)
 
 
 def test_every_scene_field_is_a_table_entry_with_the_table_default():

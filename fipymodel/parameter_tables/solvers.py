@@ -58,6 +58,10 @@ TRANSIENT_PARAMETERS = used_by(
     number("dt", float, 0.001, 0.0, 1e6, "(initial) time step", low_open=True),
     number("t_end", float, 105.0, 0.0, 1e9, "final time of a transient run", low_open=True),
     switch("adaptive_dt", True, "grow dt while the fields settle"),
+    number("time_tolerance", float, None, 0.0, 1.0,
+           "local time error per step: dt from implicit Euler's error estimate, a step above "
+           "it retried (needs adaptive_dt); none: dt doubles while steps converge easily",
+           low_open=True, optional=True),
     number("dt_max", float, 10.0, 0.0, 1e9, "largest adaptive time step (>= dt)", low_open=True),
     choice("initial", ("empty", "filled"), "empty",
            "initial state: v = 0 and J = 0 (empty) or J = J0"),

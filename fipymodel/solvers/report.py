@@ -206,6 +206,11 @@ class SnapshotRecord:
     newton_iterations: int
     residuals: dict[str, float]
     wall_time: float
+    #: the largest local-error estimate max|err_i| / (1 + |x_i|) of the steps since the
+    #: snapshot before (``timestep.local_error``; NaN: none had one)
+    time_error_estimate: float = float("nan")
+    #: steps rejected so far (failed Newton solves, local errors above time_tolerance)
+    steps_rejected: int = 0
 
 
 @dataclass
@@ -221,6 +226,8 @@ class TransientReport:
     initial_state: str = "empty"
     linear: LinearStats = field(default_factory=LinearStats)
     wall_time: float = 0.0
+    #: steps rejected (and retried with a smaller dt)
+    rejected_steps: int = 0
 
     @property
     def reason(self) -> str:

@@ -6,7 +6,9 @@ steady solver, to the scene's tolerance.  With ``adaptive_dt`` the step
 doubles per step (up to ``dt_max``) while a step converges in few iterations
 and shrinks by 4 on a failed step (``timestep.StepController``); it is cut
 to land exactly on each snapshot time, so reaching t = 105 from dt = 0.001
-takes tens of steps, not 10^5.
+takes tens of steps, not 10^5.  With a ``time_tolerance`` dt follows the
+local-error estimate instead (``timestep.ErrorController``): a step whose
+estimate exceeds it is rejected and retried with a smaller dt.
 
 Each snapshot's ``reason`` is computed from the steps that led to it:
 ``converged`` only if every step so far ended with the monitor's
@@ -56,7 +58,7 @@ from fipymodel.solvers.linear import DirectSolver, LinearSolveError
 from fipymodel.solvers.newton import apply_correction, transport_solver, within_bounds
 from fipymodel.solvers.newton_system import assemble, forcing_term
 from fipymodel.solvers.report import LinearStats, SnapshotRecord, Timings, TransientReport
-from fipymodel.solvers.timestep import StepController
+from fipymodel.solvers.timestep import ErrorController, StepController, local_error
 
 __all__ = ["march", "implicit_euler_step", "relative_state_change", "Checkpoint", "StepLog",
            "TRANSIENT_PARAMETERS"]
@@ -137,6 +139,8 @@ class StepLog:
     largest_dt: float = 0.0
     worst_residual: float = 0.0
     reason: str = "converged"
+    #: steps not accepted: a failed Newton solve, or a local error above time_tolerance
+    rejected: int = 0
 
     def add(self, dt: float, iterations: int, residuals: dict, monitor_reason: str) -> None:
         """Count one accepted step; the first one that did not converge names the reason."""
@@ -160,7 +164,9 @@ class Checkpoint:
     ``times``: every planned snapshot time; ``states``: the snapshots done;
     ``report``: their records and the steps, largest dt, linear work and wall
     time so far; ``dt``: the step controller's next step; ``log``: the step
-    counters and the first failing step's reason.
+    counters and the first failing step's reason; ``previous``: the fields
+    x_{n-1} before the last step and ``last_step`` its dt (the local-error
+    estimate's history; None: none, e.g. before the first step).
     """
 
     times: list[float]
@@ -168,6 +174,8 @@ class Checkpoint:
     report: TransientReport
     dt: float
     log: StepLog
+    previous: dict[str, np.ndarray] | None = None
+    last_step: float = 0.0
 
     @property
     def time(self) -> float:
@@ -192,6 +200,10 @@ def _check_continues(start: Checkpoint, times: list[float]) -> None:
                          f"of times={list(times)}")
 
 
+def _copy(fields: dict | None) -> dict | None:
+    return None if fields is None else {name: values.copy() for name, values in fields.items()}
+
+
 def _total(*stats: LinearStats) -> LinearStats:
     out = LinearStats()
     for s in stats:
@@ -199,11 +211,15 @@ def _total(*stats: LinearStats) -> LinearStats:
     return out
 
 
+#: ``march(time_tolerance=SCENE)``: the scene's ``time_tolerance``
+SCENE = "scene"
+
+
 def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: bool,
           tolerance: float, initial: str, linear_backend: str = "auto", progress=None,
           on_snapshot: Callable[[Checkpoint], None] | None = None,
-          resume: Checkpoint | None = None,
-          max_steps: int = 100_000) -> tuple[list[State], TransientReport]:
+          resume: Checkpoint | None = None, max_steps: int = 100_000,
+          time_tolerance: float | None | str = SCENE) -> tuple[list[State], TransientReport]:
     """March from the ``initial`` state (or ``resume``'s last snapshot) through the snapshot ``times``.
 
     After each snapshot ``on_snapshot(checkpoint)`` receives a
@@ -216,14 +232,30 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     :class:`SnapshotRecord` per time, the steps taken, the largest dt and the
     relative change between the last two snapshots).  ``max_steps`` time steps at
     most (``max-steps``: SolverDivergedError).
+
+    ``time_tolerance`` (default: the scene's; None: the growth of
+    ``StepController``): dt from each step's local-error estimate
+    (``timestep.local_error``, ``timestep.ErrorController``), a step above it
+    rejected and retried; each snapshot records the largest estimate of the
+    steps since the one before (``SnapshotRecord.time_error_estimate``; NaN
+    without a time_tolerance) and the steps rejected so far.
     """
+    if time_tolerance == SCENE:
+        time_tolerance = getattr(getattr(model, "scene", None), "time_tolerance", None)
+    if time_tolerance is not None and not adaptive_dt:
+        raise ValueError(f"time_tolerance={time_tolerance} chooses dt: it needs adaptive_dt=True")
     start = resume or Checkpoint(list(times), [], TransientReport(initial_state=initial), dt,
                                  StepLog(tolerance=tolerance))
     _check_continues(start, times)
     state = start.states[-1].copy() if start.states else model.initial_state(initial)
     names = [u.name for u in model.unknowns]
     t = start.time
-    control = StepController(start.dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
+    control = (StepController(start.dt, dt_max, min_dt=MIN_DT, adaptive=adaptive_dt)
+               if time_tolerance is None
+               else ErrorController(start.dt, dt_max, time_tolerance, min_dt=MIN_DT))
+    previous, last_step = start.previous, start.last_step       # x_{n-1}, dt_n
+    # the snapshot records hold the estimate with a time_tolerance only (NaN: as before)
+    recorded = (lambda e: float("nan")) if time_tolerance is None else float
     # direct path: one factorisation serves many Newton iterations and steps: the
     # last one preconditions GMRES on the new Jacobian (the step is the Newton step
     # to GMRES's tolerance), refreshed when its GMRES gets slow or fails
@@ -238,6 +270,7 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     states = list(start.states)
     last_residuals = dict(report.snapshots[-1].residuals) if report.snapshots else {}
     for target in times[len(states):]:
+        interval_error = float("nan")       # the largest estimate since the last snapshot
         while t < target * (1 - 1e-12):
             if steps_log.steps >= max_steps:
                 raise SolverDivergedError(
@@ -260,13 +293,31 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
                         f"the step from t={t:.6g} with dt={step:.3g} failed: {exc}") from exc
                 log.info("step from t=%.6g failed (dt=%.3g: %s); retrying with dt=%.3g", t, step,
                          exc, control.dt)
+                steps_log.rejected += 1
                 continue
+            old, new = ({n: s[n] for n in names} for s in (state, result.state))
+            estimate = (float("nan") if previous is None
+                        else local_error(previous, old, new, last_step, step))
+            if time_tolerance is not None and not control.judge(step, estimate):
+                steps_log.rejected += 1
+                if control.dt < MIN_DT:
+                    raise SolverDivergedError(
+                        "diverged-time-step", steps_log.steps, last_residuals,
+                        "raise time_tolerance", f"the step from t={t:.6g} with dt={step:.3g} "
+                        f"has a local error {estimate:.3g} above time_tolerance={time_tolerance:g} "
+                        f"and dt={control.dt:.3g} would be below {MIN_DT:g}")
+                log.debug("step from t=%.6g rejected (dt=%.3g: error %.3g); retrying with dt=%.3g",
+                          t, step, estimate, control.dt)
+                continue
+            previous, last_step = old, step
             state, t, last_residuals = result.state, t + step, result.residuals
             log.debug('t=%.4g dt=%.3g its=%d', t, step, result.iterations)
             steps_log.add(step, result.iterations, last_residuals, result.reason)
+            interval_error = float(np.fmax(interval_error, estimate))
             if progress is not None:
                 progress(steps_log.steps, {"t": t, **last_residuals})
-            control.accepted(step, result.iterations)
+            if time_tolerance is None:
+                control.accepted(step, result.iterations)
         if states:
             report.relative_change_last_snapshots = relative_state_change(state, states[-1], names)
             report.relative_change_times = (report.snapshots[-1].time, t)
@@ -274,12 +325,14 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
         wall = time.perf_counter() - t0
         report.snapshots.append(SnapshotRecord(t, steps_log.reason, steps_log.worst_residual,
                                                steps_log.steps, steps_log.iterations,
-                                               dict(last_residuals), wall))
+                                               dict(last_residuals), wall,
+                                               recorded(interval_error), steps_log.rejected))
         log.info("snapshot t=%.6g after %d steps (%.1f s): %s", t, steps_log.steps, wall,
                  steps_log.reason)
         report.steps, report.largest_dt = steps_log.steps, steps_log.largest_dt
+        report.rejected_steps = steps_log.rejected
         report.linear, report.wall_time = _total(earlier_linear, solver.stats()), wall
         if on_snapshot is not None:
             on_snapshot(Checkpoint(list(times), list(states), copy.deepcopy(report), control.dt,
-                                   dataclasses.replace(steps_log)))
+                                   dataclasses.replace(steps_log), _copy(previous), last_step))
     return states, report

@@ -190,8 +190,9 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
                             "pseudo-transient start (transient run), or check the parameters"
                             if getattr(model.disc, "medium", None) is None else
                             "the Newton iteration diverged: try a pseudo-transient start "
-                            "(transient run), a stiffer medium (larger K, smaller delta), "
-                            "face_density='upwind', or check the density law"),
+                            "(transient run), solver='simplec' (relax_velocity=0.8), a "
+                            "stiffer medium (larger K, smaller delta), face_density='upwind', "
+                            "or check the density law"),
                       progress=progress, history=report.history)
     search = _LineSearch(model, coupled, report)
     t_start = time.perf_counter()

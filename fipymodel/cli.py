@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import gc
 import logging
 import os
 import re
@@ -326,9 +327,41 @@ COMMANDS = {"run": _cmd_run, "study": _cmd_study, "scenes": _cmd_scenes,
             "animate": _cmd_animate, "export": _cmd_export, "scene": _cmd_scene}
 
 
+#: optional modules that ``fipymodel run`` never uses but that xarray imports when they
+#: are installed: dask (xarray's duck-array check of every new Variable imports
+#: ``dask.array``, and ``to_netcdf`` asks dask for its scheduler, importing
+#: ``dask.distributed``): about 0.7 s of every run
+NOT_USED_BY_RUN = ("dask",)
+
+
+def _own_process_run() -> None:
+    """In the process of one ``fipymodel run`` (the console script or ``python -m
+    fipymodel.cli``, never a caller of ``main(argv)``), importing a module of
+    NOT_USED_BY_RUN fails as if it were not installed, unless it is imported already.
+    A run makes numpy arrays only, which xarray then takes as such; the process ends with
+    the command, so nothing else in it wants dask."""
+    for name in NOT_USED_BY_RUN:
+        if name not in sys.modules:
+            sys.modules[name] = None          # import name -> ModuleNotFoundError
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
+    own_process = argv is None and getattr(args, "command", None) == "run"
+    if own_process:
+        _own_process_run()
+    try:
+        return _main(args)
+    finally:
+        if own_process:
+            # the process ends now: the objects of the run (FiPy's variables, the
+            # model, the Dataset) need no cyclic collection at exit, which would take
+            # about 0.5 s (atexit handlers, flushes and reference counting still run)
+            gc.freeze()
+
+
+def _main(args) -> int:
     logging.basicConfig(level=logging.INFO if getattr(args, "verbose", False) else logging.WARNING,
                         format="%(message)s")
     try:

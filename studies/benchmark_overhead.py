@@ -104,31 +104,49 @@ def _child(code_root: str, baseline: bool, n: int, out: str) -> None:
 
         setattr(owner, name, wrapper)
 
-    timed("fipymodel.runner", None, "Model", "model")
-    timed("fipymodel.runner", None, "solve_steady", "unsolved")
-    for name in ("boundary_variables", "headline_numbers", "diagnostics"):
-        timed("fipymodel.output.dataset", None, name, "derived")
-    timed("fipymodel.runner", None, "state_dataset", "dataset", less=("derived",))
-    timed("fipymodel.output.checkpoint", "ResultFile", "write", "file")
-    timed("fipymodel.cli", None, "summary", "summary")
-    timed("fipymodel.runner", None, "solve", "solve_call")
-    spent["solve_call"] = 0.0
     captured = {}
-    state_dataset = sys.modules["fipymodel.runner"].state_dataset
 
-    def keeping(*args, **kwargs):
-        ds = state_dataset(*args, **kwargs)
-        captured["wall_time_s"] = float(ds.attrs["wall_time_s"])
-        return ds
+    def install_timers() -> None:
+        timed("fipymodel.runner", None, "Model", "model")
+        timed("fipymodel.runner", None, "solve_steady", "unsolved")
+        for name in ("boundary_variables", "headline_numbers", "diagnostics"):
+            timed("fipymodel.output.dataset", None, name, "derived")
+        timed("fipymodel.runner", None, "state_dataset", "dataset", less=("derived",))
+        timed("fipymodel.output.checkpoint", "ResultFile", "write", "file")
+        timed("fipymodel.cli", None, "summary", "summary")
+        timed("fipymodel.runner", None, "solve", "solve_call")
+        runner = sys.modules["fipymodel.runner"]
+        state_dataset = runner.state_dataset
 
-    sys.modules["fipymodel.runner"].state_dataset = keeping
+        def keeping(*args, **kwargs):
+            ds = state_dataset(*args, **kwargs)
+            captured["wall_time_s"] = float(ds.attrs["wall_time_s"])
+            return ds
+
+        runner.state_dataset = keeping
+
+    command = cli.COMMANDS["run"]
+
+    def run_with_timers(args):
+        """The run command, its functions wrapped first: once ``main`` has set up the
+        process as for any run (the modules the timers wrap are imported here, if not
+        already: their time counts as import)."""
+        t0 = time.perf_counter()
+        install_timers()
+        spent["import"] += time.perf_counter() - t0
+        spent["installing"] = time.perf_counter() - t0
+        return command(args)
+
+    cli.COMMANDS["run"] = run_with_timers
+    spent["solve_call"] = 0.0
     sys.argv = ["fipymodel", "run", "paper", "--n", str(n), "--out", out]
     started = time.perf_counter()
     code = cli.main()                 # as the console script ``fipymodel`` calls it
     ended = time.perf_counter()
     solve = captured["wall_time_s"]
     spent["unsolved"] -= solve
-    spent["cli"] = (ended - started) - spent["solve_call"] - spent["summary"]
+    spent["cli"] = ((ended - started) - spent["solve_call"] - spent["summary"]
+                    - spent["installing"])
     spent["cli_before"] = marks.get("solve_call_first", started) - started
     missing = [p for p in ("model", "unsolved", "dataset", "derived", "file", "summary")
                if p not in found]

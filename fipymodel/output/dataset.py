@@ -231,13 +231,12 @@ def parameter_variables(scene) -> dict:
 
 
 def with_parameters(ds: xr.Dataset, scene) -> xr.Dataset:
-    """``ds`` with the scene parameters as 0-d variables (:func:`parameter_variables`)."""
-    for name, (dims, values, attrs) in parameter_variables(scene).items():
-        ds[name] = xr.Variable(dims, values, attrs)
-        if values.dtype.kind == "O":
-            ds[name].encoding["dtype"] = "S1"
-        else:
-            ds[name].encoding["_FillValue"] = None
+    """``ds`` with the scene parameters as 0-d variables (:func:`parameter_variables`),
+    added in one update (one merge, not one per parameter)."""
+    ds.update({name: xr.Variable(dims, values, attrs,
+                                 encoding={"dtype": "S1"} if values.dtype.kind == "O"
+                                 else {"_FillValue": None})
+               for name, (dims, values, attrs) in parameter_variables(scene).items()})
     return ds
 
 

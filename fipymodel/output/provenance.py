@@ -14,8 +14,12 @@ from __future__ import annotations
 import datetime
 import sys
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import xarray as xr
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = ["FORMAT_VERSION", "FORMAT_HISTORY", "REFERENCES", "CONVENTIONS", "global_attrs",
            "call_history", "command_line", "open_result", "without_coordinate_fill",
@@ -90,6 +94,7 @@ def open_result(path) -> xr.Dataset:
     (ParameterError).  Use it as ``xr.open_dataset``
     (``with fm.open_result(path) as ds: ...``).
     """
+    import xarray as xr
     from fipymodel.parameter import ParameterError
     ds = xr.open_dataset(path)
     if "fipymodel_version" not in ds.attrs:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from fipymodel.output.derived import outlet
-
 __all__ = ["summary", "SOLVER_EVENTS"]
 
 #: solver events worth a line in the summary when they happened
@@ -52,6 +50,7 @@ def summary(ds, elapsed: float | None = None) -> str:
         lines.append(f"  T           outlet mean {a['outlet_mean_T']:.6g}   max {a['max_T']:.6g}   "
                      f"dissipated power {a['dissipated_power']:.6g}")
     if "omega" in ds:
+        from fipymodel.output.derived import outlet     # xarray: not needed before
         lines.append(f"  omega       max |omega| {float(np.nanmax(np.abs(ds['omega'].values))):.6g}   "
                      f"outlet mean {float(np.atleast_1d(outlet(ds)['mean_omega'].values)[-1]):.4g}")
     for key in [k for k in a if k.startswith("outlet_mean_") and k[12:] not in ("J", "T")]:

@@ -110,7 +110,7 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         ``solver_path``, ``linear_*``, events (``damped_steps``,
         ``direct_solves``, ``gmres_fallbacks``, ``segregated_steps``, ``nonfinite_trial_steps``,
         ``projected_cells_last_iteration``, ``projected_cells_total``),
-        ``coarse_*``, ``continuation_*``, ``thermal_branch`` and
+        ``coarse_*``, ``continuation_*``, ``steady_branch`` and
         ``heating_continuation_*`` (thermal scenes); a transient's ``steps``,
         ``largest_dt``, ``initial_state``, ``relative_change_last_snapshots``,
         ``relative_change_times``, ``snapshots_done``, ``snapshots_planned``,

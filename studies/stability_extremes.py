@@ -169,7 +169,7 @@ def run_case(label: str, changes: dict, n: int) -> dict:
     bounded = a["grinding"] != "compression-only" or (a["min_J"] >= low - 1e-9 and a["max_J"] <= J0 + 1e-9)
     balance_ok = a["mass_balance_error"] < 1e-6 or a["inflow_rate"] == 0
     unprojected = a.get("projected_cells_last_iteration", 0) == 0
-    lower = not str(a.get("thermal_branch", "")).startswith("upper")
+    lower = not str(a.get("steady_branch", "")).startswith("upper")
     ok = (fields_ok and bounded and balance_ok and unprojected and lower and bool(a["converged"])
           and expect is None)
     has_J = "min_J" in a                             # no J without grinding (channel-thermal)
@@ -187,7 +187,7 @@ def run_case(label: str, changes: dict, n: int) -> dict:
                                       + (f"; expected to stop with {expect}" if expect else "")))
     if "max_T" in a:
         row["message"] = (f"max T {a['max_T']:.4g}, outlet mean T {a['outlet_mean_T']:.4g}, "
-                          f"branch: {a.get('thermal_branch', 'only (beta = 0)')}"
+                          f"branch: {a.get('steady_branch', 'only (beta = 0)')}"
                           + (f"; {row['message']}" if row["message"] else ""))
     return row
 

@@ -351,4 +351,5 @@ def test_the_branch_check_costs_one_factorisation_and_can_be_switched_off():
         cold, _ = solve_newton(model)
         assert determinant_sign(newton_matrix(model, cold)) == here
     off = fm.solve(fm.scene("paper-thermal", n=20, thermal_branch="off"))
-    assert off.attrs["thermal_branch"] == "not checked (thermal_branch = 'off')"
+    assert off.attrs["steady_branch"] == "not checked (thermal_branch = 'off')"
+    assert off.attrs["thermal_branch"] == "off"                  # the scene's parameter

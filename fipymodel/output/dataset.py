@@ -104,7 +104,7 @@ def report_attrs(report: SolveReport) -> dict:
         attrs["coarse_failures"] = len(failed)
         attrs["coarse_failure_reasons"] = ", ".join(f"n={lv.n}: {lv.reason}" for lv in failed)
     if report.thermal_branch:
-        attrs["thermal_branch"] = report.thermal_branch
+        attrs["steady_branch"] = report.thermal_branch
     if report.heating_continuation:
         attrs.update({f"heating_continuation_{k}": v
                       for k, v in report.heating_continuation.items()})

@@ -59,12 +59,15 @@ def local_error(older: dict, old: dict, new: dict, dt_prev: float, dt: float) ->
     Against the linear predictor x^P = x_n + dt (x_n - x_{n-1}) / dt_prev (from
     ``older`` = x_{n-1}, ``old`` = x_n), err = dt / (dt + dt_prev) (x_{n+1} - x^P),
     the size dt^2/2 |x''| of the step's local error to leading order
-    (x_{n+1} - x^P = dt (dt + dt_prev)/2 x'' for values on a smooth curve); returned as max over the fields f of
-    max_i |err_i| / s_f, s_f = max(max_i |x_{n+1,i}|, FLOOR): each field's error
-    relative to its own size (J grows from 0 to J0 = 20 while the velocities
-    stay below 1; a field at rest is measured absolutely).  Chosen over step
-    doubling: no extra solves (step doubling costs two more Newton solves per
-    step) and exact on the predictor's straight line.
+    (x_{n+1} - x^P = dt (dt + dt_prev)/2 x'' for values on a smooth curve);
+    returned as max over the fields f of max_i |err_i| / s_f,
+    s_f = max(max_i |x_{n+1,i}|, FLOOR): each field's error relative to its own
+    size (J grows from 0 to J0 = 20 while the velocities stay below 1; a field
+    at rest is measured absolutely).  Chosen over step doubling: no extra
+    solves (step doubling costs two more Newton solves per step).  Nor does
+    step doubling check the first step: from the empty crusher vx and J grow
+    like t^2, and step doubling puts a first step's relative error at 2/3
+    whatever its dt (measured on paper-startup, n = 10, dt = 1e-3 ... 1e-7).
     """
     worst = 0.0
     for name, x in new.items():

@@ -88,9 +88,11 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         and :func:`fipymodel.balance` reduce them to the reported numbers.
 
         Transients also: ``snapshot_reason``, ``worst_residual``,
-        ``steps_taken``, ``newton_iterations`` along ``time``; a partial
-        result file (``out``) ``resume_face_flux`` (time, face),
-        ``resume_wall_time`` and ``resume_residual_<equation>`` along ``time``.
+        ``steps_taken``, ``newton_iterations``, ``time_error_estimate``,
+        ``steps_rejected`` along ``time``; a partial result file (``out``)
+        ``resume_face_flux`` (time, face), ``resume_wall_time`` and
+        ``resume_residual_<equation>`` along ``time``, ``resume_previous_<field>``
+        (with ``time_tolerance``).
 
         Coordinates ``x``, ``y`` (and ``time``, non-dimensional: no CF time
         axis).  Every scene parameter with one number or text value is also a
@@ -112,11 +114,12 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         ``projected_cells_last_iteration``, ``projected_cells_total``),
         ``coarse_*``, ``continuation_*``, ``steady_branch`` and
         ``heating_continuation_*`` (thermal scenes); a transient's ``steps``,
-        ``largest_dt``, ``initial_state``, ``relative_change_last_snapshots``,
+        ``rejected_steps``, ``largest_dt``, ``initial_state``,
+        ``relative_change_last_snapshots``,
         ``relative_change_times``, ``snapshots_done``, ``snapshots_planned``,
         ``complete`` (0 in a partial file), ``next_dt`` (the step controller's
-        next step); a partial file also ``resume_linear_factor_time_s`` and
-        ``resume_linear_solve_time_s``.  Headline numbers: ``inflow_rate``,
+        next step); a partial file also ``resume_linear_factor_time_s``,
+        ``resume_linear_solve_time_s`` and ``resume_last_step``.  Headline numbers: ``inflow_rate``,
         ``outflow_rate``, ``mass_balance_error``, ``outlet_mean_J``,
         ``wall_force_x``, ``wall_force_y``, ``max_p``, ``min_p``,
         ``max_abs_vx``, ``max_abs_vy``, ``fraction_p_negative``; with J

@@ -187,3 +187,28 @@ def test_time_tolerance_needs_adaptive_dt(model):
     with pytest.raises(ValueError, match="needs adaptive_dt"):
         transient.march(model, times=[0.01], dt=1e-3, adaptive_dt=False, time_tolerance=1e-2,
                         **KW)
+
+
+def test_a_march_resumed_from_its_file_takes_the_same_steps(model, runs, tmp_path):
+    """The checkpoint at t = 0.01 written as a partial result and read back: the
+    estimate's history (x_{n-1} exactly, the last dt) survives the file, and the march
+    resumed from it takes the uninterrupted run's steps and rejections."""
+    from fipymodel.output.checkpoint import checkpoint_dataset, checkpoint_from_result
+    from fipymodel.output.storage import write_netcdf
+    import xarray as xr
+    states, report, checkpoints, _ = runs[1e-2]
+    cp = checkpoints[0]
+    path = write_netcdf(checkpoint_dataset(model, cp), tmp_path / "partial.nc")
+    read = checkpoint_from_result(xr.load_dataset(path), model, TIMES)
+    assert read.last_step == cp.last_step and set(read.previous) == set(cp.previous)
+    for name in cp.previous:
+        np.testing.assert_array_equal(read.previous[name], cp.previous[name], err_msg=name)
+    assert read.report.snapshots[0].time_error_estimate == cp.report.snapshots[0].time_error_estimate
+    _, resumed = transient.march(model, times=TIMES, dt=1e-3, adaptive_dt=True,
+                                 time_tolerance=1e-2, resume=read, **KW)
+    assert (resumed.steps, resumed.rejected_steps) == (report.steps, report.rejected_steps)
+
+
+def test_a_scene_with_a_tolerance_and_a_fixed_dt_is_refused_before_solving():
+    with pytest.raises(fm.ParameterError, match="time_tolerance=0.01 chooses the time steps"):
+        fm.scene("paper-startup", n=10, time_tolerance=1e-2, adaptive_dt=False)

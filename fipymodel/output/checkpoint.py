@@ -14,6 +14,9 @@ by a transient Dataset of the snapshots done so far: ``complete = 0``,
     each snapshot's final residuals and wall time (its ``SnapshotRecord``).
 ``resume_linear_factor_time_s``, ``resume_linear_solve_time_s``
     the linear solver's time so far.
+``resume_previous_<field>`` (y, x), ``resume_last_step``
+    the fields one step before the last snapshot and that step's dt: the
+    history of ``time_tolerance``'s local-error estimate.
 
 The last write (``complete = 1``) leaves these out: a complete file is the
 plain result.  :func:`resumable_result` checks that a file can continue a
@@ -45,6 +48,8 @@ __all__ = ["ResultFile", "checkpoint_dataset", "checkpoint_from_result", "refuse
            "resumable_result", "scene_differences"]
 
 RESIDUAL = "resume_residual_"
+#: the fields one step before the last snapshot (``Checkpoint.previous``)
+PREVIOUS = "resume_previous_"
 
 
 class ResultFile:
@@ -86,9 +91,15 @@ def checkpoint_dataset(model, checkpoint: Checkpoint, history: str | None = None
                                 "units": "1",
                                 "description": f"final scale-free {name} residual of the step "
                                                "reaching this snapshot"})
+    if checkpoint.previous is not None:       # the local-error estimate's history
+        for name, values in checkpoint.previous.items():
+            ds[PREVIOUS + name] = (("y", "x"), model.grid.to_full(values),
+                                   {"long_name": f"{name} one step before the last snapshot",
+                                    "units": ds[name].attrs.get("units", "1")})
     lin = checkpoint.report.linear
     ds.attrs.update({"resume_linear_factor_time_s": lin.factor_time,
-                     "resume_linear_solve_time_s": lin.solve_time})
+                     "resume_linear_solve_time_s": lin.solve_time,
+                     "resume_last_step": checkpoint.last_step})
     return ds
 
 
@@ -176,7 +187,9 @@ def checkpoint_from_result(ds: xr.Dataset, model, times: list[float]) -> Checkpo
                               int(ds["steps_taken"].values[k]),
                               int(ds["newton_iterations"].values[k]),
                               {n: float(ds[RESIDUAL + n].values[k]) for n in residual_names},
-                              float(ds["resume_wall_time"].values[k]))
+                              float(ds["resume_wall_time"].values[k]),
+                              float(ds["time_error_estimate"].values[k]),
+                              int(ds["steps_rejected"].values[k]))
                for k in range(ds.sizes["time"])]
     changed = a["relative_change_times"]
     report = TransientReport(
@@ -192,9 +205,16 @@ def checkpoint_from_result(ds: xr.Dataset, model, times: list[float]) -> Checkpo
                            attempts=attempts_from_text(a.get("linear_attempts", "none")),
                            factor_time=float(a["resume_linear_factor_time_s"]),
                            solve_time=float(a["resume_linear_solve_time_s"])),
-        wall_time=float(a["wall_time_s"]))
+        wall_time=float(a["wall_time_s"]), rejected_steps=int(a["rejected_steps"]))
     last = records[-1]
     log = StepLog(tolerance=float(a["tolerance"]), steps=report.steps,
                   iterations=last.newton_iterations, largest_dt=report.largest_dt,
-                  worst_residual=last.worst_residual, reason=last.reason)
-    return Checkpoint(list(times), states, report, float(a["next_dt"]), log)
+                  worst_residual=last.worst_residual, reason=last.reason,
+                  rejected=last.steps_rejected)
+    previous = None
+    if any(str(v).startswith(PREVIOUS) for v in ds.data_vars):
+        previous = {name: ds[PREVIOUS + name].values.reshape(-1)[grid.cell_index]
+                    .astype(values.dtype) for name, values in template.fields.items()
+                    if PREVIOUS + name in ds}
+    return Checkpoint(list(times), states, report, float(a["next_dt"]), log, previous,
+                      float(a["resume_last_step"]))

@@ -251,7 +251,11 @@ RECORDS = (("snapshot_reason", "why the steps up to this snapshot stopped ('conv
                                "did)", str),
            ("worst_residual", "largest final scale-free residual of any step so far", float),
            ("steps_taken", "time steps taken so far", np.int32),
-           ("newton_iterations", "Newton iterations so far (all steps)", np.int32))
+           ("newton_iterations", "Newton iterations so far (all steps)", np.int32),
+           ("time_error_estimate", "largest local time-error estimate of the steps since the "
+                                   "snapshot before (NaN: no time_tolerance)", float),
+           ("steps_rejected", "time steps rejected so far (failed Newton solves, local errors "
+                              "above time_tolerance)", np.int32))
 
 
 def transient_dataset(model, states: list, report: TransientReport,
@@ -284,14 +288,17 @@ def transient_dataset(model, states: list, report: TransientReport,
     values = {"snapshot_reason": [r.reason for r in report.snapshots],
               "worst_residual": [r.worst_residual for r in report.snapshots],
               "steps_taken": [r.steps for r in report.snapshots],
-              "newton_iterations": [r.newton_iterations for r in report.snapshots]}
+              "newton_iterations": [r.newton_iterations for r in report.snapshots],
+              "time_error_estimate": [r.time_error_estimate for r in report.snapshots],
+              "steps_rejected": [r.steps_rejected for r in report.snapshots]}
     for name, long_name, dtype in RECORDS:
         attrs = {"long_name": long_name} if dtype is str else {"long_name": long_name,
                                                                   "units": "1"}
         ds[name] = ("time", np.asarray(values[name], dtype=object if dtype is str else dtype),
                     attrs)
     lin = report.linear
-    ds.attrs.update({"steps": report.steps, "largest_dt": report.largest_dt,
+    ds.attrs.update({"steps": report.steps, "rejected_steps": report.rejected_steps,
+                     "largest_dt": report.largest_dt,
                      "relative_change_last_snapshots": report.relative_change_last_snapshots,
                      "relative_change_times": (np.asarray(report.relative_change_times)
                                                if report.relative_change_times else "none"),

@@ -145,6 +145,9 @@ class Scene(_SceneFields):
         if self.kappa > 0 and self.gamma <= 0:
             raise ParameterError(f"gamma={self.gamma} must be > 0 when kappa={self.kappa} > 0: "
                                  "the spin balance needs a spin-gradient viscosity")
+        if self.time_tolerance is not None and not self.adaptive_dt:
+            raise ParameterError(f"time_tolerance={self.time_tolerance} chooses the time steps, "
+                                 "but adaptive_dt = false keeps dt fixed: drop one of them")
         if any(t > self.t_end for t in self.snapshots):
             raise ParameterError(f"snapshots={self.snapshots} must lie in (0, t_end={self.t_end}]")
         object.__setattr__(self, "snapshots", tuple(sorted(self.snapshots)))

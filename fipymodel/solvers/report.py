@@ -206,8 +206,8 @@ class SnapshotRecord:
     newton_iterations: int
     residuals: dict[str, float]
     wall_time: float
-    #: the largest local-error estimate max|err_i| / (1 + |x_i|) of the steps since the
-    #: snapshot before (``timestep.local_error``; NaN: none had one)
+    #: the largest local-error estimate (``timestep.local_error``'s norm) of the steps
+    #: since the snapshot before (NaN: none had one)
     time_error_estimate: float = float("nan")
     #: steps rejected so far (failed Newton solves, local errors above time_tolerance)
     steps_rejected: int = 0

@@ -16,8 +16,9 @@ triangular preconditioner
     y  = A^-1 (r_y - C [u; p])
 
 where ``Kxx^-1``, ``Kyy^-1``, ``S^-1`` are one V-cycle of smoothed-aggregation
-AMG (pyamg, nonsymmetric) each and ``A^-1`` a sparse LU of the transported
-block (upwind transport: little fill).  ``Kpp + W`` is SIMPLE's Schur
+AMG (pyamg, nonsymmetric) each and ``A^-1`` a sparse LU of each transported
+balance's block, forward Gauss-Seidel over the balances
+(``linear.BalanceGaussSeidel``).  ``Kpp + W`` is SIMPLE's Schur
 complement; it is right for rough pressure modes but too small by ``O(1/h^2)``
 for smooth ones, where the Schur complement of a viscous flow is the
 viscosity-weighted mass matrix ``V / (h eta)`` (``div (eta lap)^-1 grad =
@@ -50,11 +51,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from fipymodel.solvers.krylov import KrylovResult, gmres
-from fipymodel.solvers.linear import (LARGE_SYSTEM, DirectSolver, LinearSolveError,
-                                      fix_mmap_threshold)
+from fipymodel.solvers.linear import (LARGE_SYSTEM, BalanceGaussSeidel, DirectSolver,
+                                      LinearSolveError, fix_mmap_threshold)
 from fipymodel.solvers.report import LinearWork
 
 __all__ = ["BlockPreconditioner", "CLOSED_DOMAIN", "IterativeSolver", "KrylovSolveError"]
@@ -95,10 +95,11 @@ class BlockPreconditioner:
     """The block triangular preconditioner of the module docstring, built for one system.
 
     ``K``: the flow block over (vx, vy, p), ``nc`` unknowns each; ``coupling``:
-    ``(B, C, A)`` of the other balances, or None.
+    ``(B, C, A)`` of the other balances, or None; ``sizes``: their unknowns, a
+    block each (``A^-1`` by ``linear.BalanceGaussSeidel``).
     """
 
-    def __init__(self, K: sp.spmatrix, nc: int, coupling=None):
+    def __init__(self, K: sp.spmatrix, nc: int, coupling=None, sizes=None):
         K = sp.csr_matrix(K)
         x, y, p, u = (slice(0, nc), slice(nc, 2 * nc), slice(2 * nc, 3 * nc),
                       slice(0, 2 * nc))
@@ -110,11 +111,11 @@ class BlockPreconditioner:
         W = -(K[p, u] @ sp.diags(1.0 / diagonal) @ self.Kup)
         schur = (K[p, p] + W + sp.diags(W.diagonal())).tocsr()
         self.vx, self.vy, self.p = _v_cycle(K[x, x]), _v_cycle(K[y, y]), _v_cycle(schur)
-        self.C = self.lu = None
+        self.C = self.others = None
         if coupling is not None:
             _, self.C, A = coupling
             try:
-                self.lu = spla.splu(sp.csc_matrix(A), permc_spec="COLAMD")
+                self.others = BalanceGaussSeidel(A, sizes)
             except RuntimeError as exc:       # "Factor is exactly singular"
                 raise LinearSolveError(f"LU of the transported block failed: {exc}") from exc
 
@@ -130,9 +131,9 @@ class BlockPreconditioner:
     def __call__(self, r: np.ndarray) -> np.ndarray:
         n_flow = 3 * self.nc
         z = self.flow(r[:n_flow])
-        if self.lu is None:
+        if self.others is None:
             return z
-        return np.concatenate([z, self.lu.solve(r[n_flow:] - self.C @ z)])
+        return np.concatenate([z, self.others.solve(r[n_flow:] - self.C @ z)])
 
 
 @dataclass
@@ -144,13 +145,16 @@ class IterativeSolver(LinearWork):
     max_iterations: int = MAX_ITERATIONS
     used_backend: str = "iterative"
 
-    def preconditioner(self, K: sp.spmatrix, nc: int, coupling=None) -> BlockPreconditioner:
+    def preconditioner(self, K: sp.spmatrix, nc: int, coupling=None,
+                       sizes=None) -> BlockPreconditioner:
         """The block preconditioner of one system (its setup counts as a factorisation);
-        ``coupling``: ``(B, C, A, r_y)`` of the other balances, or None."""
+        ``coupling``: ``(B, C, A, r_y)`` of the other balances, or None; ``sizes``:
+        their unknowns, a block each."""
         if K.shape[0] > LARGE_SYSTEM:          # a large system: freed arrays go back to the OS
             fix_mmap_threshold()
         t0 = time.perf_counter()
-        preconditioner = BlockPreconditioner(K, nc, None if coupling is None else coupling[:3])
+        preconditioner = BlockPreconditioner(K, nc, None if coupling is None else coupling[:3],
+                                             sizes)
         self.factor_time += time.perf_counter() - t0
         self.factorizations += 1
         return preconditioner

@@ -16,7 +16,8 @@ correction took and why the earlier ones failed (GMRES's reason).
 
 1. ``kept factorisation`` - GMRES (``linear.budgeted_gmres``, right-
    preconditioned) on the system, preconditioned by the last factorisation
-   (block Gauss-Seidel with the other balances: ``linear.block_gauss_seidel_gmres``);
+   (block Gauss-Seidel with the other balances, one LU per balance:
+   ``linear.block_gauss_seidel_gmres``);
    only with ``reuse`` and a factorisation that is not stale;
 2. ``compact factorisation`` - the same after factorising the compact
    Jacobian (``BlockSystem.compact``: a quarter of the full one's factor time);
@@ -81,6 +82,8 @@ class BlockSystem:
     reach: tuple[int, int]
     #: whether an unknown of the other balances is kept in a range (J in [1, J0])
     limited: bool
+    #: the other balances' unknowns, a block each in ``coupling``'s order (J, T, ...)
+    other_sizes: tuple[int, ...] = ()
 
     @property
     def size(self) -> int:
@@ -166,8 +169,9 @@ class DirectStrategy(_Strategy):
             result = None if x is None else (x, None)
         else:
             B, C, A, r_other = coupling
-            result, iterations = block_gauss_seidel_gmres(self.solver, K, B, C, A, system.rhs_flow,
-                                                          r_other, first_flow=first, rtol=rtol)
+            result, iterations = block_gauss_seidel_gmres(
+                self.solver, K, B, C, A, system.rhs_flow, r_other, sizes=system.other_sizes,
+                first_flow=first, rtol=rtol)
         self.tally(number, name, "solved" if result is not None
                    else f"failed after {iterations} GMRES iterations")
         return result
@@ -223,7 +227,8 @@ class IterativeStrategy(_Strategy):
         nc = system.cells_ij.shape[0]
         if system.K.shape[0] != 3 * nc:
             raise ParameterError(CLOSED_DOMAIN)
-        preconditioner = self.solver.preconditioner(system.K, nc, system.coupling)
+        preconditioner = self.solver.preconditioner(system.K, nc, system.coupling,
+                                                     system.other_sizes)
         result = self.solver.gmres_system(system.K, system.rhs_flow, system.coupling,
                                           preconditioner, rtol)
         self.tally(1, "AMG GMRES", f"{result.reason} after {result.iterations} iterations")

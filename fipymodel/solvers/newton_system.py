@@ -194,7 +194,8 @@ class NewtonSystem:
                 lambda: _block_matrix(flow_cols, flow_cols, stand_in, sizes)),
             cells_ij=flow.cell_coordinates(), extra=K.shape[0] - 3 * self.model.disc.nc,
             reach=flow.jacobian_reach,
-            limited=any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns))
+            limited=any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns),
+            other_sizes=tuple(sizes[c] for c in other_cols))
         return system, flow_cols, other_cols, sizes
 
     def correction(self, strategy: DirectStrategy | IterativeStrategy | DirectSolver

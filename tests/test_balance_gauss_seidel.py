@@ -36,9 +36,11 @@ def test_exact_on_a_block_lower_triangular_matrix():
     rng = np.random.default_rng(1)
     A = block_matrix(rng, upper=False)
     r = rng.standard_normal(A.shape[0])
-    y = BalanceGaussSeidel(A, SIZES).solve(r)
     exact = spla.spsolve(A.tocsc(), r)
-    assert np.abs(y - exact).max() <= 1e-12 * np.abs(exact).max()
+    # a cell order given for the 30-unknown block (NATURAL LU on it), COLAMD elsewhere
+    for ordering in (None, rng.permutation(30)):
+        y = BalanceGaussSeidel(A, SIZES, ordering).solve(r)
+        assert np.abs(y - exact).max() <= 1e-12 * np.abs(exact).max()
 
 
 def test_what_it_leaves_out_is_the_blocks_above_the_diagonal():

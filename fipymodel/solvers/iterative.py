@@ -116,8 +116,8 @@ class BlockPreconditioner:
             _, self.C, A = coupling
             try:
                 self.others = BalanceGaussSeidel(A, sizes)
-            except RuntimeError as exc:       # "Factor is exactly singular"
-                raise LinearSolveError(f"LU of the transported block failed: {exc}") from exc
+            except LinearSolveError as exc:
+                raise LinearSolveError(f"LU of a transported balance failed: {exc}") from exc
 
     def flow(self, r: np.ndarray) -> np.ndarray:
         """The flow part: pressure from S, then vx, then vy (Gauss-Seidel)."""

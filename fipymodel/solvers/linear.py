@@ -59,6 +59,10 @@ __all__ = ["BalanceGaussSeidel", "DirectSolver", "LINEAR_SOLVER", "LinearSolveEr
 #: budget (41 iterations, 2.9 s, then a factorisation all the same)
 REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN = 2.0, 1.5, 10
 
+#: SuperLU's diagonal pivot threshold for a balance's block in a nested-dissection
+#: order (``BalanceGaussSeidel``): upwind transport rows are diagonally dominant
+BALANCE_PIVOT = 0.01
+
 #: unknowns above which a factorisation is large (its freed memory goes back to the OS)
 LARGE_SYSTEM = 60_000
 
@@ -313,19 +317,24 @@ class BalanceGaussSeidel:
     Rhie-Chow flux, the spin's coupling back) are left to GMRES.  One LU of each
     balance alone has a third of the fill of the whole block's (paper-thermal
     n = 200: 10 M against 24 M entries, 0.8 s against 3 s) and GMRES takes the
-    same iterations.  ``None`` sizes: one block, the whole ``A``.
+    same iterations.  ``ordering``: a fill-reducing order of one balance's cells
+    (``geometry/ordering.py``; SuperLU's NATURAL order on it), for the blocks of
+    its size, else COLAMD.  ``None`` sizes: one block, the whole ``A``.  Raises
+    :class:`LinearSolveError` when a balance's LU fails.
     """
 
-    def __init__(self, A, sizes=None):
+    def __init__(self, A, sizes=None, ordering: np.ndarray | None = None):
         A = sp.csr_matrix(A)
         sizes = [A.shape[0]] if not sizes else list(sizes)
         if sum(sizes) != A.shape[0]:
             raise ValueError(f"block sizes {sizes} do not add up to {A.shape[0]} unknowns")
         self.bounds = np.concatenate([[0], np.cumsum(sizes)])
         self.factors, self.lower = [], []
-        for f in range(len(sizes)):
+        for f, size in enumerate(sizes):
             rows = slice(self.bounds[f], self.bounds[f + 1])
-            self.factors.append(spla.splu(sp.csc_matrix(A[rows, rows]), permc_spec="COLAMD"))
+            ordered = ordering is not None and len(ordering) == size
+            self.factors.append(_SuperLU(A[rows, rows], "COLAMD", BALANCE_PIVOT if ordered
+                                         else 1.0, ordering if ordered else None))
             self.lower.append(A[rows, :self.bounds[f]] if f else None)
 
     def solve(self, r: np.ndarray) -> np.ndarray:
@@ -338,19 +347,21 @@ class BalanceGaussSeidel:
 
 
 def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, rhs_J, *,
-                             sizes=None, first_flow=None, rtol: float = 1e-10, maxiter: int = 40):
+                             sizes=None, ordering=None, first_flow=None, rtol: float = 1e-10,
+                             maxiter: int = 40):
     """Solve ``[[K, B], [C, AJ]] [x; j] = [rhs_flow; rhs_J]`` by GMRES.
 
     ``K`` is the flow block, ``AJ`` the block of the other balances' rows and
-    unknowns (in blocks of ``sizes``, one per balance).  Preconditioner:
+    unknowns (in blocks of ``sizes``, one per balance, ``ordering`` the order of
+    one balance's cells).  Preconditioner:
     ``x = K^-1 r_x`` with the factorisation ``flow_solver`` already holds for
     ``K``, then ``j`` from ``AJ j = r_J - C x`` by :class:`BalanceGaussSeidel`.
     Returns ``((x, j), iterations)``, ``(x, j)`` None if GMRES fails.
     """
     n_flow = K.shape[0]
     try:
-        others = BalanceGaussSeidel(AJ, sizes)
-    except RuntimeError:
+        others = BalanceGaussSeidel(AJ, sizes, ordering)
+    except LinearSolveError:
         return None, 0
     t = time.perf_counter()
 

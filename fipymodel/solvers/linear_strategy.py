@@ -60,6 +60,10 @@ __all__ = ["BlockSystem", "DIRECT_SIZE", "DirectStrategy", "IterativeStrategy",
 #: (the channel-thermal and paper scenes at n = 40: 6,400 and about 18,000)
 DIRECT_SIZE = 40_000
 
+#: cells a transported balance's Jacobian row reaches: its face fluxes depend on the
+#: viscosity of the cells beside each face and of theirs (the Rhie-Chow flux)
+BALANCE_REACH = 2
+
 #: the direct strategy's attempts, by number (the module docstring)
 KEPT, COMPACT, FULL, WHOLE_SYSTEM, FLOW_ONLY = 1, 2, 3, 4, 5
 
@@ -161,6 +165,15 @@ class DirectStrategy(_Strategy):
                                                        extra=system.extra, width=width)
         return self.solver.orders[key]
 
+    def _balance_order(self, system: BlockSystem) -> np.ndarray:
+        """The nested-dissection order of one balance's cells, separators
+        ``BALANCE_REACH`` cells wide (kept by the solver)."""
+        key = ("balance", system.cells_ij.shape[0])
+        if key not in self.solver.orders:
+            self.solver.orders[key] = unknown_ordering(system.cells_ij, fields=1, extra=0,
+                                                       width=BALANCE_REACH)
+        return self.solver.orders[key]
+
     def _gmres(self, number: int, name: str, system: BlockSystem, rtol: float, first=None):
         """GMRES preconditioned by the kept factorisation: (x, y) or None, tallied."""
         K, coupling = system.K, system.coupling
@@ -171,7 +184,7 @@ class DirectStrategy(_Strategy):
             B, C, A, r_other = coupling
             result, iterations = block_gauss_seidel_gmres(
                 self.solver, K, B, C, A, system.rhs_flow, r_other, sizes=system.other_sizes,
-                first_flow=first, rtol=rtol)
+                ordering=self._balance_order(system), first_flow=first, rtol=rtol)
         self.tally(number, name, "solved" if result is not None
                    else f"failed after {iterations} GMRES iterations")
         return result

@@ -327,19 +327,20 @@ COMMANDS = {"run": _cmd_run, "study": _cmd_study, "scenes": _cmd_scenes,
             "animate": _cmd_animate, "export": _cmd_export, "scene": _cmd_scene}
 
 
-#: optional modules that ``fipymodel run`` never uses but that xarray imports when they
-#: are installed: dask (xarray's duck-array check of every new Variable imports
+#: optional modules that ``fipymodel run`` never uses but that its libraries import when
+#: they are installed: dask (xarray's duck-array check of every new Variable imports
 #: ``dask.array``, and ``to_netcdf`` asks dask for its scheduler, importing
-#: ``dask.distributed``): about 0.7 s of every run
-NOT_USED_BY_RUN = ("dask",)
+#: ``dask.distributed``): about 0.7 s of every run; matplotlib (FiPy's viewers, imported
+#: with FiPy where matplotlib can be imported, else left out): about 0.1 s
+NOT_USED_BY_RUN = ("dask", "matplotlib")
 
 
 def _own_process_run() -> None:
     """In the process of one ``fipymodel run`` (the console script or ``python -m
     fipymodel.cli``, never a caller of ``main(argv)``), importing a module of
     NOT_USED_BY_RUN fails as if it were not installed, unless it is imported already.
-    A run makes numpy arrays only, which xarray then takes as such; the process ends with
-    the command, so nothing else in it wants dask."""
+    A run makes numpy arrays only, which xarray then takes as such, and draws nothing;
+    the process ends with the command, so nothing else in it wants dask or matplotlib."""
     for name in NOT_USED_BY_RUN:
         if name not in sys.modules:
             sys.modules[name] = None          # import name -> ModuleNotFoundError

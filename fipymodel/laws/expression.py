@@ -25,6 +25,12 @@ of the code lambdify prints: a parameter called ``sign``, ``exp``, ``numpy`` or
 to itself (a non-finite value is the caller's named error: the flow's
 ViscosityError, the production law's LawError); a complex value raises
 LawExpressionError.
+
+A text given with its :class:`~fipymodel.laws.numpy_form.NumpyForm` (a
+built-in law's) is neither parsed nor compiled where the form fits its fields
+and parameter values (:meth:`~fipymodel.laws.numpy_form.NumpyForm.fits`): the
+form's functions take the place of the compiled ones, and sympy is not
+imported; ``expression`` parses the text when it is asked for.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ from fipymodel.laws.law_vocabulary import (BUDGET, FIELDS, FUNCTIONS, MAX_ARGUME
                                            MAX_DERIVATIVE_NODES, MAX_LENGTH, MAX_NODES,
                                            MAX_POWER_DIGITS, LawExpressionError, quote, shown,
                                            sympy)
+from fipymodel.laws.numpy_form import NumpyForm
 from fipymodel.laws.parsing import parse_law
 
 __all__ = ["FIELDS", "FUNCTIONS", "LawExpression", "LawExpressionError", "MAX_ARGUMENTS",
@@ -191,23 +198,38 @@ class LawExpression:
     none is ``constant``.  ``names`` (the built-in laws) are listed when a
     symbol is unknown (a misspelt name).  :meth:`value` and :meth:`derivative`
     take the fields by name (or positionally, in the order of ``fields``) and
-    return arrays of their broadcast shape.
+    return arrays of their broadcast shape.  ``form``: the text's numpy form
+    (a built-in law's), used instead of parsing where it fits.
     """
 
     def __init__(self, text: str, *, fields: tuple[str, ...], parameters: Mapping[str, float],
-                 what: str = "law", names: tuple[str, ...] = ()):
+                 what: str = "law", names: tuple[str, ...] = (), form: NumpyForm | None = None):
         self.text = text.strip() if isinstance(text, str) else text
         self.fields = tuple(fields)
         self.what = what
-        key = (self.text, self.fields, tuple(sorted(parameters)), what, tuple(names))
-        expr, self._symbolic_fields, used, self._value, self._derivatives, _ = _compiled(*key)
-        self.expression = expr
+        self._key = key = (self.text, self.fields, tuple(sorted(parameters)), what, tuple(names))
+        #: the numpy form standing for the parsed text (None: the text was parsed)
+        self.form = form if form is not None and form.fits(self.fields, parameters) else None
+        if self.form is None:
+            _, self._symbolic_fields, used, self._value, self._derivatives, _ = _compiled(*key)
+        else:                                # no sympy: fits() vouches for the parsed checks
+            used, self._symbolic_fields = self.form.parameters, self.form.fields
+            self._value, self._derivatives = self.form.value, dict(self.form.derivatives)
         values = tuple(float(parameters[name]) for name in used)
-        exact, self.arguments = _bound(*key, values)
         # numpy scalars: numpy's arithmetic (no Python OverflowError) for the parameters
         self._parameters = tuple(np.float64(v) for v in values)
+        if self.form is None:
+            exact, self.arguments = _bound(*key, values)
+        else:                                # a constant form is its one parameter
+            self.arguments = self.form.fields
+            exact = None if self.arguments else values[0]
         self.constant = not self.arguments
         self.constant_value = self._constant(exact) if self.constant else None
+
+    @property
+    def expression(self):
+        """The sympy expression of the text (parsed now if a numpy form stood for it)."""
+        return _compiled(*self._key)[0]
 
     def _constant(self, exact) -> float:
         try:

@@ -17,7 +17,8 @@ Every law gives what the balance needs of it: its linearisation about the
 current J, ``chi ~ -s J + c`` with ``s >= 0`` (the decreasing part, implicit
 in a linear J solve), the increasing part ``g = max(d chi / dJ, 0)`` that
 ``c`` keeps explicit (the Newton rows carry it: d chi / dJ = -s + g), and
-d chi / dp.
+d chi / dp.  The built-in texts are also written in numpy (:data:`PRODUCTION_FORMS`),
+the same floats without importing sympy.
 """
 
 from __future__ import annotations
@@ -27,14 +28,28 @@ from typing import Callable, Mapping
 import numpy as np
 
 from fipymodel.laws.expression import LawExpression
+from fipymodel.laws.numpy_form import NumpyForm
 
 __all__ = ["ExpressionProduction", "LawError", "ProductionLaw", "PRODUCTION_FIELDS",
-           "PRODUCTION_LAWS", "production_law"]
+           "PRODUCTION_FORMS", "PRODUCTION_LAWS", "production_law"]
 
 #: the built-in laws: name -> expression
 PRODUCTION_LAWS = {
     "compression-only": "-alpha*Max(p, 0)*(J - 1)",
     "literal": "-alpha*p*(J - 1)",
+}
+#: the built-in laws in numpy (law text -> form), written as the compiled texts compute
+#: them: they bind without sympy (:mod:`fipymodel.laws.numpy_form`)
+PRODUCTION_FORMS = {
+    PRODUCTION_LAWS["compression-only"]: NumpyForm(
+        ("J", "p"), ("alpha",), lambda J, p, alpha: -alpha*(J - 1)*np.maximum(p, 0),
+        {"J": lambda J, p, alpha: -alpha*np.maximum(p, 0),
+         "p": lambda J, p, alpha: -alpha*(J - 1)*np.heaviside(p, 0.0)},
+        lambda alpha: alpha != 0),
+    PRODUCTION_LAWS["literal"]: NumpyForm(
+        ("J", "p"), ("alpha",), lambda J, p, alpha: -p*alpha*(J - 1),
+        {"J": lambda J, p, alpha: -p*alpha, "p": lambda J, p, alpha: -alpha*(J - 1)},
+        lambda alpha: alpha != 0),
 }
 #: the fields the microinertia balance supplies to its production law
 PRODUCTION_FIELDS = ("J", "p")
@@ -98,7 +113,10 @@ class ExpressionProduction(ProductionLaw):
                  user: bool, keeps_J_below_inflow: bool = False):
         self.expression = law = LawExpression(text, fields=PRODUCTION_FIELDS,
                                               parameters=parameters, what="production law",
-                                              names=tuple(PRODUCTION_LAWS))
+                                              names=tuple(PRODUCTION_LAWS),
+                                              form=PRODUCTION_FORMS.get(text.strip()
+                                                                        if isinstance(text, str)
+                                                                        else None))
         super().__init__(name, f"chi = {law.text}", parameters.get("alpha", 0.0))
         self.text = law.text
         self.user = bool(user)

@@ -16,7 +16,9 @@ over an expression of the same spelling:
 
 eta0 is the minimum viscosity (coarse grains, large J), eta_star the maximum
 (fully ground, J = J* = 1).  An expression law's derivatives are symbolic
-(``laws/expression.py``); a callable's are central differences.
+(``laws/expression.py``); a callable's are central differences.  The built-in
+texts (and the exponential law with temperature) are also written in numpy
+(:data:`VISCOSITY_FORMS`), the same floats without importing sympy.
 
 An expression law that is a constant (at its parameter values) must lie in
 :data:`VISCOSITY_RANGE`, [1e-100, 1e100], or it is refused with
@@ -37,10 +39,11 @@ import numpy as np
 
 from fipymodel.laws.expression import LawExpression, LawExpressionError
 from fipymodel.laws.law_vocabulary import LawRangeError
+from fipymodel.laws.numpy_form import NumpyForm
 
 __all__ = ["ExpressionViscosity", "ViscosityLaw", "VISCOSITY_FIELDS", "THERMAL_FIELDS",
-           "VISCOSITY_LAWS", "VISCOSITY_RANGE", "ViscosityError", "nonpositive_viscosity_message",
-           "viscosity_law", "with_temperature"]
+           "VISCOSITY_FORMS", "VISCOSITY_LAWS", "VISCOSITY_RANGE", "ViscosityError",
+           "nonpositive_viscosity_message", "thermal_text", "viscosity_law", "with_temperature"]
 
 #: the built-in laws: name -> expression
 VISCOSITY_LAWS = {
@@ -48,6 +51,57 @@ VISCOSITY_LAWS = {
     "exponential-width": "eta0 + (eta_star - eta0)*exp(-(J - 1)/lam)",
     "constant": "eta0",
     "constant-star": "eta_star",
+}
+
+
+def thermal_text(text: str) -> str:
+    """The law ``text`` of J as a viscosity of (J, T): ``(text)*exp(-beta*T)``."""
+    return f"({text})*exp(-beta*T)"
+
+
+def _exponential(J, eta0, eta_star, lam):
+    """eta0 + (eta_star - eta0) exp(-lam (J - 1)) (paper eq. 2.8)."""
+    return eta0 + (-eta0 + eta_star)*np.exp(-lam*(J - 1))
+
+
+def _width(J, eta0, eta_star, lam):
+    """eta0 + (eta_star - eta0) exp(-(J - 1)/lam)."""
+    return eta0 + (-eta0 + eta_star)*np.exp((1 - J)/lam)
+
+
+def _d_width(J, eta0, eta_star, lam):
+    """d/dJ of :func:`_width` (1/lam as lam**-1.0, as the compiled text has it)."""
+    x0 = lam**(-1.0)
+    return -x0*(-eta0 + eta_star)*np.exp(x0*(1 - J))
+
+
+def _varies(*values) -> bool:
+    """J stays in the law: lam and eta_star - eta0 (and beta) are not 0."""
+    *factors, eta0, eta_star, lam = values
+    return lam != 0 and eta_star != eta0 and all(factors)
+
+
+#: the built-in laws in numpy (law text -> form; and the exponential law with temperature),
+#: written as the compiled texts compute them: they bind without sympy
+#: (:mod:`fipymodel.laws.numpy_form`)
+VISCOSITY_FORMS = {
+    VISCOSITY_LAWS["exponential"]: NumpyForm(
+        ("J",), ("eta0", "eta_star", "lam"), _exponential,
+        {"J": lambda J, eta0, eta_star, lam: -lam*(-eta0 + eta_star)*np.exp(-lam*(J - 1))},
+        _varies),
+    VISCOSITY_LAWS["exponential-width"]: NumpyForm(
+        ("J",), ("eta0", "eta_star", "lam"), _width, {"J": _d_width}, _varies),
+    VISCOSITY_LAWS["constant"]: NumpyForm((), ("eta0",), lambda eta0: eta0),
+    VISCOSITY_LAWS["constant-star"]: NumpyForm((), ("eta_star",), lambda eta_star: eta_star),
+    thermal_text(VISCOSITY_LAWS["exponential"]): NumpyForm(
+        ("J", "T"), ("beta", "eta0", "eta_star", "lam"),
+        lambda J, T, beta, eta0, eta_star, lam: (
+            (eta0 + (-eta0 + eta_star)*np.exp(-lam*(J - 1)))*np.exp(-T*beta)),
+        {"J": lambda J, T, beta, eta0, eta_star, lam: (
+            -lam*(-eta0 + eta_star)*np.exp(-T*beta)*np.exp(-lam*(J - 1))),
+         "T": lambda J, T, beta, eta0, eta_star, lam: (
+            -beta*(eta0 + (-eta0 + eta_star)*np.exp(-lam*(J - 1)))*np.exp(-T*beta))},
+        _varies),
 }
 #: the fields the flow balance supplies to its viscosity law
 VISCOSITY_FIELDS = ("J",)
@@ -111,7 +165,10 @@ class ExpressionViscosity(ViscosityLaw):
     def __init__(self, name: str, text: str, *, parameters: Mapping[str, float],
                  fields: tuple[str, ...] = VISCOSITY_FIELDS):
         self.expression = law = LawExpression(text, fields=fields, parameters=parameters,
-                                              what="viscosity law", names=tuple(VISCOSITY_LAWS))
+                                              what="viscosity law", names=tuple(VISCOSITY_LAWS),
+                                              form=VISCOSITY_FORMS.get(text.strip()
+                                                                       if isinstance(text, str)
+                                                                       else None))
         if law.constant:
             _check_constant(name, law)
         shown = law.text if not law.constant else f"{law.text} = {law.constant_value:g}"
@@ -189,7 +246,7 @@ def with_temperature(law: ViscosityLaw, beta: float, parameters: Mapping[str, fl
     if "T" in law.arguments or not beta:
         return law
     if isinstance(law, ExpressionViscosity):
-        return ExpressionViscosity(law.name, f"({law.text})*exp(-beta*T)",
+        return ExpressionViscosity(law.name, thermal_text(law.text),
                                    parameters={**parameters, "beta": beta}, fields=THERMAL_FIELDS)
     return _ThermalCallable(law, beta)
 

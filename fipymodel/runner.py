@@ -11,7 +11,7 @@ import os
 from fipymodel.model import Model
 from fipymodel.output.checkpoint import (ResultFile, checkpoint_dataset, checkpoint_from_result,
                                          refuse_partial, resumable_result)
-from fipymodel.output.dataset import state_dataset
+from fipymodel.output.dataset import SnapshotDatasets, state_dataset
 from fipymodel.output.progress import Progress
 from fipymodel.output.storage import check_output_path
 from fipymodel.scenes.parameters import ParameterError
@@ -184,19 +184,19 @@ def _march(model: Model, bar, history, target: ResultFile | None, earlier):
     scene, times = model.scene, snapshot_times(model.scene)
     start = None if earlier is None else checkpoint_from_result(earlier, model, times)
     before = None if earlier is None else earlier.attrs["history"]
-    last = {}
+    last, made = {}, SnapshotDatasets()      # each snapshot's Dataset made once
 
     def snapshot(checkpoint):
         last["checkpoint"], last["dataset"] = checkpoint, None
         if target is not None:
-            last["dataset"] = checkpoint_dataset(model, checkpoint, history, before)
+            last["dataset"] = checkpoint_dataset(model, checkpoint, history, before, made)
             target.write(last["dataset"])
 
     march(model, times=times, dt=scene.dt, dt_max=scene.dt_max, adaptive_dt=scene.adaptive_dt,
           tolerance=scene.tolerance, initial=scene.initial, linear_backend=scene.linear_solver,
           progress=bar, on_snapshot=snapshot, resume=start, max_steps=scene.max_steps)
     if last["dataset"] is None:
-        last["dataset"] = checkpoint_dataset(model, last["checkpoint"], history, before)
+        last["dataset"] = checkpoint_dataset(model, last["checkpoint"], history, before, made)
     return last["dataset"]
 
 

@@ -35,7 +35,7 @@ import numpy as np
 import xarray as xr
 
 from fipymodel.balances.base import State
-from fipymodel.output.dataset import transient_dataset
+from fipymodel.output.dataset import SnapshotDatasets, transient_dataset
 from fipymodel.output.selection import read_result
 from fipymodel.output.storage import write_netcdf, write_netcdf_new
 from fipymodel.scenes.files import scene_attribute, scene_from_attrs
@@ -69,33 +69,38 @@ class ResultFile:
 
 
 def checkpoint_dataset(model, checkpoint: Checkpoint, history: str | None = None,
-                       earlier_history: str | None = None) -> xr.Dataset:
+                       earlier_history: str | None = None,
+                       snapshots: SnapshotDatasets | None = None) -> xr.Dataset:
     """The result so far (see the module docstring); ``earlier_history``: the
-    ``history`` of the file a resumed run continues, kept before its own line."""
+    ``history`` of the file a resumed run continues, kept before its own line;
+    ``snapshots``: the march's snapshot Datasets made so far (each made once)."""
     ds = transient_dataset(model, checkpoint.states, checkpoint.report, history,
-                           planned=len(checkpoint.times), next_dt=checkpoint.dt)
+                           planned=len(checkpoint.times), next_dt=checkpoint.dt,
+                           snapshots=snapshots)
     if earlier_history:
         ds.attrs["history"] = f"{earlier_history}\n{ds.attrs['history']}"
     if checkpoint.complete:
         return ds
     records = checkpoint.report.snapshots
-    ds["resume_face_flux"] = (("time", "face"), np.stack([s.flux for s in checkpoint.states]),
-                              {"long_name": "volume flux through each mesh face", "units": "1",
-                               "description": "volume flux through each mesh face (to resume "
-                                              "the march)"})
-    ds["resume_wall_time"] = ("time", np.array([r.wall_time for r in records]),
-                              {"long_name": "wall time up to this snapshot", "units": "s"})
+    resume = {}                               # added in one update: one merge
+    resume["resume_face_flux"] = (
+        ("time", "face"), np.stack([s.flux for s in checkpoint.states]),
+        {"long_name": "volume flux through each mesh face", "units": "1",
+         "description": "volume flux through each mesh face (to resume the march)"})
+    resume["resume_wall_time"] = ("time", np.array([r.wall_time for r in records]),
+                                  {"long_name": "wall time up to this snapshot", "units": "s"})
     for name in records[-1].residuals:
-        ds[RESIDUAL + name] = ("time", np.array([r.residuals.get(name, np.nan) for r in records]),
-                               {"long_name": f"final scale-free {name} residual",
-                                "units": "1",
-                                "description": f"final scale-free {name} residual of the step "
-                                               "reaching this snapshot"})
+        resume[RESIDUAL + name] = (
+            "time", np.array([r.residuals.get(name, np.nan) for r in records]),
+            {"long_name": f"final scale-free {name} residual", "units": "1",
+             "description": f"final scale-free {name} residual of the step reaching this "
+                            "snapshot"})
     if checkpoint.previous is not None:       # the local-error estimate's history
         for name, values in checkpoint.previous.items():
-            ds[PREVIOUS + name] = (("y", "x"), model.grid.to_full(values),
-                                   {"long_name": f"{name} one step before the last snapshot",
-                                    "units": ds[name].attrs.get("units", "1")})
+            resume[PREVIOUS + name] = (("y", "x"), model.grid.to_full(values),
+                                       {"long_name": f"{name} one step before the last snapshot",
+                                        "units": ds[name].attrs.get("units", "1")})
+    ds.update(resume)
     lin = checkpoint.report.linear
     ds.attrs.update({"resume_linear_factor_time_s": lin.factor_time,
                      "resume_linear_solve_time_s": lin.solve_time,

@@ -27,8 +27,8 @@ from fipymodel.scenes.files import RENAMED_ATTRS, scene_attribute
 from fipymodel.scenes.parameters import PARAMETERS
 from fipymodel.solvers.report import SolveReport, TransientReport
 
-__all__ = ["state_dataset", "transient_dataset", "FIELD_META", "SCALE_ATTRS", "diagnostics",
-           "parameter_variables", "report_attrs", "scale_attrs", "with_parameters"]
+__all__ = ["state_dataset", "transient_dataset", "FIELD_META", "SCALE_ATTRS", "SnapshotDatasets",
+           "diagnostics", "parameter_variables", "report_attrs", "scale_attrs", "with_parameters"]
 
 #: the flow's unknowns (every other unknown is carried by the flow)
 FLOW_UNKNOWNS = ("vx", "vy", "p")
@@ -258,28 +258,54 @@ RECORDS = (("snapshot_reason", "why the steps up to this snapshot stopped ('conv
                               "above time_tolerance)", np.int32))
 
 
+class SnapshotDatasets:
+    """The Dataset of each snapshot of a march, made once.
+
+    A transient's result is written after every snapshot with all the
+    snapshots so far; the ones before are the same states with the same
+    records, so their Datasets (fields, face variables, diagnostics) are kept
+    here and made again only for a state, record, model or history that is
+    not the one they were made of.
+    """
+
+    def __init__(self):
+        self._made: dict[int, tuple] = {}    # index -> (model, state, attrs, history, Dataset)
+
+    def get(self, k: int, model, state, attrs: dict, history: str | None) -> xr.Dataset:
+        """The Dataset of snapshot ``k`` (``_dataset(model, state, attrs, history)``)."""
+        made = self._made.get(k)
+        if (made is not None and made[0] is model and made[1] is state and made[2] == attrs
+                and made[3] == history):
+            return made[4]
+        ds = _dataset(model, state, attrs, history)
+        self._made[k] = (model, state, attrs, history, ds)
+        return ds
+
+
 def transient_dataset(model, states: list, report: TransientReport,
                       history: str | None = None, *, planned: int | None = None,
-                      next_dt: float | None = None) -> xr.Dataset:
+                      next_dt: float | None = None,
+                      snapshots: SnapshotDatasets | None = None) -> xr.Dataset:
     """The snapshots along ``time``, the per-snapshot records, and the attributes
     of the last snapshot (its ``reason``/``converged`` hold for the steps so far).
 
     ``planned``: the number of snapshots the run will make (default: these), so
     that a result written before the run ends says it is partial
     (``snapshots_done``, ``snapshots_planned``, ``complete``); ``next_dt``: the
-    step controller's next step.
+    step controller's next step; ``snapshots``: the Datasets of the snapshots
+    made for an earlier call of the same march (each snapshot's is made once).
     """
+    snapshots = SnapshotDatasets() if snapshots is None else snapshots
     snaps = []
-    for state, record in zip(states, report.snapshots):
+    for i, (state, record) in enumerate(zip(states, report.snapshots)):
         attrs = {"reason": record.reason, "converged": int(record.reason == "converged"),
                  "iterations": record.newton_iterations, "wall_time_s": record.wall_time,
                  "solver_path": report.solver,
                  **{f"residual_{k}": float(v) for k, v in record.residuals.items()}}
-        snaps.append(_dataset(model, state, attrs, history))
+        snaps.append(snapshots.get(i, model, state, attrs, history))
     fields = [snap.drop_vars("mask").expand_dims(time=[r.time])
               for snap, r in zip(snaps, report.snapshots)]
     ds = xr.concat(fields, dim="time", combine_attrs="override")  # variables keep long_name, units
-    ds["mask"] = snaps[-1]["mask"]
     ds.attrs = dict(snaps[-1].attrs)               # diagnostics of the last snapshot
     ds["time"].attrs.update(long_name="non-dimensional time", units="1",
                             description="time in units of the time scale 1 / (alpha0 pc) of "
@@ -291,11 +317,13 @@ def transient_dataset(model, states: list, report: TransientReport,
               "newton_iterations": [r.newton_iterations for r in report.snapshots],
               "time_error_estimate": [r.time_error_estimate for r in report.snapshots],
               "steps_rejected": [r.steps_rejected for r in report.snapshots]}
+    added = {"mask": snaps[-1]["mask"]}           # one update: one merge, not seven
     for name, long_name, dtype in RECORDS:
         attrs = {"long_name": long_name} if dtype is str else {"long_name": long_name,
                                                                   "units": "1"}
-        ds[name] = ("time", np.asarray(values[name], dtype=object if dtype is str else dtype),
-                    attrs)
+        added[name] = ("time", np.asarray(values[name], dtype=object if dtype is str else dtype),
+                       attrs)
+    ds.update(added)
     lin = report.linear
     ds.attrs.update({"steps": report.steps, "rejected_steps": report.rejected_steps,
                      "largest_dt": report.largest_dt,

@@ -1,5 +1,5 @@
 """What ``fipymodel run`` leaves out of its process (sympy for built-in laws, matplotlib,
-dask), and a transient's snapshot Datasets made once each, not at every snapshot."""
+dask, scipy.interpolate: grid sequencing interpolates by numpy), and a transient's snapshot Datasets made once each, not at every snapshot."""
 
 import json
 import subprocess
@@ -12,8 +12,8 @@ import fipymodel.output.dataset as dataset
 import fipymodel.runner as runner
 from fipymodel.output.checkpoint import checkpoint_dataset
 
-#: what a run of paper at n = 10 must not import
-LEFT_OUT = ("sympy", "matplotlib", "dask")
+#: what a run of the paper scene must not import
+LEFT_OUT = ("sympy", "matplotlib", "dask", "scipy.interpolate")
 
 
 def _run_in_own_process(tmp_path, *words) -> dict:
@@ -31,8 +31,9 @@ def _run_in_own_process(tmp_path, *words) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def test_a_run_of_builtin_laws_imports_no_sympy_matplotlib_or_dask(tmp_path):
-    imported = _run_in_own_process(tmp_path, "paper", "--n", "10", "--out", "p.nc")
+def test_a_run_of_builtin_laws_imports_none_of_what_it_leaves_out(tmp_path):
+    # n = 50: grid sequencing starts it from n = 25, interpolated
+    imported = _run_in_own_process(tmp_path, "paper", "--n", "50", "--out", "p.nc")
     assert imported == {m: False for m in LEFT_OUT}
     assert (tmp_path / "p.nc").is_file()
 
@@ -40,7 +41,7 @@ def test_a_run_of_builtin_laws_imports_no_sympy_matplotlib_or_dask(tmp_path):
 def test_a_run_of_a_law_text_imports_sympy_only(tmp_path):
     imported = _run_in_own_process(tmp_path, "paper", "--n", "10", "--set",
                                    "viscosity=eta0 + eta_star*exp(-lam*J)", "--out", "p.nc")
-    assert imported == {"sympy": True, "matplotlib": False, "dask": False}
+    assert imported == {m: m == "sympy" for m in LEFT_OUT}
 
 
 def test_each_snapshot_dataset_is_made_once_and_the_result_is_unchanged(tmp_path, monkeypatch):

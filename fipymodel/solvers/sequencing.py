@@ -4,20 +4,35 @@ Newton converges in a few iterations from a good first guess; the coarse
 grid (n/2, a quarter of the cells) costs a fraction of one fine iteration.
 Fields move between masked grids by bilinear interpolation on the full
 rectangles (cells outside the coarse medium take their nearest medium
-neighbour first).
+neighbour first; beyond the outermost cell centres the edge cells' values are
+extrapolated linearly).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
-from scipy.interpolate import RegularGridInterpolator
 
 from fipymodel.balances.base import State
 from fipymodel.geometry.shapes import GeometryError
 from fipymodel.geometry.gridcheck import full_grid_size, is_good_n
 
-__all__ = ["interpolate_state", "coarse_levels"]
+__all__ = ["bilinear", "interpolate_state", "coarse_levels"]
+
+
+def bilinear(x: np.ndarray, y: np.ndarray, values: np.ndarray, px: np.ndarray,
+             py: np.ndarray) -> np.ndarray:
+    """``values`` (shape (len(y), len(x)), on the increasing nodes ``x``, ``y``) at the
+    points (px, py): f = sum of the four nodes' values with weights (1 - s)(1 - t),
+    s (1 - t), (1 - s) t, s t, where s, t are the point's fractions of its interval;
+    a point beyond the nodes takes the edge interval (s or t outside [0, 1]: linear
+    extrapolation)."""
+    i = np.clip(np.searchsorted(x, px, side="right") - 1, 0, len(x) - 2)
+    j = np.clip(np.searchsorted(y, py, side="right") - 1, 0, len(y) - 2)
+    s = (px - x[i]) / (x[i + 1] - x[i])
+    t = (py - y[j]) / (y[j + 1] - y[j])
+    return ((1 - s) * (1 - t) * values[j, i] + s * (1 - t) * values[j, i + 1]
+            + (1 - s) * t * values[j + 1, i] + s * t * values[j + 1, i + 1])
 
 
 def _nearest_fill(full, outside):
@@ -45,12 +60,9 @@ def interpolate_state(coarse_model, coarse: State, fine_model) -> State:
     face velocities); the fine model's given fields are its own."""
     cg, fg = coarse_model.grid, fine_model.grid
     x, y = (np.asarray(c) for c in fg.mesh.cellCenters)
-    points = np.column_stack([y, x])
 
     def move(values):
-        f = RegularGridInterpolator((cg.y, cg.x), _fill_outside(cg, values),
-                                    bounds_error=False, fill_value=None)
-        return f(points)
+        return bilinear(np.asarray(cg.x), np.asarray(cg.y), _fill_outside(cg, values), x, y)
 
     state = fine_model.initial_state()
     for unknown in fine_model.unknowns:

@@ -11,7 +11,7 @@ import pytest
 import fipymodel as fm
 import fipymodel.solvers.steady as steady
 import fipymodel.solvers.transient as transient
-from fipymodel.solvers.newton_system import ETA_MAX, ETA_MIN, forcing_term
+from fipymodel.solvers.newton_system import ETA_MAX, ETA_MIN, STEP_FRACTION, forcing_term
 
 
 def test_forcing_term_follows_the_convergence_rate():
@@ -29,6 +29,13 @@ def test_forcing_term_follows_the_convergence_rate():
     # near the tolerance the correction is solved exactly (it is likely the last one)
     assert forcing_term(5e-6, 1e-3, tolerance=1e-8) == ETA_MIN
     assert forcing_term(5e-4, 1e-2, tolerance=1e-8) == ETA_MAX
+    # a time step's: a linear residual of STEP_FRACTION of the tolerance, in [ETA_MIN, ETA_MAX]
+    assert forcing_term(5e-6, 1e-3, tolerance=1e-8, exact_last=False) == pytest.approx(
+        STEP_FRACTION * 1e-8 / 5e-6)
+    assert forcing_term(2e-8, 1e-3, tolerance=1e-8, exact_last=False) == ETA_MAX
+    assert forcing_term(9.9e-6, 1e-3, tolerance=1e-8, exact_last=False) == pytest.approx(
+        1.0101e-5, rel=1e-4)
+    assert forcing_term(1e-4, 1e-3, tolerance=1e-8, exact_last=False) == ETA_MAX   # EW's
 
 
 def _fields_difference(a, b, names=("vx", "vy", "p", "J")) -> float:
@@ -59,3 +66,22 @@ def test_transient_inexact_steps_keep_the_step_sequence(monkeypatch):
     assert inexact.attrs["steps"] == exact.attrs["steps"]
     for k in range(inexact.sizes["time"]):
         assert _fields_difference(inexact.isel(time=k), exact.isel(time=k)) < 1e-7
+
+
+def test_a_time_steps_last_corrections_are_not_solved_exactly(monkeypatch):
+    """paper-startup n = 20 to t = 0.16: near each step's answer GMRES stops at a
+    hundredth of the tolerance, not at 1e-10: the same steps and Newton iterations,
+    fewer GMRES iterations (measured 100 against 143), snapshots within 1e-7
+    (measured 1.6e-8)."""
+    scene = fm.scene("paper-startup", n=20, dt=0.01, t_end=0.16, snapshots=(0.04, 0.16))
+    fraction = fm.solve(scene)
+    real = transient.forcing_term
+    monkeypatch.setattr(transient, "forcing_term",
+                        lambda *a, **k: real(*a, **{**k, "exact_last": True}))
+    exact_last = fm.solve(scene)
+    for key in ("steps", "iterations"):
+        assert fraction.attrs[key] == exact_last.attrs[key]
+    assert (fraction.attrs["linear_krylov_iterations"]
+            < 0.8 * exact_last.attrs["linear_krylov_iterations"])
+    for k in range(fraction.sizes["time"]):
+        assert _fields_difference(fraction.isel(time=k), exact_last.isel(time=k)) < 1e-7

@@ -42,12 +42,17 @@ ETA_MAX, ETA_MIN = 1e-3, 1e-10
 #: Newton path does (an inexact last step leaves the answer anywhere within the
 #: tolerance, and J in slow wall cells is ill-conditioned: 1.8e-5 at n = 200)
 EXACT_BELOW = 1e3
+#: a time step's last corrections need no exact solve: its answer is anywhere within
+#: the tolerance of the step's equations either way (the time error is far larger);
+#: GMRES stops where the linear residual is this fraction of the tolerance
+STEP_FRACTION = 1e-2
 #: Eisenstat-Walker "choice 2" constants
 EW_GAMMA, EW_ALPHA = 0.9, 2.0
 
 
 def forcing_term(residual: float, previous: float | None = None,
-                 previous_eta: float | None = None, tolerance: float | None = None) -> float:
+                 previous_eta: float | None = None, tolerance: float | None = None,
+                 exact_last: bool = True) -> float:
     """GMRES's relative tolerance for the next Newton correction (inexact Newton).
 
     Eisenstat and Walker's choice 2, ``eta = gamma (r_k / r_{k-1})^alpha``, kept
@@ -55,10 +60,15 @@ def forcing_term(residual: float, previous: float | None = None,
     (their safeguard) and clipped to [ETA_MIN, ETA_MAX]; ETA_MAX without a
     previous residual.  A linearly converging Newton (the steady paper scene:
     ~1/20 per iteration) needs no more accurate steps; a quadratic one gets
-    tighter tolerances as it converges.
+    tighter tolerances as it converges.  Within ``EXACT_BELOW`` tolerances of the
+    answer: ETA_MIN (``exact_last``, a steady solve), or else (a time step)
+    ``STEP_FRACTION tolerance / residual`` in [ETA_MIN, ETA_MAX], a linear residual
+    of a hundredth of the tolerance.
     """
     if tolerance is not None and residual <= EXACT_BELOW * tolerance:
-        return ETA_MIN
+        if exact_last:
+            return ETA_MIN
+        return float(min(ETA_MAX, max(ETA_MIN, STEP_FRACTION * tolerance / residual)))
     if previous is None or not previous > 0 or not np.isfinite(residual):
         return ETA_MAX
     eta = EW_GAMMA * (residual / previous) ** EW_ALPHA

@@ -85,8 +85,9 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
     """One implicit-Euler step from ``old`` (raises the monitor's stop if it fails).
 
     ``inexact``: each correction's GMRES stops at the Eisenstat-Walker forcing
-    term (``newton_system.forcing_term``), not at 1e-10; the step still ends
-    at the residual ``tolerance``.
+    term (``newton_system.forcing_term``), not at 1e-10, and near the answer at
+    a linear residual of a hundredth of the tolerance; the step still ends at the
+    residual ``tolerance``.
     """
     solver = as_strategy(solver if solver is not None else DirectSolver(backend="auto"))
     transport = transport_solver()
@@ -113,7 +114,7 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
             monitor.not_converged(it, system.residuals)
         if inexact:
             worst = max(system.residuals.values())
-            eta, previous = forcing_term(worst, previous, eta, tolerance), worst
+            eta, previous = forcing_term(worst, previous, eta, tolerance, exact_last=False), worst
         correction, _ = within_bounds(model, state, system.correction(solver, Timings(), rtol=eta))
         projected = apply_correction(model, state, system, correction, ctx=ctx, solver=transport)
     raise AssertionError("unreachable")

@@ -48,17 +48,22 @@ def error(state, ref) -> float:
     return max(float(np.abs(state[k] - ref[k]).max() / np.abs(ref[k]).max()) for k in FIELDS)
 
 
+def richardson_reference(model, times: list[float], dt: float) -> tuple[list[dict], list[float]]:
+    """2 x(dt/2) - x(dt) at ``times`` from fixed steps dt and dt/2, and its
+    corrections max|x_ref - x(dt/2)| / max|x_ref| (:func:`error`)."""
+    coarse, _ = transient.march(model, times=times, dt=dt, adaptive_dt=False,
+                                time_tolerance=None, **KW)
+    fine, _ = transient.march(model, times=times, dt=dt / 2, adaptive_dt=False,
+                              time_tolerance=None, **KW)
+    refs = [{k: 2 * f[k] - c[k] for k in FIELDS} for c, f in zip(coarse, fine)]
+    return refs, [error(f, r) for f, r in zip(fine, refs)]
+
+
 def reference(model, times: list[float], dt: float) -> tuple[list[dict], list[float], float]:
     """Richardson from fixed steps dt and dt/2 at the early ``times``, the steady
     state at the later ones; the Richardson corrections and the wall time."""
     t0 = time.perf_counter()
-    early = times[:EARLY]
-    coarse, _ = transient.march(model, times=early, dt=dt, adaptive_dt=False,
-                                time_tolerance=None, **KW)
-    fine, _ = transient.march(model, times=early, dt=dt / 2, adaptive_dt=False,
-                              time_tolerance=None, **KW)
-    refs = [{k: 2 * f[k] - c[k] for k in FIELDS} for c, f in zip(coarse, fine)]
-    corrections = [error(f, r) for f, r in zip(fine, refs)]
+    refs, corrections = richardson_reference(model, times[:EARLY], dt)
     steady, _ = solve_steady(fm.Model(fm.scene("paper", n=model.scene.n)))
     refs += [{k: steady[k] for k in FIELDS}] * (len(times) - EARLY)
     return refs, corrections, time.perf_counter() - t0

@@ -30,14 +30,26 @@ Problems, each on grid levels n and on the solver paths that make sense:
 * ``thermal-channel``: the heated channel (``channel-thermal``, beta = 0),
   relative L2 error of T against T = Pe Ec S^2 (L^4 - x^4) / (12 eta),
   S = g + p0 / H (:func:`thermal_channel_T`); coupled, and SIMPLEC up to
-  n = 50 (not in the quick run: 14 s at n = 25).
+  n = 50 (not in the quick run: 14 s at n = 25);
+* ``startup``: the start-up transient (``paper-startup``) marched to its early
+  snapshots t = 0.00105, 0.0525, 0.105 with the default step control (dt
+  doubling) and with time_tolerance 1e-1, 1e-2, 1e-3
+  (``time_tolerance_study.py``'s marches from dt = 0.001); the error is the
+  largest over vx, vy, p, J and the three snapshots of max|f - f_ref| /
+  max|f_ref| against a Richardson reference 2 x(dt/2) - x(dt) from fixed
+  steps on the same grid (``STARTUP_REFERENCE``), the wall time that of the
+  march.  The largest is at t = 0.00105: the first step has no error estimate
+  (``time_tolerance_study.py``), so the tolerance lowers it least.  Grids n <= 50 (the full run: n = 25, 50; n = 25 with
+  allow_inexact_grid, as the paper's), the quick run n = 25 without
+  time_tolerance 1e-3 (35 s; 1e-3 would add 10 s).
 
 ``--problems`` picks some of them; ``--merge`` replaces (or adds) their rows
 in an existing ``work_precision.nc`` of the same mode and keeps the others.
 
 Timing: each point is solved ``--repeat`` times (default 3) and the least wall
 time is kept; each solver path first solves its coarsest grid once untimed, so
-no cold start (first assembly, caches) is counted in its first point.
+no cold start (first assembly, caches) is counted in its first point (the
+start-up's marches follow its reference's on the same model: no warm-up).
 
 Writes ``studies/output/work_precision.nc`` (dims: problem/config x n; the
 per-case ``repeats``) and ``work_precision.png`` (``work_precision_plot.py``:
@@ -58,6 +70,8 @@ import fipymodel as fm
 from fipymodel.verification.exact import characteristic_J, micropolar_channel, poiseuille_vy
 from fipymodel.verification.manufactured import manufactured_errors
 from fipymodel.output.provenance import command_line, global_attrs, without_coordinate_fill
+from time_tolerance_study import EARLY, case as tolerance_march, error as field_error
+from time_tolerance_study import richardson_reference
 from work_precision_plot import load, plot
 
 OUT = pathlib.Path(__file__).parent / "output"
@@ -225,11 +239,63 @@ def thermal_channel_rows(ns, simplec_max, repeat=1):
             for n, e, wall in series(lambda m: thermal_channel_error(m, solver), grids, repeat)]
 
 
+#: start-up configs: name -> time_tolerance (None: the default step control)
+STARTUP = {"default": None, "tol-1e-1": 1e-1, "tol-1e-2": 1e-2, "tol-1e-3": 1e-3}
+STARTUP_QUICK = ("default", "tol-1e-1", "tol-1e-2")
+STARTUP_MAX_N = 50
+#: Richardson reference of the early snapshots: (their indices, fixed step dt).  Finer
+#: at t = 0.00105 (from rest) than time_tolerance_study.py's 2.1e-4 for all three, and
+#: coarser later, where the flow changes slowly; measured at n = 25 against the same
+#: reference from dt / 5 (t = 0.00105: dt = 1.05e-5; later: 2.1e-4) it is within 6.1e-5,
+#: 3.1e-5, 1.2e-5, against >= 1.1e-2 for the marches; 18 s (2.1e-4 for all: 78 s)
+STARTUP_REFERENCE = (((0,), 5.25e-5), ((1, 2), 1.05e-3))
+
+
+def startup_reference(model) -> list[dict]:
+    """The reference fields (``FIELDS`` of time_tolerance_study.py) at the early
+    snapshots of ``model``'s scene, each from :func:`richardson_reference` with
+    its ``STARTUP_REFERENCE`` step; prints the Richardson corrections."""
+    times = list(model.scene.snapshots)[:EARLY]
+    refs = [None] * len(times)
+    for indices, dt in STARTUP_REFERENCE:
+        states, corrections = richardson_reference(model, [times[i] for i in indices], dt)
+        for i, state, c in zip(indices, states, corrections):
+            refs[i] = state
+            print(f"startup n={model.scene.n} reference t={times[i]:g}: fixed dt {dt:g} and "
+                  f"{dt / 2:g}, Richardson correction {c:.2e}", flush=True)
+    return refs
+
+
+def startup_error(model, refs, time_tolerance):
+    """One march to the early snapshots (``time_tolerance`` None: the default step
+    control): the largest error against ``refs`` over the fields and snapshots, and
+    the march's wall time."""
+    times = list(model.scene.snapshots)[:EARLY]
+    march = tolerance_march(model, times, time_tolerance, model.scene.dt)
+    errors = [field_error(state, ref) for state, ref in zip(march["states"], refs)]
+    print(f"startup n={model.scene.n} time_tolerance={time_tolerance}: {march['steps']} steps, "
+          f"{march['wall']:.2f} s, error at t = {', '.join(f'{t:g}' for t in times)}: "
+          + ", ".join(f"{e:.3e}" for e in errors), flush=True)
+    return max(errors), march["wall"]
+
+
+def startup_rows(ns, simplec_max, repeat=1):
+    quick = len(ns) < 3                   # the quick run: its smallest grid, see the docstring
+    rows = []
+    for n in (ns[:1] if quick else [m for m in ns if m <= STARTUP_MAX_N]):
+        model = fm.Model(fm.scene("paper-startup", n=n, allow_inexact_grid=True))
+        refs = startup_reference(model)
+        for config in STARTUP_QUICK if quick else STARTUP:
+            e, wall = best_of(lambda: startup_error(model, refs, STARTUP[config]), repeat)
+            rows.append(("startup", config, n, e, wall))
+    return rows
+
+
 #: problem name -> rows (problem, config, n, error, least wall time) on grids ns
 PROBLEMS = {"poiseuille": poiseuille_rows, "characteristic": characteristic_rows,
             "manufactured": manufactured_rows, "paper": paper_rows,
             "micropolar-channel": micropolar_channel_rows,
-            "thermal-channel": thermal_channel_rows}
+            "thermal-channel": thermal_channel_rows, "startup": startup_rows}
 
 
 def save(ds: xr.Dataset, path: pathlib.Path) -> None:

@@ -8,7 +8,12 @@ and one entry in the figure legend below the panels; the number at the end of
 each line is the observed order p of the error in h (least-squares fit of
 log error against log n, error ~ h^p).  Problems without a finite error (the
 paper's max p has no Richardson limit) get no panel and are named in the
-footnote.  No fipymodel import: redrawing costs no solve.
+footnote.  The start-up transient's panel (``startup``) has one line per
+time-step control (default dt doubling, ``time_tolerance`` 1e-1, 1e-2, 1e-3)
+over the grids, a grey dotted line through each grid's points (labelled
+n = ...), and no order at the line ends: its error is the time error against
+a reference on the same grid, not a discretisation error in h
+(``NO_ORDER``).  No fipymodel import: redrawing costs no solve.
 """
 
 from __future__ import annotations
@@ -29,7 +34,11 @@ PATHS = {"coupled": ("coupled Newton", "C0", "o"),
          "simplec": ("SIMPLEC", "C1", "s"),
          "stokes-simplec": ("SIMPLEC", "C1", "s"),
          "upwind": ("coupled, upwind J", "C4", "v"),
-         "tvd": ("coupled, TVD J", "C3", "D")}
+         "tvd": ("coupled, TVD J", "C3", "D"),
+         "default": ("default dt control (doubling)", "C7", "x"),
+         "tol-1e-1": ("time_tolerance 1e-1", "C5", "<"),
+         "tol-1e-2": ("time_tolerance 1e-2", "C6", ">"),
+         "tol-1e-3": ("time_tolerance 1e-3", "C9", "d")}
 SPARE = [(f"C{k}", marker) for k, marker in zip(range(5, 10), "PX*hp")]
 
 #: problem -> panel title, in panel order (other problems follow, titled by their name)
@@ -40,7 +49,11 @@ TITLES = {"poiseuille": "Poiseuille channel, L2 of vy",
           "paper-max_p": "paper scene, max p (vs Richardson)",
           "micropolar-channel-vy": "micropolar channel, L2 of vy",
           "micropolar-channel-omega": "micropolar channel, L2 of omega",
-          "thermal-channel": "heated channel, L2 of T"}
+          "thermal-channel": "heated channel, L2 of T",
+          "startup": "start-up transient, max over t <= 0.105"}
+
+#: problems whose error is no discretisation error in h: no fitted order drawn
+NO_ORDER = {"startup"}
 
 
 def split_case(case: str) -> tuple[str, str]:
@@ -81,6 +94,22 @@ def timing(ds: xr.Dataset, cases) -> str:
     return ", ".join(others + [how(common) + (" for the others" if others else "")])
 
 
+def grid_lines(ax, ds: xr.Dataset, cases) -> None:
+    """A grey dotted line through the points of ``cases`` on each grid, in order of
+    wall time, labelled n = ... at its slowest point (no legend entry)."""
+    for n in ds["n"].values:
+        wall = ds["wall_time"].sel(case=cases, n=n).values
+        err = ds["error"].sel(case=cases, n=n).values
+        ok = np.isfinite(err) & np.isfinite(wall)
+        if ok.sum() < 2:
+            continue
+        order = np.argsort(wall[ok])
+        ax.loglog(wall[ok][order], err[ok][order], ":", color="0.5", lw=1, zorder=1,
+                  label="_grid")
+        ax.annotate(f"n = {int(n)}", (wall[ok][order][-1], err[ok][order][-1]), xytext=(0, -12),
+                    textcoords="offset points", color="0.4", fontsize=8, ha="right")
+
+
 def figure(ds: xr.Dataset, ncols: int = 4):
     """The work-precision figure of ``ds`` (``error`` and ``wall_time`` on
     (case, n)): one axes per problem with a finite error."""
@@ -93,7 +122,7 @@ def figure(ds: xr.Dataset, ncols: int = 4):
     styles = path_styles(split_case(c)[1] for c in cases)
     ncols = max(1, min(ncols, len(problems)))
     nrows = max(1, math.ceil(len(problems) / ncols))
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.5 * nrows + 0.9),
+    fig, axes = plt.subplots(nrows, ncols, figsize=(max(4.2 * ncols, 8.4), 3.5 * nrows + 0.9),
                              layout="constrained", squeeze=False)
     for ax in axes.flat[len(problems):]:
         ax.remove()
@@ -104,11 +133,13 @@ def figure(ds: xr.Dataset, ncols: int = 4):
             err, wall = ds["error"].sel(case=case).values, ds["wall_time"].sel(case=case).values
             ok = np.isfinite(err) & np.isfinite(wall)
             ax.loglog(wall[ok], err[ok], marker=marker, color=colour, label=label)
-            order = observed_order(n, err)
+            order = math.nan if problem in NO_ORDER else observed_order(n, err)
             if np.isfinite(order):
                 ax.annotate(f"{order:.1f}", (wall[ok][-1], err[ok][-1]), xytext=(5, 2),
                             textcoords="offset points", color=colour, fontsize=9,
                             fontweight="bold")
+        if problem in NO_ORDER:
+            grid_lines(ax, ds, [c for c in cases if split_case(c)[0] == problem])
         ax.margins(x=0.15, y=0.1)
         ax.set_title(TITLES.get(problem, problem), fontsize=10)
         ax.set(xlabel="wall time [s]", ylabel="relative error")
@@ -121,9 +152,11 @@ def figure(ds: xr.Dataset, ncols: int = 4):
     handles = dict(sorted(handles.items(), key=lambda item: (
         order.index(item[0]) if item[0] in order else len(order), item[0])))
     fig.legend(list(handles.values()), list(handles.keys()), loc="outside lower center",
-               ncols=len(handles), frameon=False)
+               ncols=min(len(handles), 6), frameon=False)
     note = (f"grids n = {', '.join(str(int(m)) for m in n)}; wall time: {timing(ds, cases)}\n"
             "number at each line end: observed order p (error ~ h^p, fitted over the grids)")
+    if set(problems) & NO_ORDER:
+        note += f" (none on {', '.join(sorted(set(problems) & NO_ORDER))}: a time error)"
     if empty:
         note += f"; no finite error, not drawn: {', '.join(empty)}"
     fig.suptitle(f"error against run time\n{note}", fontsize=9)

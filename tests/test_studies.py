@@ -81,6 +81,41 @@ def test_work_precision_quick(tmp_path, monkeypatch):
     assert abs(simplec - coupled) < 1e-4 * coupled
 
 
+@pytest.mark.slow      # 35 s: the Richardson reference (18 s) and three marches at n = 25
+def test_work_precision_startup_quick(tmp_path, monkeypatch):
+    """The start-up transient's rows (paper-startup n = 25, early snapshots t <= 0.105,
+    against a fixed-step Richardson reference; measured: default 9 steps, error 0.530;
+    time_tolerance 1e-1 23 steps, 0.195; 1e-2 60 steps, 0.168).  The largest error is
+    the one at t = 0.00105; at t = 0.105 it falls 0.0816 -> 0.0324 per decade of
+    tolerance (2.5x; BDF1 with a local-error control: error ~ tol^(1/2), 3.2x)."""
+    text = run("work_precision.py", "--quick", "--out-dir", str(tmp_path), "--repeat", "1",
+               "--problems", "startup")
+    assert_cf_clean(tmp_path / "work_precision.nc")
+    assert (tmp_path / "work_precision.png").stat().st_size > 0
+    monkeypatch.syspath_prepend(str(STUDIES))
+    from work_precision_plot import load
+    ds = load(tmp_path / "work_precision.nc")
+    assert list(ds["case"].values) == ["startup/default", "startup/tol-1e-1", "startup/tol-1e-2"]
+    assert list(ds["n"].values) == [25]
+    err = ds["error"].sel(n=25).values
+    wall = ds["wall_time"].sel(n=25).values
+    # a tighter tolerance, a smaller error; the default beats the initial state (zero
+    # velocity: error 1) and is 2.7x the 1e-1 march's
+    assert err[0] > err[1] > err[2] > 0 and err[0] < 1 and err[0] > 2 * err[1]
+    assert np.all(np.isfinite(wall)) and np.all(wall > 0)
+    assert wall[2] > wall[0]                   # 60 steps against 9 (measured 3.7 s, 1.0 s)
+    # per snapshot (printed): the reference's Richardson correction (an estimate of the
+    # error of its dt/2 march) is below half of every march's error at that snapshot
+    marches = [[float(e) for e in line.split(": ")[-1].split(", ")]
+               for line in text.splitlines() if line.startswith("startup n=25 time_tolerance=")]
+    corrections = [float(line.split()[-1]) for line in text.splitlines()
+                   if line.startswith("startup n=25 reference ")]
+    assert len(marches) == 3 and len(corrections) == 3
+    assert all(c < 0.5 * min(m[k] for m in marches) for k, c in enumerate(corrections))
+    assert max(marches[1]) == pytest.approx(err[1], rel=1e-3)
+    assert marches[1][2] > 2 * marches[2][2]        # t = 0.105, 1e-1 -> 1e-2 (measured 2.5x)
+
+
 def test_work_precision_figure_has_a_panel_per_problem_and_a_colour_per_path(monkeypatch):
     """A synthetic study (no solve): problems a, b, d drawn, c (no finite error) not; each
     solver path keeps its colour and marker on every panel, one legend entry each, and

@@ -1,8 +1,14 @@
 import os
 
-import matplotlib
-import numpy as np
-import pytest
+# one BLAS thread per test process (set before numpy loads OpenBLAS): the default
+# run has a process per core (pytest -n auto), and two BLAS threads in each made a
+# vector norm of GMRES 33 times slower (765 against 23 us for 109,000 entries)
+for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
+import matplotlib  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")

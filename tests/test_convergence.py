@@ -108,3 +108,24 @@ def test_non_finite_trial_step_is_rejected_halved_and_counted(monkeypatch):
     ds = fm.solve(fm.scene("paper", n=20))
     assert ds.attrs["converged"] == 1 and ds.attrs["nonfinite_trial_steps"] == 1
     assert ds.attrs["damped_steps"] == 1
+
+
+def test_a_newton_solve_that_makes_no_progress_is_stopped_as_stalled():
+    """stall_window = 30: a worst residual that has not fallen to half its best before
+    the last 30 iterations stops the solve as diverged-stalled, at the first iteration
+    where that holds (30: iterations 1-30 against iteration 0's 1.0; the compressible
+    channel of test_compressible's lubrication test wandered at 1.0 for 200 Newton
+    iterations from rest, and is now retried from a pseudo-transient start); a slow but
+    steady fall (0.97 per iteration: 0.40 in 30) does not stop."""
+    m = make_monitor(stall_window=30)
+    m.check(0, {"momentum": 1.0})
+    m.check(1, {"momentum": 0.6})
+    with pytest.raises(SolverDivergedError, match="not fallen below 5.00e-01") as err:
+        for it in range(2, 40):
+            m.check(it, {"momentum": 0.7 - 1e-3 * it})
+    assert err.value.reason == "diverged-stalled" and err.value.iteration == 30
+    slow = make_monitor(stall_window=30)
+    for it in range(200):
+        assert not slow.check(it, {"momentum": 0.97 ** it})
+    assert not make_monitor().check(0, {"momentum": 1.0})       # off by default
+

@@ -10,6 +10,10 @@ Every solve ends with a reason (in the spirit of PETSc's
                            that double precision cannot reach
 ``diverged-nan``           a residual or a law became NaN/inf
 ``diverged-growth``        the worst residual grew by ``growth_limit``
+``diverged-stalled``       a Newton solve's worst residual has not fallen to half
+                           its best for ``stall_window`` iterations (stuck far from
+                           any solution: a cold start is retried from a
+                           pseudo-transient start)
 ``diverged-linear-solve``  a singular or non-finite linear system
 ``diverged-law``           a user production law returned NaN/inf for finite J, p
 ``diverged-bounds``        the residuals fell below the tolerances only for a J
@@ -141,6 +145,9 @@ class Monitor:
     stagnation_level: float = STAGNATION_LEVEL
     #: Newton gains orders of magnitude per iteration; SIMPLE needs tens of sweeps
     stagnation_window: int = 5
+    #: iterations without the worst residual falling to half its best before them
+    #: that stop the solve as ``diverged-stalled`` (None: never; Newton's solves)
+    stall_window: int | None = None
     progress: object = None
     history: list = field(default_factory=list)
     reason: str = "running"
@@ -181,7 +188,24 @@ class Monitor:
             self.reason = "converged"
         else:
             self._check_stagnation(iteration, residuals)
+            self._check_stall(iteration, residuals)
         return converged
+
+    def _check_stall(self, iteration: int, residuals: dict):
+        k = self.stall_window
+        if k is None or len(self.history) <= k:
+            return
+        worst = [max(h.values(), default=0.0) for h in self.history]
+        before, recent = min(worst[:-k]), min(worst[-k:])
+        if before > 0 and recent > 0.5 * before:
+            self.reason = "diverged-stalled"
+            raise SolverDivergedError(
+                self.reason, iteration, residuals,
+                "the iteration is stuck far from a solution: a pseudo-transient start "
+                "(continuation = true, the default, retries a cold start so), or check "
+                "the scene",
+                f"the worst residual has not fallen below {0.5 * before:.2e}, half its best "
+                f"before, in {k} iterations (best since: {recent:.2e})")
 
     def _check_stagnation(self, iteration: int, residuals: dict):
         k = self.stagnation_window

@@ -40,6 +40,12 @@ MAX_HALVINGS = 3
 #: projected J before the solve stops with ``diverged-bounds`` (one more
 #: Newton step from a projected iterate near the solution lands inside)
 BOUNDS_PATIENCE = 3
+#: Newton iterations without the worst residual falling to half its best before
+#: them that stop a solve as ``diverged-stalled``: a converging Newton gains at
+#: least 1/20 per iteration (the paper scene's linear rate); the compressible
+#: channel with K = 0.5 from a cold start wandered at residual 1.0 for 200
+#: iterations, and the wrong-sign grinding law ends in diverged-nan at 23
+STALL_WINDOW = 30
 
 
 def segregated_update(model, state: State, ctx: StepContext, solver: DirectSolver) -> None:
@@ -193,7 +199,8 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
                             "(transient run), solver='simplec' (relax_velocity=0.8), a "
                             "stiffer medium (larger K, smaller delta), face_density='upwind', "
                             "or check the density law"),
-                      progress=progress, history=report.history)
+                      progress=progress, history=report.history,
+                      stall_window=STALL_WINDOW)
     search = _LineSearch(model, coupled, report)
     t_start = time.perf_counter()
     system = _first_system(search, state)

@@ -1,8 +1,10 @@
 import os
 
-# one BLAS thread per test process (set before numpy loads OpenBLAS): the default
-# run has a process per core (pytest -n auto), and two BLAS threads in each made a
-# vector norm of GMRES 33 times slower (765 against 23 us for 109,000 entries)
+# one BLAS thread per test process (set before numpy loads OpenBLAS): the round-off
+# of a threaded reduction depends on the thread count, so with it the outcomes
+# would depend on the machine's cores (a compressible channel's cold Newton start
+# ended in diverged-nan with two threads and wandered to max-iterations with one);
+# the default run has a process per core anyway (pytest -n auto)
 for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_name, "1")
 

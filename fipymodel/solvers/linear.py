@@ -46,8 +46,8 @@ from fipymodel.parameter_tables.solvers import LINEAR_SOLVER
 from fipymodel.solvers.krylov import gmres
 from fipymodel.solvers.report import LinearWork
 
-__all__ = ["BalanceGaussSeidel", "DirectSolver", "LINEAR_SOLVER", "LinearSolveError", "available_backends",
-           "block_gauss_seidel_gmres", "budgeted_gmres"]
+__all__ = ["BalanceGaussSeidel", "DirectSolver", "LINEAR_SOLVER", "LinearSolveError",
+           "available_backends", "block_gauss_seidel_gmres", "budgeted_gmres"]
 
 
 
@@ -314,10 +314,10 @@ class BalanceGaussSeidel:
     returns ``y`` with ``A_ff y_f = r_f - sum_{g<f} A_fg y_g`` for each balance
     ``f`` in order: exact when ``A`` is block lower triangular; the blocks above
     the diagonal (the J rows' reach to T through the viscosity in the
-    Rhie-Chow flux, the spin's coupling back) are left to GMRES.  One LU of each
-    balance alone has a third of the fill of the whole block's (paper-thermal
-    n = 200: 10 M against 24 M entries, 0.8 s against 3 s) and GMRES takes the
-    same iterations.  ``ordering``: a fill-reducing order of one balance's cells
+    Rhie-Chow flux, the spin's coupling back) are left to GMRES.  The LUs of the
+    balances alone hold a third of the whole block's entries (paper-thermal
+    n = 200: 8.5 M against 24 M in L + U, 0.8 s against 3 s a factorisation) and
+    GMRES takes the same iterations.  ``ordering``: a fill-reducing order of one balance's cells
     (``geometry/ordering.py``; SuperLU's NATURAL order on it), for the blocks of
     its size, else COLAMD.  ``None`` sizes: one block, the whole ``A``.  Raises
     :class:`LinearSolveError` when a balance's LU fails.

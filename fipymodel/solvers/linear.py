@@ -63,8 +63,12 @@ REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN = 2.0, 1.5, 10
 #: order (``BalanceGaussSeidel``): upwind transport rows are diagonally dominant
 BALANCE_PIVOT = 0.01
 
-#: unknowns above which a factorisation is large (its freed memory goes back to the OS)
-LARGE_SYSTEM = 60_000
+#: unknowns above which a factorisation is large: its freed memory goes back to the OS
+#: (``fix_mmap_threshold``).  The flow block of 100,000 cells, where the direct path
+#: needs the compact Jacobian (``geometry/memory.py``): below it the fixed threshold
+#: costs time and saves little memory (paper-startup n = 200, 109,020 unknowns:
+#: 127 s with it against 87 s without, peak 0.80 against 0.83 GB on the steady solve)
+LARGE_SYSTEM = 300_000
 
 #: _QUIET_KRYLOV: GMRES on the matrix of a far-off Newton iterate may overflow;
 #: its answer is checked (finite, residual reached) and a failed
@@ -96,7 +100,10 @@ def fix_mmap_threshold() -> bool:
     later large numpy arrays come from the heap, whose fragments stay
     resident: measured on the paper scene at n = 400 as 0.4 GB of a 4.4 GB
     peak.  Fixing the threshold at 128 KiB (``mallopt(M_MMAP_THRESHOLD)``)
-    removes that; called once, before the first large factorisation.
+    removes that; called once, before the first factorisation above
+    ``LARGE_SYSTEM`` unknowns.  Its price: every array above 128 KiB is mapped
+    afresh and its pages faulted in, so a Newton correction's sparse assembly
+    took twice as long (paper-startup n = 200: 0.27 s against 0.13 s).
     """
     try:
         return bool(ctypes.CDLL("libc.so.6").mallopt(-3, 128 * 1024))

@@ -172,14 +172,18 @@ def test_wrong_sign_user_law_is_reported_not_clipped():
     the slow cells by the walls production outruns transport) and the solve stops
     (measured: at iteration 23, every trial step giving J in [-3.5e3, 5.5e3]; a coupled
     Newton path whose every GMRES converges wanders that long before its trials
-    overflow, where a Picard J step, taken after a failed GMRES, overflowed at 3)."""
+    overflow, where a Picard J step, taken after a failed GMRES, overflowed at 3).
+    Where it overflows depends on round-off: 23 and 30 with one BLAS thread (the J
+    block's LU in nested-dissection order and along the flow), 27 and 30 with two;
+    the bound, a quarter of the 200 iterations allowed, holds a stop by name from a
+    wandering to the limit."""
     ds = fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(0.3)))
     assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_last_iteration"] == 0
     assert ds.attrs["max_J"] > ds.attrs["J0"]
     assert ds.attrs["fraction_J_outside"] == fraction_outside(ds) > 0.9
     with pytest.raises(fm.SolverDivergedError) as err:
         fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(1.575), continuation=False))
-    assert err.value.reason == "diverged-nan" and err.value.iteration < 30
+    assert err.value.reason == "diverged-nan" and err.value.iteration < 50
     assert "outside [1, J0=20]" in str(err.value)
 
 

@@ -45,6 +45,7 @@ from fipymodel.parameter import ParameterError
 from fipymodel.parameter_tables.solvers import LINEAR_SOLVER
 from fipymodel.solvers.krylov import gmres
 from fipymodel.solvers.report import LinearWork
+from fipymodel.solvers.transport_order import transport_order
 
 __all__ = ["BalanceGaussSeidel", "DirectSolver", "LINEAR_SOLVER", "LinearSolveError",
            "available_backends", "block_gauss_seidel_gmres", "budgeted_gmres"]
@@ -324,9 +325,11 @@ class BalanceGaussSeidel:
     Rhie-Chow flux, the spin's coupling back) are left to GMRES.  The LUs of the
     balances alone hold a third of the whole block's entries (paper-thermal
     n = 200: 8.5 M against 24 M in L + U, 0.8 s against 3 s a factorisation) and
-    GMRES takes the same iterations.  ``ordering``: a fill-reducing order of one balance's cells
-    (``geometry/ordering.py``; SuperLU's NATURAL order on it), for the blocks of
-    its size, else COLAMD.  ``None`` sizes: one block, the whole ``A``.  Raises
+    GMRES takes the same iterations.  Each block is ordered along the flow where its
+    cells depend on those upwind only (``transport_order``: the J balance, whose LU
+    then has no fill); else by ``ordering``, a fill-reducing order of one balance's
+    cells (``geometry/ordering.py``), for the blocks of its size; else COLAMD
+    (SuperLU's NATURAL order on a given one).  ``None`` sizes: one block, the whole ``A``.  Raises
     :class:`LinearSolveError` when a balance's LU fails.
     """
 
@@ -339,9 +342,12 @@ class BalanceGaussSeidel:
         self.factors, self.lower = [], []
         for f, size in enumerate(sizes):
             rows = slice(self.bounds[f], self.bounds[f + 1])
-            ordered = ordering is not None and len(ordering) == size
-            self.factors.append(_SuperLU(A[rows, rows], "COLAMD", BALANCE_PIVOT if ordered
-                                         else 1.0, ordering if ordered else None))
+            block = A[rows, rows]
+            order = transport_order(block)
+            if order is None and ordering is not None and len(ordering) == size:
+                order = ordering
+            self.factors.append(_SuperLU(block, "COLAMD", 1.0 if order is None
+                                         else BALANCE_PIVOT, order))
             self.lower.append(A[rows, :self.bounds[f]] if f else None)
 
     def solve(self, r: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from fipymodel.solvers.linear_strategy import (DirectStrategy, IterativeStrategy
                                                make_strategy)
 from fipymodel.solvers.newton_system import NewtonSystem, assemble, forcing_term
 from fipymodel.solvers.report import SolveReport
+from fipymodel.solvers.transport_order import transport_order
 
 __all__ = ["apply_correction", "solve_newton"]
 
@@ -44,14 +45,17 @@ BOUNDS_PATIENCE = 3
 #: them that stop a solve as ``diverged-stalled``: a converging Newton gains at
 #: least 1/20 per iteration (the paper scene's linear rate); the compressible
 #: channel with K = 0.5 from a cold start wandered at residual 1.0 for 200
-#: iterations, and the wrong-sign grinding law ends in diverged-nan at 23
+#: iterations, and the wrong-sign grinding law ends in diverged-nan at 23 to 30
+#: (by round-off: tests/test_grinding.py)
 STALL_WINDOW = 30
 
 
 def segregated_update(model, state: State, ctx: StepContext, solver: DirectSolver) -> None:
-    """Each balance after the flow solved for its unknowns, the others held fixed."""
+    """Each balance after the flow solved for its unknowns, the others held fixed
+    (a transport block's LU in its order along the flow, ``transport_order``)."""
     for balance in model.transported:
         for name, (A, b) in balance.segregated_system(state, ctx).items():
+            solver.ordering = transport_order(A)        # None: the solver's own order
             state[name] = solver.solve(b, A)
 
 
@@ -100,7 +104,8 @@ def within_bounds(model, state: State, correction: dict) -> tuple[dict, bool]:
 
 
 def transport_solver() -> DirectSolver:
-    """The direct solver of the transport matrices (COLAMD, full pivoting)."""
+    """The direct solver of the transport matrices (COLAMD or the order along the flow,
+    full pivoting)."""
     return DirectSolver(permc_spec="COLAMD", diag_pivot_thresh=1.0)
 
 

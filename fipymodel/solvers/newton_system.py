@@ -145,17 +145,22 @@ class NewtonSystem:
                     blocks[(row, col)] = _add(blocks.get((row, col)), block)
         stand_in = flow_rows.preconditioner_flux or {}
         direct = dict(blocks)                 # the blocks without the flux chain
-        changed = {}                          # the preconditioner's blocks that differ
-        for part in rows:
-            for (row, col), block in part.blocks.items():
-                if col == FLUX:
-                    for name, dF in flow_rows.flux_jacobian.items():
-                        blocks[(row, name)] = _add(blocks.get((row, name)), block @ dF)
-                        if name in stand_in:
-                            changed[(row, name)] = _add(changed.get((row, name), direct.get((row, name))),
-                                                        block @ stand_in[name])
-        preconditioner = {**blocks, **changed} if stand_in else None
-        return flow_cols, other_cols, sizes, blocks, rhs, preconditioner
+        chained = [(row, block) for part in rows for (row, col), block in part.blocks.items()
+                   if col == FLUX]
+        for row, block in chained:
+            for name, dF in flow_rows.flux_jacobian.items():
+                blocks[(row, name)] = _add(blocks.get((row, name)), block @ dF)
+
+        def preconditioner():
+            """The flow rows' blocks with the stand-in flux Jacobian (made on demand:
+            only a factorisation needs them)."""
+            changed = {}
+            for row, block in ((r, b) for r, b in chained if r in flow_cols):
+                for name, dF in stand_in.items():
+                    changed[(row, name)] = _add(changed.get((row, name), direct.get((row, name))),
+                                                block @ dF)
+            return {**blocks, **changed}
+        return flow_cols, other_cols, sizes, blocks, rhs, preconditioner if stand_in else None
 
     def matrix(self) -> sp.csr_matrix:
         """The whole Jacobian (flow and other balances' unknowns, in the system's order)."""
@@ -184,7 +189,8 @@ class NewtonSystem:
         None without one)."""
         flow_cols, _, sizes, blocks, _, stand_in = self._assemble()
         return (_block_matrix(flow_cols, flow_cols, blocks, sizes),
-                None if stand_in is None else _block_matrix(flow_cols, flow_cols, stand_in, sizes))
+                None if stand_in is None else _block_matrix(flow_cols, flow_cols, stand_in(),
+                                                            sizes))
 
     def block_system(self) -> tuple[BlockSystem, list, list, dict]:
         """The assembled :class:`BlockSystem` and the names and sizes of its unknowns
@@ -201,7 +207,7 @@ class NewtonSystem:
         system = BlockSystem(
             K=K, rhs_flow=np.concatenate([rhs[c] for c in flow_cols]), coupling=coupling,
             compact_matrix=None if stand_in is None else (
-                lambda: _block_matrix(flow_cols, flow_cols, stand_in, sizes)),
+                lambda: _block_matrix(flow_cols, flow_cols, stand_in(), sizes)),
             cells_ij=flow.cell_coordinates(), extra=K.shape[0] - 3 * self.model.disc.nc,
             reach=flow.jacobian_reach,
             limited=any(u.bounded or np.isfinite(u.expected).any() for u in self.model.unknowns),

@@ -295,7 +295,7 @@ class FlowBalance(Balance):
         disc, ops = self.disc, self.disc.ops
         u, w = state["vx"], state["vy"]
         deta = sp.diags(self.viscosity.derivative(name, **self.law_arguments(state)))
-        interp = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
+        interp = ops.cell_to_face
         stress = [disc.v_normal_grad[0](u), disc.v_normal_grad[1](w)]
         if self.transpose_term:
             fg = disc.face_gradients()

@@ -145,7 +145,7 @@ class FlowDiscretization:
         self.v_normal_grad = [ops.velocity_normal_gradient(self.wall_velocity[k])
                               for k in (0, 1)]
         # n . avg(grad p) on faces (averaged inside, adjacent cell on open faces).
-        T = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
+        T = ops.cell_to_face
         n = ops.normals
         navg = Affine((sp.diags(n[0]) @ T @ self.grad_p[0].M
                        + sp.diags(n[1]) @ T @ self.grad_p[1].M).tocsr(),
@@ -245,8 +245,7 @@ class FlowDiscretization:
             inv_S = sp.diags(1.0 / ops.volumes) @ ops.S
             div = ((inv_S @ self.flux_vx.M).tocsr(), (inv_S @ self.flux_vy.M).tocsr(),
                    inv_S @ (self.flux_vx.c + self.flux_vy.c))
-            face = Affine((ops.average + sp.diags((~ops.interior).astype(float))
-                           @ ops.first).tocsr(), np.zeros(ops.nf))
+            face = Affine(ops.cell_to_face, np.zeros(ops.nf))
             V = sp.diags(ops.volumes)
             grad = tuple((V @ ops.cell_gradient(face, k).M).tocsr() for k in (0, 1))
             self._divergence = (div, grad)
@@ -318,7 +317,7 @@ class FlowDiscretization:
         ops = self.ops
         diffusive = (ops.interior | ops.wall).astype(float)
         da_deta_face = abs(ops.S) @ sp.diags(diffusive * ops.areas / ops.dist)
-        interp = ops.average + sp.diags((~ops.interior).astype(float)) @ ops.first
+        interp = ops.cell_to_face
         W = sp.diags(self.not_wall) @ interp
         rc = ops.areas * self.rc_pressure(state["p"])
         return (sp.diags(rc) @ W @ sp.diags(-ops.volumes / a_p ** 2)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.sparse as sp
 import fipy
 
 from fipymodel.balances.base import State, Unknown
@@ -76,8 +75,7 @@ class TransportBalance(ScalarTransportBalance):
             if any(f not in COORDINATES for f in law.arguments):
                 self.gamma_law = law
                 self.face_xy = {"x": faces[0], "y": faces[1]}
-                self.to_faces = (disc.ops.average + sp.diags(1.0 * ~disc.ops.interior)
-                                 @ disc.ops.first).tocsr()
+                self.to_faces = disc.ops.cell_to_face
             else:
                 self.gamma = place(d.diffusivity, "diffusivity", faces)
                 if np.any(self.gamma < 0):

@@ -103,6 +103,9 @@ class FaceOperators:
         self.average = self._face_matrix(0.5 * self.interior, 0.5 * self.interior)
         self.first = sp.csr_matrix((np.ones(self.nf), (f, self.id0)),
                                    shape=(self.nf, self.nc))
+        #: face values of a cell field (faces x cells): the average inside, the cell's
+        #: own value on the boundary (``interpolate_cell_field`` as a matrix)
+        self.cell_to_face = (self.average + self._mask(~self.interior) @ self.first).tocsr()
         self.difference = self._face_matrix(-1.0 / self.dist * self.interior,
                                             1.0 / self.dist * self.interior)
         #: (1/V) sum_f n_k A_f per cell: 1/r along the radius of a cylindrical mesh, 0 plane
@@ -198,7 +201,7 @@ class FaceOperators:
         n = self.normals[axis]
         along = n * n
         g = self.cell_gradient(face_value, axis)
-        T = self.average + self._mask(~self.interior) @ self.first
+        T = self.cell_to_face
         tang = sp.diags(1.0 - along)
         M = sp.diags(n) @ normal_gradient.M + tang @ T @ g.M
         c = n * normal_gradient.c + tang @ (T @ g.c)

@@ -175,8 +175,8 @@ def test_wrong_sign_user_law_is_reported_not_clipped():
     overflow, where a Picard J step, taken after a failed GMRES, overflowed at 3).
     Where it overflows depends on round-off: 23 and 30 with one BLAS thread (the J
     block's LU in nested-dissection order and along the flow), 27 and 30 with two;
-    the bound, a quarter of the 200 iterations allowed, holds a stop by name from a
-    wandering to the limit."""
+    the bound, a quarter of the 200 iterations allowed, tells a stop by name from a
+    wander to the iteration limit."""
     ds = fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(0.3)))
     assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_last_iteration"] == 0
     assert ds.attrs["max_J"] > ds.attrs["J0"]

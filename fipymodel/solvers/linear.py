@@ -60,8 +60,9 @@ __all__ = ["BalanceGaussSeidel", "DirectSolver", "LINEAR_SOLVER", "LinearSolveEr
 #: budget (41 iterations, 2.9 s, then a factorisation all the same)
 REFRESH_FACTOR, REFRESH_FLOOR, REFRESH_MIN = 2.0, 1.5, 10
 
-#: SuperLU's diagonal pivot threshold for a balance's block in a nested-dissection
-#: order (``BalanceGaussSeidel``): upwind transport rows are diagonally dominant
+#: SuperLU's diagonal pivot threshold for a balance's block in a given order (nested
+#: dissection, or along the flow: ``BalanceGaussSeidel``): upwind transport rows are
+#: diagonally dominant
 BALANCE_PIVOT = 0.01
 
 #: unknowns above which a factorisation is large: its freed memory goes back to the OS
@@ -329,8 +330,8 @@ class BalanceGaussSeidel:
     cells depend on those upwind only (``transport_order``: the J balance, whose LU
     then has no fill); else by ``ordering``, a fill-reducing order of one balance's
     cells (``geometry/ordering.py``), for the blocks of its size; else COLAMD
-    (SuperLU's NATURAL order on a given one).  ``None`` sizes: one block, the whole ``A``.  Raises
-    :class:`LinearSolveError` when a balance's LU fails.
+    (SuperLU's NATURAL order on a given one).  ``None`` sizes: one block, the whole
+    ``A``.  Raises :class:`LinearSolveError` when a balance's LU fails.
     """
 
     def __init__(self, A, sizes=None, ordering: np.ndarray | None = None):

@@ -9,7 +9,7 @@ import scipy.sparse.linalg as spla
 
 import fipymodel as fm
 from fipymodel.balances.base import StepContext
-from fipymodel.solvers.linear import BalanceGaussSeidel, DirectSolver
+from fipymodel.solvers.linear import BalanceGaussSeidel, DirectSolver, face_neighbour_part
 from fipymodel.solvers.linear_strategy import DirectStrategy
 from fipymodel.solvers.newton_system import assemble
 from fipymodel.solvers.report import Timings
@@ -86,3 +86,38 @@ def test_the_preconditioned_correction_solves_the_whole_system():
     assert np.linalg.norm(A @ c - b) <= 1e-10 * np.linalg.norm(b)
     for name in cols:
         assert np.abs(correction[name] - exact[name]).max() <= 1e-7 * np.abs(exact[name]).max()
+
+
+def test_the_balance_lus_hold_the_face_neighbours_only():
+    """paper-thermal n = 20 at its answer: the T rows reach two cells on (13 cells
+    instead of 5: the face fluxes' viscosity), the J rows do not.  With the cells'
+    coordinates each block is factorised without the couplings between cells that share
+    no face: the T block's LU holds 9,536 entries instead of 32,778 (measured), the J
+    block's is unchanged, and what the T rows then leave out is exactly the dropped
+    couplings' product, (T - T_near) y_T; those couplings are below 1e-5 of their row's
+    diagonal (measured 3.5e-6), so one solve leaves the T rows a residual 3e-6 of r."""
+    model = fm.Model(fm.scene("paper-thermal", n=20))
+    state, _ = fm.solve_steady(model)
+    bs, *_ = assemble(model, state.copy(), StepContext()).block_system()
+    _, _, A, _ = bs.coupling
+    A = sp.csr_matrix(A)
+    m, ij = bs.other_sizes[0], bs.cells_ij
+    T = A[m:, m:]
+    near = face_neighbour_part(T, ij)
+    coo = T.tocoo()
+    beside = np.abs(ij[coo.row] - ij[coo.col]).sum(axis=1) <= 1
+    assert near.nnz == beside.sum() < coo.nnz / 2                 # the T rows do reach on
+    assert np.array_equal(near.toarray(), np.where(
+        np.abs(ij[:, None] - ij[None, :]).sum(axis=2) <= 1, T.toarray(), 0.0))
+    far = ~beside
+    assert np.all(np.abs(coo.data[far]) <= 1e-5 * np.abs(T.diagonal()[coo.row[far]]))
+    order = DirectStrategy()._balance_order(bs)
+    whole = BalanceGaussSeidel(A, bs.other_sizes, order)
+    compact = BalanceGaussSeidel(A, bs.other_sizes, order, ij)
+    entries = [[lu.lu.L.nnz + lu.lu.U.nnz for lu in g.factors] for g in (whole, compact)]
+    assert entries[1][0] == entries[0][0] and entries[1][1] < entries[0][1] / 2
+    r = np.random.default_rng(4).standard_normal(A.shape[0])
+    y = compact.solve(r)
+    left_out = (T - near) @ y[m:]
+    assert np.abs(left_out).max() > 1e-9 * np.abs(r).max()      # the test can fail
+    assert np.abs((A @ y - r)[m:] - left_out).max() <= 1e-12 * np.abs(r).max()

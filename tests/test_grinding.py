@@ -168,23 +168,28 @@ def wrong_sign(alpha):
 def test_wrong_sign_user_law_is_reported_not_clipped():
     """A user law is not projected (nothing is known of its J): with a weak wrong-sign law
     a steady state exists with J > J0 everywhere (measured at n = 20: max J = 95) and is
-    reported; at the paper's alpha the discrete J equation has no positive solution (in
-    the slow cells by the walls production outruns transport) and the solve stops
-    (measured: at iteration 23, every trial step giving J in [-3.5e3, 5.5e3]; a coupled
-    Newton path whose every GMRES converges wanders that long before its trials
-    overflow, where a Picard J step, taken after a failed GMRES, overflowed at 3).
-    Where it overflows depends on round-off: 23 and 30 with one BLAS thread (the J
-    block's LU in nested-dissection order and along the flow), 27 and 30 with two;
-    the bound, a quarter of the 200 iterations allowed, tells a stop by name from a
-    wander to the iteration limit."""
+    reported.  At alpha = 10 (the paper's 1.575) every trial step of the second
+    correction overflows (measured: J of the last trial in [-5.3e5, 6.0e5]; at 3, 5 and
+    20 at the second too, at 3.15 at the fifth) and the solve stops as diverged-nan,
+    naming J's range.  At the paper's alpha the discrete J equation has no
+    positive solution either (in the slow cells by the walls production outruns
+    transport), but a coupled Newton path whose every GMRES converges wanders about 30
+    iterations first, and which stop comes first depends on round-off: diverged-nan at
+    23, 27 or 30 and diverged-stalled (30 iterations without halving the best residual)
+    at 31, measured with one and two BLAS threads and the balance blocks' LUs in three
+    orders.  Either is a stop by name; the bound, a quarter of the 200 iterations
+    allowed, tells it from a wander to the iteration limit."""
     ds = fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(0.3)))
     assert ds.attrs["converged"] == 1 and ds.attrs["projected_cells_last_iteration"] == 0
     assert ds.attrs["max_J"] > ds.attrs["J0"]
     assert ds.attrs["fraction_J_outside"] == fraction_outside(ds) > 0.9
     with pytest.raises(fm.SolverDivergedError) as err:
-        fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(1.575), continuation=False))
-    assert err.value.reason == "diverged-nan" and err.value.iteration < 50
+        fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(10.0), continuation=False))
+    assert err.value.reason == "diverged-nan" and err.value.iteration < 10
     assert "outside [1, J0=20]" in str(err.value)
+    with pytest.raises(fm.SolverDivergedError) as err:
+        fm.solve(fm.scene("paper", n=20, grinding=wrong_sign(1.575), continuation=False))
+    assert err.value.reason in ("diverged-nan", "diverged-stalled") and err.value.iteration < 50
 
 
 def test_converged_state_needs_no_projection_and_its_residuals_are_its_own():

@@ -105,3 +105,40 @@ def test_a_coarse_level_that_fails_is_skipped_and_recorded(monkeypatch):
     assert "coarse_levels" not in ds.attrs
     reference = fm.solve(fm.scene("funnel-newtonian", n=50, grid_sequencing=False))
     assert np.abs(ds["vy"] - reference["vy"]).max() <= 1e-8 * np.abs(reference["vy"]).max()
+
+
+def test_projected_cells_do_not_veto_a_coarse_level():
+    """A coarse level's answer is a first guess, which the finer grid's solve corrects:
+    residuals below its tolerance end it even with cells of J projected onto their
+    bounds in its last step (counted in its report).  paper-thermal at n = 100 from
+    its n = 50 answer, tolerance 1e-3: one iteration with 6 cells projected (measured)
+    where the veto asks for a second; the requested grid keeps the veto."""
+    from fipymodel.solvers.convergence import Tolerances
+    from fipymodel.solvers.newton import solve_newton
+    from fipymodel.solvers.sequencing import interpolate_state
+    import fipymodel.solvers.steady as steady_module
+    tolerances = Tolerances().at_least(steady_module.COARSE_TOLERANCE)
+    coarse = fm.Model(fm.scene("paper-thermal", n=50))
+    fine = fm.Model(fm.scene("paper-thermal", n=100))
+    guess, _ = solve_newton(coarse, tolerances=tolerances)
+    guess = interpolate_state(coarse, guess, fine)
+    _, first = solve_newton(fine, guess.copy(), tolerances=tolerances, veto_projected=False)
+    assert first.reason == "converged" and first.iterations == 1
+    assert first.counters.projected_cells_last_iteration > 0
+    _, vetoed = solve_newton(fine, guess.copy(), tolerances=tolerances)
+    assert vetoed.reason == "converged" and vetoed.iterations == 2
+    assert vetoed.counters.projected_cells_last_iteration == 0
+
+
+def test_only_the_coarse_levels_skip_the_projection_veto(monkeypatch):
+    import fipymodel.solvers.steady as steady_module
+    real, calls = steady_module.solve_newton, []
+
+    def recording(model, *args, **kwargs):
+        calls.append((model.scene.n, kwargs.get("veto_projected", True)))
+        return real(model, *args, **kwargs)
+
+    monkeypatch.setattr(steady_module, "solve_newton", recording)
+    fm.solve(fm.scene("funnel-newtonian", n=50))
+    assert len(calls) > 1 and calls[-1] == (50, True)
+    assert all(n < 50 and not veto for n, veto in calls[:-1])

@@ -48,7 +48,8 @@ from fipymodel.solvers.report import LinearWork
 from fipymodel.solvers.transport_order import transport_order
 
 __all__ = ["BalanceGaussSeidel", "DirectSolver", "LINEAR_SOLVER", "LinearSolveError",
-           "available_backends", "block_gauss_seidel_gmres", "budgeted_gmres"]
+           "available_backends", "block_gauss_seidel_gmres", "budgeted_gmres",
+           "face_neighbour_part"]
 
 
 
@@ -315,6 +316,24 @@ class DirectSolver(LinearWork):
 
 
 
+def face_neighbour_part(A: sp.spmatrix, cells_ij: np.ndarray) -> sp.csr_matrix:
+    """The entries ``A_kl`` of a block of one unknown per cell between a cell and
+    itself or a cell beside it (``|i_k - i_l| + |j_k - j_l| <= 1``), the rest dropped.
+
+    A transported balance's row reaches two cells on: its face fluxes depend on
+    the viscosity of the cells beside each face and of theirs (the Rhie-Chow
+    flux).  Those far couplings are small (paper-thermal n = 200, the T block:
+    5.5e-10 of its entries' sum) but they widen the stencil from 5 to 13 cells
+    and double the LU: in the nested-dissection order with separators one cell
+    wide, 0.10 s and 2.5 M entries in L + U against 0.38 s and 7.6 M for the
+    whole block in its order two cells wide; one solve with the smaller LU
+    leaves a residual 1e-7 of the whole block's.
+    """
+    A = sp.csr_matrix(A).tocoo()
+    near = np.abs(cells_ij[A.row] - cells_ij[A.col]).sum(axis=1) <= 1
+    return sp.csr_matrix((A.data[near], (A.row[near], A.col[near])), shape=A.shape)
+
+
 class BalanceGaussSeidel:
     """Forward block Gauss-Seidel over the other balances, one LU per balance.
 
@@ -324,17 +343,21 @@ class BalanceGaussSeidel:
     ``f`` in order: exact when ``A`` is block lower triangular; the blocks above
     the diagonal (the J rows' reach to T through the viscosity in the
     Rhie-Chow flux, the spin's coupling back) are left to GMRES.  The LUs of the
-    balances alone hold a third of the whole block's entries (paper-thermal
-    n = 200: 8.5 M against 24 M in L + U, 0.8 s against 3 s a factorisation) and
-    GMRES takes the same iterations.  Each block is ordered along the flow where its
+    balances alone, of their face neighbours' couplings, hold a ninth of the whole
+    block's entries (paper-thermal n = 200: 2.6 M against 24 M in L + U, 0.12 s
+    against 3 s a factorisation) and GMRES takes the same iterations.  Each block is ordered along the flow where its
     cells depend on those upwind only (``transport_order``: the J balance, whose LU
     then has no fill); else by ``ordering``, a fill-reducing order of one balance's
     cells (``geometry/ordering.py``), for the blocks of its size; else COLAMD
-    (SuperLU's NATURAL order on a given one).  ``None`` sizes: one block, the whole
-    ``A``.  Raises :class:`LinearSolveError` when a balance's LU fails.
+    (SuperLU's NATURAL order on a given one).  With ``cells_ij`` (the cells' integer
+    coordinates) a block of one unknown per cell is factorised without its couplings
+    between cells that share no face (:func:`face_neighbour_part`).  ``None`` sizes:
+    one block, the whole ``A``.  Raises :class:`LinearSolveError` when a balance's LU
+    fails.
     """
 
-    def __init__(self, A, sizes=None, ordering: np.ndarray | None = None):
+    def __init__(self, A, sizes=None, ordering: np.ndarray | None = None,
+                 cells_ij: np.ndarray | None = None):
         A = sp.csr_matrix(A)
         sizes = [A.shape[0]] if not sizes else list(sizes)
         if sum(sizes) != A.shape[0]:
@@ -344,6 +367,8 @@ class BalanceGaussSeidel:
         for f, size in enumerate(sizes):
             rows = slice(self.bounds[f], self.bounds[f + 1])
             block = A[rows, rows]
+            if cells_ij is not None and size == len(cells_ij):
+                block = face_neighbour_part(block, cells_ij)
             order = transport_order(block)
             if order is None and ordering is not None and len(ordering) == size:
                 order = ordering
@@ -361,20 +386,20 @@ class BalanceGaussSeidel:
 
 
 def block_gauss_seidel_gmres(flow_solver: DirectSolver, K, B, C, AJ, rhs_flow, rhs_J, *,
-                             sizes=None, ordering=None, first_flow=None, rtol: float = 1e-10,
-                             maxiter: int = 40):
+                             sizes=None, ordering=None, cells_ij=None, first_flow=None,
+                             rtol: float = 1e-10, maxiter: int = 40):
     """Solve ``[[K, B], [C, AJ]] [x; j] = [rhs_flow; rhs_J]`` by GMRES.
 
     ``K`` is the flow block, ``AJ`` the block of the other balances' rows and
     unknowns (in blocks of ``sizes``, one per balance, ``ordering`` the order of
-    one balance's cells).  Preconditioner:
+    one balance's cells, ``cells_ij`` their coordinates).  Preconditioner:
     ``x = K^-1 r_x`` with the factorisation ``flow_solver`` already holds for
     ``K``, then ``j`` from ``AJ j = r_J - C x`` by :class:`BalanceGaussSeidel`.
     Returns ``((x, j), iterations)``, ``(x, j)`` None if GMRES fails.
     """
     n_flow = K.shape[0]
     try:
-        others = BalanceGaussSeidel(AJ, sizes, ordering)
+        others = BalanceGaussSeidel(AJ, sizes, ordering, cells_ij)
     except LinearSolveError:
         return None, 0
     t = time.perf_counter()

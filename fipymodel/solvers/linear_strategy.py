@@ -60,9 +60,9 @@ __all__ = ["BlockSystem", "DIRECT_SIZE", "DirectStrategy", "IterativeStrategy",
 #: (the channel-thermal and paper scenes at n = 40: 6,400 and about 18,000)
 DIRECT_SIZE = 40_000
 
-#: cells a transported balance's Jacobian row reaches: its face fluxes depend on the
-#: viscosity of the cells beside each face and of theirs (the Rhie-Chow flux)
-BALANCE_REACH = 2
+#: cells the other balances' factorised blocks reach: a cell's face neighbours
+#: (``linear.face_neighbour_part``)
+BALANCE_REACH = 1
 
 #: the direct strategy's attempts, by number (the module docstring)
 KEPT, COMPACT, FULL, WHOLE_SYSTEM, FLOW_ONLY = 1, 2, 3, 4, 5
@@ -184,7 +184,8 @@ class DirectStrategy(_Strategy):
             B, C, A, r_other = coupling
             result, iterations = block_gauss_seidel_gmres(
                 self.solver, K, B, C, A, system.rhs_flow, r_other, sizes=system.other_sizes,
-                ordering=self._balance_order(system), first_flow=first, rtol=rtol)
+                ordering=self._balance_order(system), cells_ij=system.cells_ij,
+                first_flow=first, rtol=rtol)
         self.tally(number, name, "solved" if result is not None
                    else f"failed after {iterations} GMRES iterations")
         return result

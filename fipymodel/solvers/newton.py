@@ -46,7 +46,7 @@ BOUNDS_PATIENCE = 3
 #: least 1/20 per iteration (the paper scene's linear rate); the compressible
 #: channel with K = 0.5 from a cold start wandered at residual 1.0 for 200
 #: iterations, and the wrong-sign grinding law ends in diverged-nan at 23 to 30
-#: (by round-off: tests/test_grinding.py)
+#: or here at 31 (by round-off: tests/test_grinding.py)
 STALL_WINDOW = 30
 
 
@@ -165,7 +165,8 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
                  solver: DirectStrategy | IterativeStrategy | DirectSolver | IterativeSolver
                  | None = None, strict: bool = True,
                  progress=None, linear_backend: str = "auto", reuse: bool = True,
-                 coupled: bool = True, inexact: bool = True) -> tuple[State, SolveReport]:
+                 coupled: bool = True, inexact: bool = True,
+                 veto_projected: bool = True) -> tuple[State, SolveReport]:
     """Steady state of every balance by Newton steps: ``(state, report)``.
 
     The other balances enter through block-preconditioned GMRES (only the
@@ -185,7 +186,9 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     below the tolerances with cells projected in the last step are not
     convergence; after ``BOUNDS_PATIENCE`` such iterations the solve raises
     :class:`SolverDivergedError` with ``diverged-bounds``, and with
-    ``diverged-law`` when a user law returns NaN/inf.
+    ``diverged-law`` when a user law returns NaN/inf.  ``veto_projected=False``
+    (a coarse level's first guess, which the finer grid's solve corrects) ends
+    the solve there all the same; the report counts the projected cells.
     """
     warm = state is not None              # a given first guess (a coarse level's answer)
     state = state if state is not None else model.initial_state()
@@ -215,7 +218,7 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     for iteration in range(tolerances.max_iterations + 1):
         projected = report.counters.projected_cells_last_iteration
         if monitor.check(iteration, system.residuals):
-            if not projected:
+            if not projected or not veto_projected:
                 break
             # below the tolerances only for a projected field: not a solution
             vetoes += 1

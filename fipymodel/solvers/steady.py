@@ -175,7 +175,8 @@ def _coarse_start(model, strategy: SteadyStrategy):
             state = interpolate_state(previous[0], previous[1], coarse)
         started = time.perf_counter()
         try:
-            state, report = solve_newton(coarse, state, tolerances=tol, linear_backend=backend)
+            state, report = solve_newton(coarse, state, tolerances=tol, linear_backend=backend,
+                                         veto_projected=False)
         except SolverDivergedError as exc:
             # a first guess is only a help: start from the last good level (or cold)
             log.warning("coarse level n=%d stopped (%s); the requested grid starts from %s",
@@ -183,8 +184,10 @@ def _coarse_start(model, strategy: SteadyStrategy):
             levels.append((CoarseLevel(n, None, time.perf_counter() - started, exc.reason), None))
             break
         levels.append((CoarseLevel(n, report.iterations, report.wall_time, report.reason), report))
-        log.info("coarse level n=%d: %d iterations, %.2f s", n, report.iterations,
-                 report.wall_time)
+        projected = report.counters.projected_cells_last_iteration
+        log.info("coarse level n=%d: %d iterations, %.2f s%s", n, report.iterations,
+                 report.wall_time, f" ({projected} cells projected onto their bounds in "
+                 "its last step: a first guess)" if projected else "")
         previous = (coarse, state)
     if previous is None:
         return None, levels

@@ -61,6 +61,30 @@ def test_gmres_reaches_the_true_residual_it_reports():
         assert true <= rtol and true == pytest.approx(r.residual, rel=1e-12)
 
 
+def test_gmres_combines_the_kept_preconditioned_vectors():
+    """With ``keep`` each iteration applies the preconditioner once and a cycle's update
+    is the combination of the kept vectors; without, each cycle applies it once more.
+    Both reach the same answer (P is linear; measured: equal to the last bit here)."""
+    A = _poisson(30)
+    b = np.random.default_rng(5).standard_normal(A.shape[0])
+    d = 1.0 / A.diagonal()
+    results, calls = {}, {}
+    for keep in (True, False):
+        count = [0]
+
+        def precondition(v):
+            count[0] += 1
+            return d * v
+        results[keep] = gmres(lambda v: A @ v, precondition, b, rtol=1e-10, restart=20,
+                              maxiter=2000, keep=keep)
+        calls[keep] = count[0]
+    kept, plain = results[True], results[False]
+    assert kept.reason == plain.reason == "converged" and kept.iterations == plain.iterations
+    cycles = -(-kept.iterations // 20)
+    assert calls[True] == kept.iterations and calls[False] == kept.iterations + cycles
+    assert np.abs(kept.x - plain.x).max() <= 1e-8 * np.abs(plain.x).max()
+
+
 def test_gmres_names_why_it_stopped():
     A = _poisson(30)
     b = np.ones(A.shape[0])

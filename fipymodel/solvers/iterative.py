@@ -176,9 +176,11 @@ class IterativeSolver(LinearWork):
 
     def _gmres(self, apply, precondition, rhs, rtol: float) -> KrylovResult:
         t = time.perf_counter()
+        # keep=False: the basis alone, as the memory estimate of this path holds it
+        # (geometry/memory.py); a V-cycle more per cycle of 10-61 iterations
         with np.errstate(over="ignore", invalid="ignore"):       # a NaN ends GMRES, named
             result = gmres(apply, precondition, rhs, rtol=rtol, restart=self.restart,
-                           maxiter=self.max_iterations)
+                           maxiter=self.max_iterations, keep=False)
         self.solve_time += time.perf_counter() - t
         self.krylov_iterations += result.iterations
         self.solves += 1

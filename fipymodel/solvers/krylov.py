@@ -73,8 +73,8 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
 
     ``apply(v) = A v``, ``precondition(v) = P v``; at most ``maxiter``
     iterations in cycles of ``restart`` (the basis holds ``restart + 1``
-    vectors of ``b``'s size, with ``keep`` and ``restart`` preconditioned ones
-    beside it: the method's memory, touched only as far as the iterations go).
+    vectors of ``b``'s size, and with ``keep`` a preconditioned one per
+    iteration of the cycle beside it: the method's memory).
     """
     b = np.asarray(b, dtype=float)
     size = b.size
@@ -83,7 +83,6 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
     if bnorm == 0.0:
         return KrylovResult(np.zeros(size), 0, 0.0, "converged")
     V = np.empty((restart + 1, size))
-    Z = np.empty((restart, size)) if keep else None         # Z[j] = P V[j]
     r = b.copy() if x0 is None else b - apply(x)
     iterations, last = 0, np.inf
     while True:
@@ -101,13 +100,14 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
         g = np.zeros(restart + 1)
         g[0] = beta
         rotations = []
+        Z = []                                   # with keep: Z[j] = P V[j]
         V[0] = r / beta
         k = 0
         for k in range(restart):
             z = precondition(V[k])
             if keep:
-                Z[k] = z
-            w = apply(z)
+                Z.append(z)
+            w = np.array(apply(z), dtype=float)      # a copy: ``apply`` may return z
             basis = V[:k + 1]
             before = np.linalg.norm(w)
             h = basis @ w
@@ -138,7 +138,11 @@ def gmres(apply: Operator, precondition: Operator, b: np.ndarray, *, rtol: float
                 break
         m = k + 1
         y = _back_substitute(H[:m, :m], g[:m])
-        x += Z[:m].T @ y if keep else precondition(V[:m].T @ y)
+        if keep:
+            for yj, zj in zip(y, Z):
+                x += yj * zj
+        else:
+            x += precondition(V[:m].T @ y)
         r = b - apply(x)
 
 

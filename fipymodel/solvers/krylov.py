@@ -21,8 +21,8 @@ residual at most ``rtol || b ||``), ``max-iterations``, ``stagnated`` (a
 whole restart cycle reduced the true residual by less than
 ``STAGNATION_RATIO``: the preconditioner misses a coupling; measured on a
 stiff paper scene, 0.024 after one cycle of 60, 0.020 after ten; at half per
-cycle ten cycles would not reach 1e-3 anyway), ``diverged-nan`` (a non-finite basis vector: the matrix or
-the preconditioner overflowed).
+cycle ten cycles would not reach 1e-3 anyway), ``diverged-nan`` (a
+non-finite basis vector: the matrix or the preconditioner overflowed).
 """
 
 from __future__ import annotations

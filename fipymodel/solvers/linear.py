@@ -343,17 +343,18 @@ class BalanceGaussSeidel:
     ``f`` in order: exact when ``A`` is block lower triangular; the blocks above
     the diagonal (the J rows' reach to T through the viscosity in the
     Rhie-Chow flux, the spin's coupling back) are left to GMRES.  The LUs of the
-    balances alone, of their face neighbours' couplings, hold a ninth of the whole
-    block's entries (paper-thermal n = 200: 2.6 M against 24 M in L + U, 0.12 s
-    against 3 s a factorisation) and GMRES takes the same iterations.  Each block is ordered along the flow where its
-    cells depend on those upwind only (``transport_order``: the J balance, whose LU
-    then has no fill); else by ``ordering``, a fill-reducing order of one balance's
-    cells (``geometry/ordering.py``), for the blocks of its size; else COLAMD
-    (SuperLU's NATURAL order on a given one).  With ``cells_ij`` (the cells' integer
-    coordinates) a block of one unknown per cell is factorised without its couplings
-    between cells that share no face (:func:`face_neighbour_part`).  ``None`` sizes:
-    one block, the whole ``A``.  Raises :class:`LinearSolveError` when a balance's LU
-    fails.
+    balances alone, of their face neighbours' couplings, hold a ninth of the
+    whole block's entries (paper-thermal n = 200: 2.6 M against 24 M in L + U,
+    0.12 s against 3 s a factorisation) and GMRES takes the same iterations.
+    Each block is ordered along the flow where its cells depend on those upwind
+    only (``transport_order``: the J balance, whose LU then has no fill); else
+    by ``ordering``, a fill-reducing order of one balance's cells
+    (``geometry/ordering.py``), for the blocks of its size; else COLAMD
+    (SuperLU's NATURAL order on a given one).  With ``cells_ij`` (the cells'
+    integer coordinates) a block of one unknown per cell is factorised without
+    its couplings between cells that share no face
+    (:func:`face_neighbour_part`).  ``None`` sizes: one block, the whole ``A``.
+    Raises :class:`LinearSolveError` when a balance's LU fails.
     """
 
     def __init__(self, A, sizes=None, ordering: np.ndarray | None = None,

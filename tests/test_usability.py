@@ -59,7 +59,8 @@ def test_a_reused_study_keeps_the_cases_wall_times(tmp_path):
 @pytest.mark.slow
 def test_the_api_reference_builds_with_every_module(tmp_path):
     """docs/build_api.py (pdoc, about 10 s): a page per module; fm.solve's page
-    lists the Dataset's face variables."""
+    lists the Dataset's face variables.  Needs the ``[docs]`` extra."""
+    pytest.importorskip("pdoc", reason="the API reference needs pip install -e '.[docs]'")
     done = subprocess.run([sys.executable, str(ROOT / "docs" / "build_api.py"), str(tmp_path)],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]

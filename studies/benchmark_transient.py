@@ -14,7 +14,7 @@ solve runs in a fresh spawned process (ru_maxrss is its own), alternately old
 checkout), ``--repeat`` times; the least wall time is kept.
 
 Printed per version: the steady and transient wall times and their ratio,
-steps, Newton iterations, factorisations and peak memory; then the new/old
+steps, Newton iterations, factorisations, GMRES iterations and peak memory; then the new/old
 speed-ups and, per snapshot, the largest relative field difference
 max|new - old| / max|old| over vx, vy, p, J; and ``RESULT`` lines for grep.
 """
@@ -49,7 +49,8 @@ def _solve(kind: str, n: int, linear: str, code_root: str, baseline: bool) -> di
     a = ds.attrs
     out = {"wall_s": wall, "peak_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
            "cells": int(a["number_of_cells"]), "reason": str(a["reason"]),
-           "factorizations": int(a.get("linear_factorizations", -1))}
+           "factorizations": int(a.get("linear_factorizations", -1)),
+           "gmres": int(a.get("linear_krylov_iterations", -1))}
     if kind == "transient":
         out.update(steps=int(a["steps"]), iterations=int(ds["newton_iterations"].values[-1]),
                    times=[float(t) for t in ds["time"].values],
@@ -99,17 +100,18 @@ def main(argv: list[str] | None = None) -> None:
             for old in versions:
                 results[(old, kind)] = _least(runs[old])
     print(f"{'code':<5}{'steady s':>10}{'transient s':>13}{'ratio':>8}{'steps':>7}{'its':>6}"
-          f"{'factor.':>9}{'steady MB':>11}{'trans. MB':>11}  reason")
+          f"{'factor.':>9}{'GMRES':>7}{'steady MB':>11}{'trans. MB':>11}  reason")
     for old in versions:
         s, t = results[(old, "steady")], results[(old, "transient")]
         name = "old" if old else "new"
         ratio = t["wall_s"] / s["wall_s"]
         print(f"{name:<5}{s['wall_s']:>10.1f}{t['wall_s']:>13.1f}{ratio:>7.1f}x{t['steps']:>7}"
-              f"{t['iterations']:>6}{t['factorizations']:>9}{s['peak_MB']:>11.0f}"
+              f"{t['iterations']:>6}{t['factorizations']:>9}{t['gmres']:>7}{s['peak_MB']:>11.0f}"
               f"{t['peak_MB']:>11.0f}  {s['reason']}/{t['reason']}")
         print(f"RESULT code={name} n={args.n} steady_s={s['wall_s']:.2f} "
               f"transient_s={t['wall_s']:.2f} ratio={ratio:.2f} steps={t['steps']} "
-              f"iterations={t['iterations']} factorizations={t['factorizations']}")
+              f"iterations={t['iterations']} factorizations={t['factorizations']} "
+              f"gmres={t['gmres']}")
     if args.new_only:
         return
     for kind in ("steady", "transient"):

@@ -242,12 +242,15 @@ def test_a_strongly_compacting_startup_converges_early_on():
 @pytest.mark.slow
 @pytest.mark.parametrize("K, delta", [(1.0, 1.0), (1.0, 3.0), (5.0, 1.0), (5.0, 3.0)])
 def test_strongly_compacting_startups_reach_their_steady_state(K, delta):
-    """The whole start-up to t = 120 at n = 10: each converges, ending steady: the mass
-    inflow equals the outflow to the tolerance and the last two snapshots agree.  Measured
-    264, 507, 110, 939 steps (95, 102, 32, 313 s on a shared core), mass flows 4.068,
-    4.143, 0.623, 3.391, the largest rho 18.9, 21.7, 2.34, 7.90."""
-    ds = fm.solve(fm.scene("paper-compressible-startup", n=10, K=K, delta=delta),
-                  progress=False)
+    """The whole start-up to t = 120 at n = 10 with the upwind face density: each converges,
+    ending steady: the mass inflow equals the outflow to the tolerance and the last two
+    snapshots agree.  Measured 289, 843, 94, 939 steps (25, 67, 7, 99 s on one core),
+    mass flows 4.068, 4.144, 0.623, 3.392, the largest rho 18.9, 21.7, 2.34, 7.90.  The
+    central face density (the default) has no damping in the continuity equation's
+    transport of rho and fails on this coarse grid: K = 1, delta = 1 stops with
+    diverged-time-step at t = 6.9; delta = 3 crawls at t = 2.4 in steps of 2e-6."""
+    ds = fm.solve(fm.scene("paper-compressible-startup", n=10, K=K, delta=delta,
+                           face_density="upwind"), progress=False)
     assert ds.attrs["reason"] == "converged"
     assert set(ds["snapshot_reason"].values) == {"converged"}
     assert ds.attrs["relative_change_last_snapshots"] < 1e-6

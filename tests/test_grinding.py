@@ -168,7 +168,7 @@ def wrong_sign(alpha):
 def test_wrong_sign_user_law_is_reported_not_clipped():
     """A user law is not projected (nothing is known of its J): with a weak wrong-sign law
     a steady state exists with J > J0 everywhere (measured at n = 20: max J = 95) and is
-    reported.  At alpha = 10 (the paper's 1.575) every trial step of the second
+    reported.  At alpha = 10 (the paper's is 1.575) every trial step of the second
     correction overflows (measured: J of the last trial in [-5.3e5, 6.0e5]; at 3, 5 and
     20 at the second too, at 3.15 at the fifth) and the solve stops as diverged-nan,
     naming J's range.  At the paper's alpha the discrete J equation has no

@@ -119,7 +119,8 @@ def solve(scene: Scene | str, *, progress: bool = False, extra_balances=(), hist
         ``relative_change_times``, ``snapshots_done``, ``snapshots_planned``,
         ``complete`` (0 in a partial file), ``next_dt`` (the step controller's
         next step); a partial file also ``resume_linear_factor_time_s``,
-        ``resume_linear_solve_time_s`` and ``resume_last_step``.  Headline numbers: ``inflow_rate``,
+        ``resume_linear_solve_time_s``, ``resume_last_step``, ``resume_pace_steps`` and
+        ``resume_pace_time``.  Headline numbers: ``inflow_rate``,
         ``outflow_rate``, ``mass_balance_error``, ``outlet_mean_J``,
         ``wall_force_x``, ``wall_force_y``, ``max_p``, ``min_p``,
         ``max_abs_vx``, ``max_abs_vy``, ``fraction_p_negative``; with J

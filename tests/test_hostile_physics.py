@@ -216,6 +216,27 @@ def test_an_adaptive_run_stops_at_max_steps():
     assert info.value.reason == "max-steps" and info.value.iteration == 3
 
 
+def test_a_march_whose_pace_cannot_reach_t_end_stops_at_its_first_pace_window():
+    """dt held at 1e-3 to t_end = 1: 1,000 steps against max_steps = 500.  The pace
+    window is 500 / 100 -> 10 steps (PACE_MIN_WINDOW); after them 0.99 is left, 990
+    steps at the pace, 490 in the budget: the march stops at step 10, not 500."""
+    with pytest.raises(fm.SolverDivergedError) as info:
+        fm.solve(fm.scene("channel", n=10, transient=True, t_end=1.0, dt=1e-3, dt_max=1e-3,
+                          max_steps=500))
+    assert info.value.reason == "max-steps" and info.value.iteration == 10
+    assert "mean dt of 0.001" in str(info.value) and "needs 990 more steps" in str(info.value)
+    assert "490 are left of max_steps=500" in str(info.value)
+
+
+def test_a_march_within_its_budget_is_not_stopped_by_its_pace():
+    """The same pace to t_end = 0.05: 50 steps, exactly max_steps = 50.  Each window
+    of 10 steps leaves as many steps at the pace as the budget (40 of 40, 30 of 30,
+    ...): the march is not stopped by the rounding of t_end - t."""
+    ds = fm.solve(fm.scene("channel", n=10, transient=True, t_end=0.05, dt=1e-3, dt_max=1e-3,
+                           max_steps=50))
+    assert ds.attrs["converged"] == 1 and ds.attrs["steps"] == 50
+
+
 def test_solve_takes_a_scene_name_and_refuses_other_types():
     ds = fm.solve("channel")
     assert ds.attrs["name"] == "channel" and ds.attrs["converged"]

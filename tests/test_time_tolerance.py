@@ -8,6 +8,7 @@ own error is ~1e-3 there, ~5e-5 at t = 0.05).  The error of a run is, per
 snapshot, the largest over vx, vy, p, J of max|f - f_ref| / max|f_ref|.
 """
 
+import dataclasses
 import numpy as np
 import pytest
 
@@ -198,8 +199,11 @@ def test_a_march_resumed_from_its_file_takes_the_same_steps(model, runs, tmp_pat
     import xarray as xr
     states, report, checkpoints, _ = runs[1e-2]
     cp = checkpoints[0]
+    # a pace window begun mid-march (StepLog.slow_pace) survives the file too
+    cp = dataclasses.replace(cp, log=dataclasses.replace(cp.log, pace_steps=3, pace_time=0.004))
     path = write_netcdf(checkpoint_dataset(model, cp), tmp_path / "partial.nc")
     read = checkpoint_from_result(xr.load_dataset(path), model, TIMES)
+    assert (read.log.pace_steps, read.log.pace_time) == (3, 0.004)
     assert read.last_step == cp.last_step and set(read.previous) == set(cp.previous)
     for name in cp.previous:
         np.testing.assert_array_equal(read.previous[name], cp.previous[name], err_msg=name)

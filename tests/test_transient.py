@@ -102,6 +102,21 @@ def test_a_resumed_march_takes_the_same_steps_and_keeps_the_first_failure(monkey
         transient.march(model, times=[0.01, 0.03, 0.04], **kw, resume=checkpoints[1])
 
 
+def test_the_pace_is_judged_once_per_window_against_the_budget_left():
+    """StepLog.slow_pace with max_steps = 2,000: a window of 20 steps."""
+    assert transient.pace_window(2_000) == 20 and transient.pace_window(100_000) == 1_000
+    assert transient.pace_window(3) == transient.PACE_MIN_WINDOW
+    log = transient.StepLog(tolerance=1e-8, steps=19)
+    assert log.slow_pace(0.019, 100.0, 2_000) is None and log.pace_steps == 0   # not full
+    log.steps = 20                                # mean dt 1e-3: 99,980 steps, 1,980 left
+    message = log.slow_pace(0.02, 100.0, 2_000)
+    assert "mean dt of 0.001" in message and "needs 1e+05 more steps" in message
+    assert "1980 are left" in message and (log.pace_steps, log.pace_time) == (20, 0.02)
+    log.steps = 40                                # mean dt 0.1: 999.6 steps, 1,960 left
+    assert log.slow_pace(2.02, 100.0, 2_000) is None
+    assert (log.pace_steps, log.pace_time) == (40, 2.02)         # the next window begins
+
+
 def test_statement_8_holds_on_the_startup(startup, steady):
     verdict = st.statement_8(startup, steady)
     assert verdict.holds, (verdict.failed_checks(), verdict.measured)

@@ -17,6 +17,9 @@ by a transient Dataset of the snapshots done so far: ``complete = 0``,
 ``resume_previous_<field>`` (y, x), ``resume_last_step``
     the fields one step before the last snapshot and that step's dt: the
     history of ``time_tolerance``'s local-error estimate.
+``resume_pace_steps``, ``resume_pace_time``
+    the step count and time where the march's current pace window began
+    (``StepLog.slow_pace``).
 
 The last write (``complete = 1``) leaves these out: a complete file is the
 plain result.  :func:`resumable_result` checks that a file can continue a
@@ -104,7 +107,9 @@ def checkpoint_dataset(model, checkpoint: Checkpoint, history: str | None = None
     lin = checkpoint.report.linear
     ds.attrs.update({"resume_linear_factor_time_s": lin.factor_time,
                      "resume_linear_solve_time_s": lin.solve_time,
-                     "resume_last_step": checkpoint.last_step})
+                     "resume_last_step": checkpoint.last_step,
+                     "resume_pace_steps": checkpoint.log.pace_steps,
+                     "resume_pace_time": checkpoint.log.pace_time})
     return ds
 
 
@@ -215,7 +220,8 @@ def checkpoint_from_result(ds: xr.Dataset, model, times: list[float]) -> Checkpo
     log = StepLog(tolerance=float(a["tolerance"]), steps=report.steps,
                   iterations=last.newton_iterations, largest_dt=report.largest_dt,
                   worst_residual=last.worst_residual, reason=last.reason,
-                  rejected=last.steps_rejected)
+                  rejected=last.steps_rejected, pace_steps=int(a["resume_pace_steps"]),
+                  pace_time=float(a["resume_pace_time"]))
     previous = None
     if any(str(v).startswith(PREVIOUS) for v in ds.data_vars):
         previous = {name: ds[PREVIOUS + name].values.reshape(-1)[grid.cell_index]

@@ -70,4 +70,5 @@ TRANSIENT_PARAMETERS = used_by(
            "--set snapshots=0.1,1,105)", low_open=True),
     number("max_steps", int, 100_000, 1, 10**9,
            "most time steps a transient may take: a fixed-step run of more (t_end / dt) is "
-           "refused before it starts, an adaptive one stops at it with 'max-steps'"))
+           "refused before it starts, an adaptive one stops with 'max-steps' at it or when "
+           "its last max_steps/100 steps' mean dt would need more"))

@@ -61,7 +61,7 @@ from fipymodel.solvers.report import LinearStats, SnapshotRecord, Timings, Trans
 from fipymodel.solvers.timestep import ErrorController, StepController, local_error
 
 __all__ = ["march", "implicit_euler_step", "relative_state_change", "Checkpoint", "StepLog",
-           "TRANSIENT_PARAMETERS"]
+           "TRANSIENT_PARAMETERS", "pace_window"]
 
 log = logging.getLogger("fipymodel")
 
@@ -142,6 +142,9 @@ class StepLog:
     reason: str = "converged"
     #: steps not accepted: a failed Newton solve, or a local error above time_tolerance
     rejected: int = 0
+    #: the step count and time where the current pace window began (:meth:`slow_pace`)
+    pace_steps: int = 0
+    pace_time: float = 0.0
 
     def add(self, dt: float, iterations: int, residuals: dict, monitor_reason: str) -> None:
         """Count one accepted step; the first one that did not converge names the reason."""
@@ -155,6 +158,42 @@ class StepLog:
                 self.reason = monitor_reason
             elif not worst <= self.tolerance:
                 self.reason = "not-converged"
+
+
+    def slow_pace(self, t: float, t_end: float, max_steps: int) -> str | None:
+        """Why the march cannot reach ``t_end`` within ``max_steps`` at its pace, or None.
+
+        Every ``pace_window(max_steps)`` accepted steps the pace is measured:
+        the mean dt of those steps, (t - t_window) / steps_window.  When the
+        steps still needed at that pace, (t_end - t) / mean dt, are more than
+        the budget left, max_steps - steps, the march would crawl into
+        max_steps (a collapsed dt far above MIN_DT): it stops now instead.
+        """
+        window = self.steps - self.pace_steps
+        if window < pace_window(max_steps):
+            return None
+        mean_dt = (t - self.pace_time) / window
+        self.pace_steps, self.pace_time = self.steps, t
+        left = max_steps - self.steps
+        needed = (t_end - t) / mean_dt if mean_dt > 0 else np.inf
+        if needed <= left * (1 + PACE_ROUNDING):
+            return None
+        return (f"the last {window} steps took a mean dt of {mean_dt:.3g}: at that pace the "
+                f"{t_end - t:.6g} left to t = {t_end:g} needs {needed:.3g} more steps, and "
+                f"{left} are left of max_steps={max_steps}")
+
+
+#: the fewest steps over which ``StepLog.slow_pace`` measures a march's pace
+PACE_MIN_WINDOW = 10
+#: relative slack of the pace's step count (a march of exactly max_steps is not stopped
+#: by the rounding of t_end - t)
+PACE_ROUNDING = 1e-9
+
+
+def pace_window(max_steps: int) -> int:
+    """Steps in one pace measurement: a hundredth of ``max_steps``, at least
+    ``PACE_MIN_WINDOW`` (1,000 for the default 100,000)."""
+    return max(PACE_MIN_WINDOW, max_steps // 100)
 
 
 @dataclass
@@ -232,7 +271,9 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
     Returns the state at each time and the :class:`TransientReport` (one
     :class:`SnapshotRecord` per time, the steps taken, the largest dt and the
     relative change between the last two snapshots).  ``max_steps`` time steps at
-    most (``max-steps``: SolverDivergedError).
+    most (``max-steps``: SolverDivergedError), and the march stops as soon as
+    its pace says it cannot reach the last time within them
+    (:meth:`StepLog.slow_pace`).
 
     ``time_tolerance`` (default: the scene's; None: the growth of
     ``StepController``): dt from each step's local-error estimate
@@ -317,6 +358,12 @@ def march(model, *, times: list[float], dt: float, dt_max: float, adaptive_dt: b
             interval_error = float(np.fmax(interval_error, estimate))
             if progress is not None:
                 progress(steps_log.steps, {"t": t, **last_residuals})
+            slow = steps_log.slow_pace(t, times[-1], max_steps)
+            if slow is not None:
+                raise SolverDivergedError(
+                    "max-steps", steps_log.steps, last_residuals,
+                    "raise max_steps if the pace may recover, or find what keeps dt small "
+                    "(fipymodel run --verbose logs the failed steps)", slow)
             if time_tolerance is None:
                 control.accepted(step, result.iterations)
         if states:

@@ -142,3 +142,26 @@ def test_only_the_coarse_levels_skip_the_projection_veto(monkeypatch):
     fm.solve(fm.scene("funnel-newtonian", n=50))
     assert len(calls) > 1 and calls[-1] == (50, True)
     assert all(n < 50 and not veto for n, veto in calls[:-1])
+
+
+@pytest.mark.parametrize("overshoot, tolerated, cut", [
+    (1e-4, 0.0, True),                   # a steady solve: any overshoot cuts
+    (1e-4, "step", False),               # a time step: 1e-4 of the change is projected
+    (2e-3, "step", True),                # ... 2e-3 of it is not
+    (0.0, 0.0, False)])                  # in range: the coupled step is taken
+def test_a_coupled_step_is_cut_by_an_overshoot_above_the_tolerated_fraction(
+        overshoot, tolerated, cut):
+    """within_bounds on paper n = 10 filled (J = J0 = 20): a J correction of
+    largest change 1 (down, in cell 0) that moves cell 1 above J0 by ``overshoot``
+    (times that change).  A cut correction keeps the flow's unknowns only."""
+    from fipymodel.solvers.newton import STEP_OVERSHOOT, within_bounds
+    model = fm.Model(fm.scene("paper", n=10))
+    state = model.initial_state("filled")
+    step = np.zeros_like(state["J"])
+    step[0], step[1] = -1.0, overshoot
+    correction = {"vx": np.zeros_like(state["vx"]), "vy": np.zeros_like(state["vy"]),
+                  "p": np.zeros_like(state["p"]), "J": step}
+    taken, was_cut = within_bounds(model, state, correction,
+                                   STEP_OVERSHOOT if tolerated == "step" else tolerated)
+    assert was_cut == cut and ("J" not in taken) == cut
+    assert set(taken) - {"J"} == {"vx", "vy", "p"}

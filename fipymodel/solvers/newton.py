@@ -33,7 +33,7 @@ from fipymodel.solvers.newton_system import NewtonSystem, assemble, forcing_term
 from fipymodel.solvers.report import SolveReport
 from fipymodel.solvers.transport_order import transport_order
 
-__all__ = ["apply_correction", "solve_newton"]
+__all__ = ["STEP_OVERSHOOT", "apply_correction", "solve_newton", "within_bounds"]
 
 #: halvings of a Newton step before the line search gives up on improving
 MAX_HALVINGS = 3
@@ -48,6 +48,14 @@ BOUNDS_PATIENCE = 3
 #: iterations, and the wrong-sign grinding law ends in diverged-nan at 23 to 30
 #: or here at 31 (by round-off: tests/test_grinding.py)
 STALL_WINDOW = 30
+#: a time step's coupled correction whose overshoot of a bound is at most this
+#: fraction of its largest change in that unknown keeps its coupled step
+#: (``within_bounds``).  paper-startup n = 200: J's corrections near the inlet
+#: overshoot J0 by 1e-5 to 7e-3 of their change; at 1e-3, 25 of 29 keep their
+#: coupled step, and the march takes 568 GMRES iterations against 601, 98 Newton
+#: iterations both.  A steady solve cuts at any overshoot: on paper n = 200 this
+#: fraction took 4 fine Newton iterations against 3 (6.2 s against 5.3 s)
+STEP_OVERSHOOT = 1e-3
 
 
 def segregated_update(model, state: State, ctx: StepContext, solver: DirectSolver) -> None:
@@ -86,20 +94,29 @@ def apply_correction(model, state: State, system: NewtonSystem, correction: dict
     return projected
 
 
-def within_bounds(model, state: State, correction: dict) -> tuple[dict, bool]:
+def within_bounds(model, state: State, correction: dict,
+                  tolerated: float = 0.0) -> tuple[dict, bool]:
     """The correction to take and whether it was cut to the flow's part.
 
     A coupled correction that moves a bounded unknown of the other balances out of
-    its bounds (J below 1) is cut to the flow's unknowns: the other balances are
-    then updated by their segregated solve, which keeps them in range, where the
+    its bounds (J below 1) by more than ``tolerated`` times its largest change in
+    that unknown is cut to the flow's unknowns: the other balances are then
+    updated by their segregated solve, which keeps them in range, where the
     projected coupled step can stall (the literal law's inverted funnel, n = 30:
-    54 cells projected at every step up to the iteration limit).
+    54 cells projected at every step up to the iteration limit).  A smaller
+    overshoot is projected onto the bound with the rest of the coupled step (the
+    cells are counted by ``apply_correction``; a projected iterate is never
+    converged).  A steady solve tolerates none; a time step
+    ``STEP_OVERSHOOT`` (``transient.implicit_euler_step``).
     """
     for unknown in (u for balance in model.transported for u in balance.unknowns):
-        if unknown.bounded and unknown.name in correction \
-                and unknown.project(state[unknown.name] + correction[unknown.name])[1]:
-            flow = {u.name for u in model.flow.unknowns}
-            return {k: c for k, c in correction.items() if k in flow}, True
+        if unknown.bounded and unknown.name in correction:
+            step = correction[unknown.name]
+            trial = state[unknown.name] + step
+            clipped, moved = unknown.project(trial)
+            if moved and (np.max(np.abs(clipped - trial)) > tolerated * np.max(np.abs(step))):
+                flow = {u.name for u in model.flow.unknowns}
+                return {k: c for k, c in correction.items() if k in flow}, True
     return correction, False
 
 

@@ -55,7 +55,8 @@ from fipymodel.solvers.iterative import IterativeSolver
 from fipymodel.solvers.linear_strategy import (DirectStrategy, IterativeStrategy, as_strategy,
                                                make_strategy)
 from fipymodel.solvers.linear import DirectSolver, LinearSolveError
-from fipymodel.solvers.newton import apply_correction, transport_solver, within_bounds
+from fipymodel.solvers.newton import (STEP_OVERSHOOT, apply_correction, transport_solver,
+                                       within_bounds)
 from fipymodel.solvers.newton_system import assemble, forcing_term
 from fipymodel.solvers.report import LinearStats, SnapshotRecord, Timings, TransientReport
 from fipymodel.solvers.timestep import ErrorController, StepController, local_error
@@ -115,7 +116,8 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
         if inexact:
             worst = max(system.residuals.values())
             eta, previous = forcing_term(worst, previous, eta, tolerance, exact_last=False), worst
-        correction, _ = within_bounds(model, state, system.correction(solver, Timings(), rtol=eta))
+        correction, _ = within_bounds(model, state, system.correction(solver, Timings(), rtol=eta),
+                                      STEP_OVERSHOOT)
         projected = apply_correction(model, state, system, correction, ctx=ctx, solver=transport)
     raise AssertionError("unreachable")
 

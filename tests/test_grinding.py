@@ -215,15 +215,30 @@ def test_converged_state_needs_no_projection_and_its_residuals_are_its_own():
 
 
 def test_residuals_met_only_by_projection_are_not_convergence():
-    """Bounds 1e-8 below the solution's largest J: the projected iterate meets the
-    tolerances (its J is off by 1e-8 in a few cells) but is not a solution."""
+    """Bounds 1e-6 below the solution's largest J (about 19.92): the projected
+    iterate meets the tolerances (the J residual's norm over all cells is 4.3e-9)
+    but its 2 clipped cells are off their own equations by 2.5e-8 of their
+    terms, above the tolerance 1e-8: not a solution."""
     model, state, _ = solve_state(fm.scene("paper", n=20))
     narrowed = fm.Model(fm.scene("paper", n=20))
-    narrowed.balance("microinertia").bounds = (1.0, float(state["J"].max()) - 1e-8)
+    narrowed.balance("microinertia").bounds = (1.0, float(state["J"].max()) - 1e-6)
     with pytest.raises(fm.SolverDivergedError) as err:
         solve_newton(narrowed)
     assert err.value.reason == "diverged-bounds" and "projected" in str(err.value)
     assert max(err.value.residuals.values()) < 1e-8
+
+
+def test_cells_clipped_within_the_tolerance_of_their_equations_are_converged():
+    """Bounds 1e-7 below the largest J: the 2 clipped cells are off their own
+    equations by 2.5e-9 of their terms (J off by 5e-9 of itself), below the
+    tolerance 1e-8, so the clipped state is a solution to the tolerance."""
+    model, state, _ = solve_state(fm.scene("paper", n=20))
+    narrowed = fm.Model(fm.scene("paper", n=20))
+    narrowed.balance("microinertia").bounds = (1.0, float(state["J"].max()) - 1e-7)
+    clipped, report = solve_newton(narrowed)
+    assert report.reason == "converged" and max(report.residuals.values()) < 1e-8
+    assert report.counters.projected_cells_last_iteration == 2
+    np.testing.assert_allclose(clipped["J"], state["J"], rtol=0, atol=1e-7 + 1e-9)
 
 
 def test_tvd_undershoot_is_reported_not_clipped():

@@ -107,14 +107,16 @@ def test_a_coarse_level_that_fails_is_skipped_and_recorded(monkeypatch):
     assert np.abs(ds["vy"] - reference["vy"]).max() <= 1e-8 * np.abs(reference["vy"]).max()
 
 
-def test_projected_cells_do_not_veto_a_coarse_level():
-    """A coarse level's answer is a first guess, which the finer grid's solve corrects:
-    residuals below its tolerance end it even with cells of J projected onto their
-    bounds in its last step (counted in its report).  paper-thermal at n = 100 from
-    its n = 50 answer, tolerance 1e-3: one iteration with 6 cells projected (measured)
-    where the veto asks for a second; the requested grid keeps the veto."""
+def test_projected_cells_that_meet_their_equations_do_not_veto():
+    """paper-thermal at n = 100 from its n = 50 answer, tolerance 1e-3: the first
+    iteration meets the tolerances with 6 cells of J projected onto their bounds,
+    each meeting its own cell's equation to 1.5e-8 (measured): converged in one
+    iteration, veto or not.  When a projected cell is off its equation (here by
+    decree: settled_where_projected answers False), the veto asks for a second
+    iteration, and only a coarse level (veto_projected=False) stops at the first."""
     from fipymodel.solvers.convergence import Tolerances
     from fipymodel.solvers.newton import solve_newton
+    from fipymodel.solvers.newton_system import NewtonSystem
     from fipymodel.solvers.sequencing import interpolate_state
     import fipymodel.solvers.steady as steady_module
     tolerances = Tolerances().at_least(steady_module.COARSE_TOLERANCE)
@@ -122,12 +124,42 @@ def test_projected_cells_do_not_veto_a_coarse_level():
     fine = fm.Model(fm.scene("paper-thermal", n=100))
     guess, _ = solve_newton(coarse, tolerances=tolerances)
     guess = interpolate_state(coarse, guess, fine)
-    _, first = solve_newton(fine, guess.copy(), tolerances=tolerances, veto_projected=False)
+    _, settled = solve_newton(fine, guess.copy(), tolerances=tolerances)
+    assert settled.reason == "converged" and settled.iterations == 1
+    assert settled.counters.projected_cells_last_iteration > 0
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(NewtonSystem, "settled_where_projected", lambda *args: False)
+        _, first = solve_newton(fine, guess.copy(), tolerances=tolerances,
+                                veto_projected=False)
+        _, vetoed = solve_newton(fine, guess.copy(), tolerances=tolerances)
     assert first.reason == "converged" and first.iterations == 1
-    assert first.counters.projected_cells_last_iteration > 0
-    _, vetoed = solve_newton(fine, guess.copy(), tolerances=tolerances)
     assert vetoed.reason == "converged" and vetoed.iterations == 2
     assert vetoed.counters.projected_cells_last_iteration == 0
+
+
+def test_a_projected_cell_is_settled_when_it_meets_its_own_equation():
+    """settled_where_projected on paper n = 10, its solved state with J scaled by
+    0.5 ... 1 across the cells: cell k's relative residual q_k = |r_k| / s_k.  A
+    tolerance 1 % above q_k settles it, 1 % below does not; a field without cell
+    residuals (vx) is never settled; no projected cell is settled."""
+    from fipymodel.balances.base import StepContext
+    from fipymodel.solvers.newton import solve_newton
+    from fipymodel.solvers.newton_system import assemble
+    model = fm.Model(fm.scene("paper", n=10))
+    state, _ = solve_newton(model)
+    state["J"] = state["J"] * np.linspace(0.5, 1.0, state["J"].size)
+    system = assemble(model, state, StepContext())
+    equation, r, terms = system.linearizations[1].cell_residuals["J"]
+    assert equation == "microinertia" and r.shape == terms.shape == state["J"].shape
+    ratio = np.abs(r) / terms
+    k = int(np.argmax(ratio))
+    assert ratio[k] > 0
+    cells = np.zeros(r.size, dtype=bool)
+    cells[k] = True
+    assert system.settled_where_projected({"J": cells}, {equation: 1.01 * ratio[k]})
+    assert not system.settled_where_projected({"J": cells}, {equation: 0.99 * ratio[k]})
+    assert not system.settled_where_projected({"vx": cells}, {equation: 1.0})
+    assert system.settled_where_projected({}, {equation: 0.0})
 
 
 def test_only_the_coarse_levels_skip_the_projection_veto(monkeypatch):

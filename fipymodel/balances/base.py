@@ -65,10 +65,15 @@ class Unknown:
     def project(self, values: np.ndarray) -> tuple[np.ndarray, int]:
         """``values`` clipped to the bounds and the number of cells moved by
         more than ``margin``."""
+        clipped, moved = self.projection(values)
+        return clipped, int(np.count_nonzero(moved))
+
+    def projection(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``values`` clipped to the bounds and the cells moved by more than ``margin``."""
         if not self.bounded:
-            return values, 0
+            return values, np.zeros(np.shape(values), dtype=bool)
         clipped = np.clip(values, *self.bounds)
-        return clipped, int(np.count_nonzero(np.abs(clipped - values) > self.margin))
+        return clipped, np.abs(clipped - values) > self.margin
 
 
 class State:
@@ -79,6 +84,9 @@ class State:
         self.flux = flux
         #: a compressible medium's volume fluxes F (``flux`` holds its mass fluxes)
         self.volume_flux = None
+        #: the cells of each bounded field that the last correction projected onto
+        #: a bound (``solvers/newton.py``: ``apply_correction``)
+        self.projected: dict[str, np.ndarray] = {}
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.fields[name]
@@ -95,6 +103,7 @@ class State:
     def copy(self) -> "State":
         out = State({k: v.copy() for k, v in self.fields.items()}, self.flux.copy())
         out.volume_flux = None if self.volume_flux is None else self.volume_flux.copy()
+        out.projected = {k: v.copy() for k, v in self.projected.items()}
         return out
 
     def __repr__(self):
@@ -133,11 +142,19 @@ class Rows:
 class Linearization:
     """A balance at one state: its scale-free residuals by equation name, and
     its Newton :class:`Rows`, built on demand (a rejected trial step never
-    builds them) for the unknowns the system holds (``columns``)."""
+    builds them) for the unknowns the system holds (``columns``).
 
-    def __init__(self, residuals: dict[str, float], rows: Callable[[Collection[str]], Rows]):
+    ``cell_residuals``: for a bounded unknown, ``(equation, r, s)`` with each
+    cell's residual r_i and the sum s_i of its terms' absolute values (the
+    scale-free norm's parts: |r| / |s| is the equation's residual), which
+    judge the cells projected onto a bound (``NewtonSystem.settled_where_projected``).
+    """
+
+    def __init__(self, residuals: dict[str, float], rows: Callable[[Collection[str]], Rows],
+                 cell_residuals: dict[str, tuple[str, np.ndarray, np.ndarray]] | None = None):
         self.residuals = residuals
         self._rows = rows
+        self.cell_residuals = cell_residuals or {}
 
     def rows(self, columns: Collection[str]) -> Rows:
         return self._rows(columns)

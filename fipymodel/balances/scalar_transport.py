@@ -230,7 +230,9 @@ class ScalarTransportBalance(Balance):
         A, b, growth, idle, rates, inertia = self._linearised(state, ctx)
         c = state[self.field]
         r = A @ c - b
-        residuals = {self.residual_names[0]: scale_free_norm(r, abs(A) @ np.abs(c) + np.abs(b))}
+        terms = abs(A) @ np.abs(c) + np.abs(b)
+        equation = self.residual_names[0]
+        residuals = {equation: scale_free_norm(r, terms)}
         frozen = state.copy()
 
         def rows(columns) -> Rows:
@@ -287,7 +289,7 @@ class ScalarTransportBalance(Balance):
                 flux_rows = keep if sigma is None else keep @ sp.diags(sigma)
                 blocks[(self.field, FLUX)] = (flux_rows @ ops.S @ sp.diags(upwind)).tocsr()
             return Rows({self.field: -r * scale}, blocks)
-        return Linearization(residuals, rows)
+        return Linearization(residuals, rows, {self.field: (equation, r, terms)})
 
     def residuals(self, state: State, ctx: StepContext) -> dict[str, float]:
         return self.linearize(state, ctx).residuals

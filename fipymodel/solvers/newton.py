@@ -11,8 +11,9 @@ residuals vanish.
 Bounded unknowns (J) are projected onto their bounds (an iteration aid that
 keeps the laws finite after a far-off step); the projected cells are
 counted, the residuals are always evaluated at the returned (projected)
-fields, and a state that needed projection in its last step is never
-reported as converged.
+fields, and a state that needed projection in its last step is reported as
+converged only if each projected cell meets its own equation to the
+tolerance (a norm over all cells would hide a few clipped cells).
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def apply_correction(model, state: State, system: NewtonSystem, correction: dict
     the correction, follow it by their segregated update (Picard).
 
     Bounded unknowns are projected (``Unknown.project``); returns the number
-    of cells projected.
+    of cells projected (``state.projected``: which, by field).
     """
     for unknown in model.flow.unknowns:
         state[unknown.name] = state[unknown.name] + correction[unknown.name]
@@ -87,11 +88,12 @@ def apply_correction(model, state: State, system: NewtonSystem, correction: dict
             state[unknown.name] = state[unknown.name] + correction[unknown.name]
     if report is not None and model.transported:
         report.timings.add(model.transported[0].name, time.perf_counter() - t0)
-    projected = 0
+    state.projected = {}
     for unknown in model.unknowns:
-        state[unknown.name], moved = unknown.project(state[unknown.name])
-        projected += moved
-    return projected
+        state[unknown.name], moved = unknown.projection(state[unknown.name])
+        if moved.any():
+            state.projected[unknown.name] = moved
+    return sum(int(np.count_nonzero(moved)) for moved in state.projected.values())
 
 
 def within_bounds(model, state: State, correction: dict,
@@ -105,8 +107,8 @@ def within_bounds(model, state: State, correction: dict,
     projected coupled step can stall (the literal law's inverted funnel, n = 30:
     54 cells projected at every step up to the iteration limit).  A smaller
     overshoot is projected onto the bound with the rest of the coupled step (the
-    cells are counted by ``apply_correction``; a projected iterate is never
-    converged).  A steady solve tolerates none; a time step
+    cells are counted by ``apply_correction`` and must meet their own equations
+    before the iterate is converged).  A steady solve tolerates none; a time step
     ``STEP_OVERSHOOT`` (``transient.implicit_euler_step``).
     """
     for unknown in (u for balance in model.transported for u in balance.unknowns):
@@ -201,7 +203,9 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     overflow and invalid operations raising, so a trial that leaves the range
     where the laws are finite is rejected, halved and counted.  Residuals
     below the tolerances with cells projected in the last step are not
-    convergence; after ``BOUNDS_PATIENCE`` such iterations the solve raises
+    convergence unless each of those cells meets its own equation to the
+    tolerance (``NewtonSystem.settled_where_projected``); after
+    ``BOUNDS_PATIENCE`` such iterations the solve raises
     :class:`SolverDivergedError` with ``diverged-bounds``, and with
     ``diverged-law`` when a user law returns NaN/inf.  ``veto_projected=False``
     (a coarse level's first guess, which the finer grid's solve corrects) ends
@@ -235,9 +239,10 @@ def solve_newton(model, state: State | None = None, *, tolerances: Tolerances = 
     for iteration in range(tolerances.max_iterations + 1):
         projected = report.counters.projected_cells_last_iteration
         if monitor.check(iteration, system.residuals):
-            if not projected or not veto_projected:
+            if not projected or not veto_projected or system.settled_where_projected(
+                    state.projected, monitor.tolerances):
                 break
-            # below the tolerances only for a projected field: not a solution
+            # below the tolerances only for a projected field off its equation: not a solution
             vetoes += 1
             monitor.veto(iteration, f"{projected} cells were projected onto their "
                                     "bounds in the last step")

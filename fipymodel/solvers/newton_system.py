@@ -122,6 +122,24 @@ class NewtonSystem:
         """The flux owner's linearisation (its fluxes of a trial state)."""
         return self.linearizations[0]
 
+    def settled_where_projected(self, projected: dict[str, np.ndarray],
+                                tolerances: dict[str, float]) -> bool:
+        """Whether each cell the last correction projected onto a bound (``projected``:
+        cells by field) meets its own equation to that equation's tolerance,
+        |r_i| <= tol s_i (``Linearization.cell_residuals``).  A scale-free norm
+        over all cells would hide a few clipped cells that are off their
+        equation; a clipped value that meets it is as good as any other.  A field
+        whose balance gives no cell residuals is not settled."""
+        for name, cells in projected.items():
+            found = [lin.cell_residuals[name] for lin in self.linearizations
+                     if name in lin.cell_residuals]
+            if not found:
+                return False
+            equation, r, terms = found[0]
+            if not np.all(np.abs(r[cells]) <= tolerances[equation] * terms[cells]):
+                return False
+        return True
+
     def _assemble(self):
         flow_balance = self.model.flow
         flow_cols = [name for name, _ in flow_balance.system_unknowns]

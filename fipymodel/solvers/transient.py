@@ -107,9 +107,11 @@ def implicit_euler_step(model, old: State, dt: float, *, tolerance: float,
     for it in range(max_iterations + 1):
         system = assemble(model, state, ctx)
         if monitor.check(it, system.residuals):
-            if not projected:
+            if not projected or system.settled_where_projected(state.projected,
+                                                               monitor.tolerances):
                 return StepResult(state, it, system.residuals, monitor.reason)
-            # small residuals of a field clipped onto its bounds are not a solution
+            # small residuals of a field clipped onto its bounds off its equation
+            # are not a solution
             monitor.veto(it, f"{projected} cells were projected onto their bounds")
         if it == max_iterations:
             monitor.not_converged(it, system.residuals)

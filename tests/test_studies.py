@@ -379,3 +379,10 @@ def test_compaction_study_quick(tmp_path):
     ds = xr.load_dataset(tmp_path / "compaction_n20.nc")
     assert ds["outlet_density"].dims == ("K", "delta") and (tmp_path / "compaction_n20.png").is_file()
     assert_cf_clean(tmp_path / "compaction_n20.nc")
+
+
+def test_every_mutant_of_the_mutation_study_matches_its_file_once():
+    """The study refuses to run while a planted bug's original text is missing or
+    repeated (a refactor moved it): --list checks them all without running tests."""
+    out = run("mutation_study.py", "--list", timeout=120)
+    assert "every original text occurs exactly once in its file" in out

@@ -163,7 +163,6 @@ class StepLog:
             elif not worst <= self.tolerance:
                 self.reason = "not-converged"
 
-
     def slow_pace(self, t: float, t_end: float, max_steps: int) -> str | None:
         """Why the march cannot reach ``t_end`` within ``max_steps`` at its pace, or None.
 
